@@ -1,0 +1,48 @@
+# Section IV of the paper, exactly: four quadrotors in a square around a virtual leader on a circle.
+name: square4
+duration_s: 20
+gravity_mps2: 9.8
+
+vehicle:                          # shared by all four (m_i, J_i, I_i of Sec. IV)
+  mass_kg: 1.7
+  drag_ns_per_m: [5.67e-4, 5.67e-4, 5.67e-4]
+  inertia_kgm2: [4.0e-3, 4.0e-3, 8.4e-3]
+  hover_thrust: 0.5
+  max_torque_nm: [1.0, 1.0, 0.5]
+  physics_hz: 1000
+  attitude_hz: 500
+  attitude_gains: {alpha: 2.0, beta: 0.5, k1: 5.0, k2: 0.1, eps: 1.0e-3}
+  command_filter_rad_s: 50
+  offboard_loss_timeout_s: 1.0
+  offboard_loss_action: hold
+
+agents:                           # f_i; each spawns on the ground under its slot (f_i + p0(0), z = 0)
+  - {id: 1, offset_m: [4.0, 0.0, 0.0]}
+  - {id: 2, offset_m: [0.0, 4.0, 0.0]}
+  - {id: 3, offset_m: [-4.0, 0.0, 0.0]}
+  - {id: 4, offset_m: [0.0, -4.0, 0.0]}
+
+leader:                           # p0 = [sin(0.5 t), cos(0.5 t), 3]
+  rate_hz: 50
+  trajectory: {type: circle, center_m: [0.0, 0.0, 3.0], radius_m: 1.0, omega_rad_s: 0.5, phase_rad: 0.0}
+
+topology:                         # w12 = w23 = w34 = w41 = 1 (agent i receives agent j), b1 = 1
+  W: [[0, 1, 0, 0],
+      [0, 0, 1, 0],
+      [0, 0, 0, 1],
+      [1, 0, 0, 0]]
+  B: [1, 0, 0, 0]
+
+control:
+  rate_hz: 100
+  observer: {k1: 30.0, k2: 30.0}  # not given by the paper (see docs: control notes)
+  position_gains: {alpha: 2.0, beta: 0.5, k1: 5.0, k2: 0.5, eps: 3.0e-2}
+  max_tilt_deg: 35
+  yaw_deg: 0
+  neighbour_timeout_s: 0.5
+  telemetry_hz: 100
+
+criteria:
+  settle_threshold_m: 0.1
+  settle_by_s: 5.0
+  steady_max_m: 0.1

@@ -1,0 +1,95 @@
+"""PX4 wire conventions, in one home: dialect, custom modes, ids and ports, type masks.
+
+Pure: no sockets. Sources: PX4 `px4_custom_mode.h`, `px4-rc.mavlink` (see docs/px4-mavlink.md).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from enum import Enum
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402  (MAVLink 2 dialect, no mavutil)
+
+MAV_COMP_ID_AUTOPILOT1 = mavlink2.MAV_COMP_ID_AUTOPILOT1
+MAV_COMP_ID_MISSIONPLANNER = mavlink2.MAV_COMP_ID_MISSIONPLANNER
+GCS_SYSTEM_ID = 245  # what MAVSDK uses as a ground station; never 255 (QGC) for a vehicle
+
+# q + thrust, body rates ignored: the combination PX4 supports for multicopter attitude offboard.
+ATTITUDE_THRUST_TYPE_MASK = (
+    mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+)
+THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET, absent from pymavlink's bundled common.xml
+
+
+class Px4Mode(Enum):
+    """PX4 flight modes as (main_mode, sub_mode); custom_mode = main << 16 | sub << 24."""
+
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    TAKEOFF = (4, 2)
+    HOLD = (4, 3)  # AUTO.LOITER
+    MISSION = (4, 4)
+    RTL = (4, 5)
+    LAND = (4, 6)
+    ACRO = (5, 0)
+    OFFBOARD = (6, 0)
+    STABILIZED = (7, 0)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return (main << 16) | (sub << 24)
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> "Px4Mode | None":
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        for mode in cls:
+            m_main, m_sub = mode.value
+            if m_main == main and (m_sub == sub or main != 4):
+                return mode
+        return None
+
+    @classmethod
+    def from_set_mode(cls, main: int, sub: int) -> "Px4Mode | None":
+        """DO_SET_MODE param2 / param3 -> mode (sub only matters for AUTO)."""
+        for mode in cls:
+            m_main, m_sub = mode.value
+            if m_main == main and (m_sub == sub or main != 4):
+                return mode
+        return None
+
+
+@dataclass(frozen=True)
+class VehicleEndpoints:
+    """One vehicle's MAVLink identity and ports (PX4 SITL onboard link convention)."""
+
+    instance: int
+    system_id: int
+    component_id: int
+    host: str
+    vehicle_port: int  # the vehicle binds this (PX4: 14580 + i)
+    gcs_port: int  # the vehicle sends here, where its controller listens (PX4: 14540 + i)
+
+
+def vehicle_endpoints(agent_id: int, host: str, vehicle_base_port: int, gcs_base_port: int) -> VehicleEndpoints:
+    """Agent id (1-based) -> PX4 instance i = id - 1, sysid i + 1, ports base + i (no cap at 10)."""
+    instance = agent_id - 1
+    return VehicleEndpoints(
+        instance=instance,
+        system_id=agent_id,
+        component_id=MAV_COMP_ID_AUTOPILOT1,
+        host=host,
+        vehicle_port=vehicle_base_port + instance,
+        gcs_port=gcs_base_port + instance,
+    )
+
+
+def new_codec(system_id: int, component_id: int) -> "mavlink2.MAVLink":
+    """A sans-IO MAVLink 2 packer/parser (no file: bytes in, messages out)."""
+    mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+    mav.robust_parsing = True
+    return mav

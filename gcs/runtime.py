@@ -1,0 +1,62 @@
+"""Process plumbing shared by every Swarmlink process: logging, signals, and dying with the parent."""
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import signal
+import sys
+import threading
+
+PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+
+
+def setup_logging(level: str = "INFO", name: str = "") -> None:
+    logging.basicConfig(
+        level=getattr(logging, level.upper(), logging.INFO),
+        format=f"%(asctime)s %(levelname)s {name + ' ' if name else ''}%(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+
+
+def die_with_parent() -> None:
+    """If started by the launcher, get SIGTERM when it dies (Linux), and exit if it is already gone."""
+    want = os.environ.get(PARENT_PID_ENV)
+    if not want:
+        return
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        except OSError:
+            logging.getLogger(__name__).warning("prctl(PR_SET_PDEATHSIG) unavailable")
+    if str(os.getppid()) != want:
+        logging.getLogger(__name__).error("launcher (pid %s) is gone; exiting", want)
+        sys.exit(1)
+
+
+class StopFlag:
+    """Set by SIGTERM / SIGINT; the loops poll it and shut down in order."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.signal_name: str | None = None
+
+    def install(self) -> "StopFlag":
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum: int, _frame: object) -> None:
+        self.signal_name = signal.Signals(signum).name
+        self._event.set()
+
+    def set(self) -> None:
+        self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, timeout: float) -> bool:
+        return self._event.wait(timeout)

@@ -1,0 +1,402 @@
+"""YAML -> Scenario, strictly: unknown keys, wrong types and shapes, and a topology without a
+spanning tree from the leader are errors that name the file, the key path and what was expected."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+import yaml
+
+from gcs.control import trajectory as traj
+from gcs.control.attitude import CommandFilterParams
+from gcs.control.graph import validate_topology
+from gcs.control.observer import ObserverGains
+from gcs.control.position import ThrustLimits
+from gcs.control.quadrotor import QuadrotorParams
+from gcs.control.tsmc import TsmcGains
+
+from .model import (
+    AgentSpec,
+    ControlSpec,
+    Criteria,
+    Home,
+    LeaderSpec,
+    MavlinkSpec,
+    NoiseSpec,
+    Scenario,
+    Topology,
+    VehicleSpec,
+    ZenohSpec,
+)
+
+_MISSING = object()
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be flown; the message names file, key and what was expected."""
+
+
+class _Node:
+    """A mapping being read; remembers which keys were used so the rest can be reported."""
+
+    def __init__(self, data: Any, path: str, source: str) -> None:
+        self.source, self.path = source, path
+        if not isinstance(data, dict):
+            self.fail(f"expected a mapping, got {type(data).__name__}")
+        self.data: dict = data
+        self.used: set[str] = set()
+
+    def where(self, key: str | None = None) -> str:
+        path = f"{self.path}.{key}" if key and self.path else (key or self.path or "<top level>")
+        return f"{self.source}: {path}"
+
+    def fail(self, msg: str, key: str | None = None) -> None:
+        raise ScenarioError(f"{self.where(key)}: {msg}")
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                self.fail("is required", key)
+            return default
+        return self.data[key]
+
+    def node(self, key: str, required: bool = False) -> "_Node":
+        val = self.raw(key, _MISSING if required else {})
+        return _Node(val if val is not None else {}, f"{self.path}.{key}" if self.path else key, self.source)
+
+    def number(self, key: str, default: Any = _MISSING, *, positive: bool = False, min_value: float | None = None) -> float:
+        val = self.raw(key, default)
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+            self.fail(f"expected a finite number, got {val!r}", key)
+        if positive and not val > 0:
+            self.fail(f"expected a number > 0, got {val!r}", key)
+        if min_value is not None and val < min_value:
+            self.fail(f"expected a number >= {min_value}, got {val!r}", key)
+        return float(val)
+
+    def integer(self, key: str, default: Any = _MISSING, *, min_value: int | None = None, max_value: int | None = None) -> int:
+        val = self.raw(key, default)
+        if isinstance(val, bool) or not isinstance(val, int):
+            self.fail(f"expected an integer, got {val!r}", key)
+        if (min_value is not None and val < min_value) or (max_value is not None and val > max_value):
+            self.fail(f"expected an integer in [{min_value}, {max_value}], got {val}", key)
+        return int(val)
+
+    def string(self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None) -> str:
+        val = self.raw(key, default)
+        if not isinstance(val, str) or not val:
+            self.fail(f"expected a non-empty string, got {val!r}", key)
+        if choices is not None and val not in choices:
+            self.fail(f"expected one of {sorted(choices)}, got {val!r}", key)
+        return val
+
+    def vector(self, key: str, default: Any = _MISSING, size: int = 3) -> tuple[float, ...]:
+        val = self.raw(key, default)
+        if (
+            not isinstance(val, (list, tuple))
+            or len(val) != size
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in val)
+        ):
+            self.fail(f"expected a list of {size} finite numbers, got {val!r}", key)
+        return tuple(float(x) for x in val)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            known = ", ".join(sorted(self.used)) or "none"
+            self.fail(f"unknown key(s) {unknown} (known here: {known})")
+
+
+def _build(node: _Node, key: str, fn: Callable[..., Any], **kwargs: Any) -> Any:
+    """Construct a frozen parameter object, turning its own validation error into a located one."""
+    try:
+        return fn(**kwargs)
+    except (ValueError, TypeError) as exc:
+        node.fail(str(exc), key)
+
+
+def _gains(parent: _Node, key: str, default: TsmcGains) -> TsmcGains:
+    n = parent.node(key)
+    g = _build(
+        parent,
+        key,
+        TsmcGains,
+        alpha=n.number("alpha", default.alpha),
+        beta=n.number("beta", default.beta),
+        k1=n.number("k1", default.k1),
+        k2=n.number("k2", default.k2),
+        eps=n.number("eps", default.eps),
+    )
+    n.finish()
+    return g
+
+
+def _vehicle(n: _Node, base: VehicleSpec) -> VehicleSpec:
+    m = base.model
+    model = _build(
+        n,
+        None,
+        QuadrotorParams,
+        mass_kg=n.number("mass_kg", m.mass_kg, positive=True),
+        drag_ns_per_m=n.vector("drag_ns_per_m", m.drag_ns_per_m),
+        inertia_kgm2=n.vector("inertia_kgm2", m.inertia_kgm2),
+        gravity_mps2=m.gravity_mps2,
+        hover_thrust=n.number("hover_thrust", m.hover_thrust, positive=True),
+        max_torque_nm=n.vector("max_torque_nm", m.max_torque_nm),
+    )
+    noise_n = n.node("noise")
+    noise = NoiseSpec(
+        position_m=noise_n.number("position_m", base.noise.position_m, min_value=0),
+        velocity_mps=noise_n.number("velocity_mps", base.noise.velocity_mps, min_value=0),
+        attitude_rad=noise_n.number("attitude_rad", base.noise.attitude_rad, min_value=0),
+        seed=noise_n.integer("seed", base.noise.seed, min_value=0),
+    )
+    noise_n.finish()
+    physics_hz = n.number("physics_hz", base.physics_hz, positive=True)
+    attitude_hz = n.number("attitude_hz", base.attitude_hz, positive=True)
+    if attitude_hz > physics_hz:
+        n.fail(f"attitude_hz ({attitude_hz}) must not exceed physics_hz ({physics_hz})", "attitude_hz")
+    spec = VehicleSpec(
+        model=model,
+        physics_hz=physics_hz,
+        attitude_hz=attitude_hz,
+        attitude_gains=_gains(n, "attitude_gains", base.attitude_gains),
+        command_filter=_build(
+            n,
+            "command_filter_rad_s",
+            CommandFilterParams,
+            natural_freq_rad_s=n.number("command_filter_rad_s", base.command_filter.natural_freq_rad_s),
+        ),
+        hold_gains=_gains(n, "hold_gains", base.hold_gains),
+        offboard_loss_timeout_s=n.number("offboard_loss_timeout_s", base.offboard_loss_timeout_s, positive=True),
+        offboard_loss_action=n.string("offboard_loss_action", base.offboard_loss_action, ("hold", "land")),
+        land_speed_mps=n.number("land_speed_mps", base.land_speed_mps, positive=True),
+        disarm_after_land_s=n.number("disarm_after_land_s", base.disarm_after_land_s, min_value=0),
+        disarm_preflight_s=n.number("disarm_preflight_s", base.disarm_preflight_s, positive=True),
+        gcs_loss_timeout_s=n.number("gcs_loss_timeout_s", base.gcs_loss_timeout_s, positive=True),
+        wind_n=n.vector("wind_n", base.wind_n),
+        noise=noise,
+    )
+    n.finish()
+    return spec
+
+
+def _trajectory(n: _Node) -> traj.Trajectory:
+    kind = n.string("type", choices=("circle", "hold", "waypoints", "figure8"))
+    if kind == "circle":
+        t: traj.Trajectory = traj.Circle(
+            center_m=n.vector("center_m", (0.0, 0.0, 3.0)),
+            radius_m=n.number("radius_m", 1.0, min_value=0),
+            omega_rad_s=n.number("omega_rad_s", 0.5),
+            phase_rad=n.number("phase_rad", 0.0),
+        )
+    elif kind == "hold":
+        t = traj.Hold(position_m=n.vector("position_m"))
+    elif kind == "figure8":
+        t = traj.FigureEight(
+            center_m=n.vector("center_m", (0.0, 0.0, 3.0)),
+            amplitude_m=n.number("amplitude_m", 2.0, positive=True),
+            omega_rad_s=n.number("omega_rad_s", 0.3, positive=True),
+        )
+    else:
+        pts = n.raw("points_m")
+        if not isinstance(pts, list) or not pts:
+            n.fail(f"expected a non-empty list of [x, y, z] points, got {pts!r}", "points_m")
+        holder = _Node({str(i): p for i, p in enumerate(pts)}, f"{n.path}.points_m", n.source)
+        points = tuple(holder.vector(str(i)) for i in range(len(pts)))
+        t = _build(
+            n,
+            None,
+            traj.Waypoints,
+            points_m=points,
+            max_speed_mps=n.number("max_speed_mps", 1.0, positive=True),
+            max_accel_mps2=n.number("max_accel_mps2", 0.5, positive=True),
+        )
+    n.finish()
+    return t
+
+
+def _matrix(n: _Node, key: str, rows: int, cols: int | None) -> np.ndarray:
+    val = n.raw(key)
+    try:
+        arr = np.array(val, dtype=float)
+    except (TypeError, ValueError):
+        n.fail(f"expected numbers, got {val!r}", key)
+    shape = (rows, cols) if cols is not None else (rows,)
+    if arr.shape != shape:
+        n.fail(f"expected shape {shape} for {rows} agents, got {arr.shape}", key)
+    return arr
+
+
+def topology_from_mapping(data: Any, n_agents: int, source: str, path: str = "topology") -> Topology:
+    """Parse and validate {W, B}; shared by scenario files and runtime topology documents."""
+    n = _Node(data, path, source)
+    w = _matrix(n, "W", n_agents, n_agents)
+    b = _matrix(n, "B", n_agents, None)
+    n.finish()
+    problems = validate_topology(w, b)
+    if problems:
+        n.fail("; ".join(problems))
+    return Topology(w=w, b=b)
+
+
+def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
+    """Apply `dotted.key=value` overrides (value parsed as YAML) to a raw scenario mapping."""
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(f"{source}: override {item!r}: expected key.path=value")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        cur: Any = raw
+        for part in parts[:-1]:
+            if isinstance(cur, list) and part.isdigit() and int(part) < len(cur):
+                cur = cur[int(part)]
+                continue
+            if not isinstance(cur, dict):
+                raise ScenarioError(f"{source}: override {key}: {part!r} is not a mapping")
+            cur = cur.setdefault(part, {})
+        if not isinstance(cur, dict):
+            raise ScenarioError(f"{source}: override {key}: parent is not a mapping")
+        cur[parts[-1]] = yaml.safe_load(value)
+    return raw
+
+
+def parse_scenario(raw: Any, source: str) -> Scenario:
+    top = _Node(raw, "", source)
+    name = top.string("name")
+    gravity = top.number("gravity_mps2", 9.8, positive=True)
+
+    base_vehicle = VehicleSpec(model=QuadrotorParams(gravity_mps2=gravity))
+    base_vehicle = _vehicle(top.node("vehicle"), base_vehicle)
+
+    leader_n = top.node("leader", required=True)
+    leader = LeaderSpec(
+        trajectory=_trajectory(leader_n.node("trajectory", required=True)),
+        rate_hz=leader_n.number("rate_hz", 50.0, positive=True),
+    )
+    leader_n.finish()
+    p0_start, _, _ = leader.trajectory.sample(0.0)
+
+    agents_raw = top.raw("agents")
+    if not isinstance(agents_raw, list) or not agents_raw:
+        top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
+    agents = []
+    for k, entry in enumerate(agents_raw):
+        an = _Node(entry, f"agents[{k}]", source)
+        aid = an.integer("id", min_value=1, max_value=254)
+        if aid != k + 1:
+            an.fail(f"agent ids must be 1..N in order; expected {k + 1}, got {aid}", "id")
+        offset = an.vector("offset_m")
+        default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
+        spawn = an.vector("spawn_m", default_spawn)
+        vehicle = _vehicle(an.node("vehicle"), base_vehicle)
+        an.finish()
+        agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle))
+
+    topology = topology_from_mapping(top.raw("topology"), len(agents), source)
+
+    cn = top.node("control")
+    dc = ControlSpec()
+    obs_n = cn.node("observer")
+    observer = _build(cn, "observer", ObserverGains, k1=obs_n.number("k1", dc.observer.k1), k2=obs_n.number("k2", dc.observer.k2))
+    obs_n.finish()
+    limits = _build(
+        cn,
+        "max_tilt_deg",
+        ThrustLimits,
+        max_tilt_rad=math.radians(cn.number("max_tilt_deg", math.degrees(dc.limits.max_tilt_rad))),
+        max_thrust_fraction=cn.number("max_thrust_fraction", dc.limits.max_thrust_fraction),
+    )
+    control = ControlSpec(
+        rate_hz=cn.number("rate_hz", dc.rate_hz, positive=True),
+        observer=observer,
+        position_gains=_gains(cn, "position_gains", dc.position_gains),
+        limits=limits,
+        yaw_rad=math.radians(cn.number("yaw_deg", 0.0)),
+        neighbour_timeout_s=cn.number("neighbour_timeout_s", dc.neighbour_timeout_s, positive=True),
+        telemetry_hz=cn.number("telemetry_hz", dc.telemetry_hz, positive=True),
+        offboard_prestream_s=cn.number("offboard_prestream_s", dc.offboard_prestream_s, min_value=0),
+        heartbeat_timeout_s=cn.number("heartbeat_timeout_s", dc.heartbeat_timeout_s, positive=True),
+        land_timeout_s=cn.number("land_timeout_s", dc.land_timeout_s, positive=True),
+    )
+    cn.finish()
+
+    mn = top.node("mavlink")
+    dm = MavlinkSpec()
+    mavlink = MavlinkSpec(
+        host=mn.string("host", dm.host),
+        vehicle_base_port=mn.integer("vehicle_base_port", dm.vehicle_base_port, min_value=1024, max_value=65535 - len(agents)),
+        gcs_base_port=mn.integer("gcs_base_port", dm.gcs_base_port, min_value=1024, max_value=65535 - len(agents)),
+    )
+    mn.finish()
+    if abs(mavlink.vehicle_base_port - mavlink.gcs_base_port) < len(agents):
+        top.fail("vehicle and gcs port ranges overlap", "mavlink")
+
+    zn = top.node("zenoh")
+    dz = ZenohSpec()
+    connect = zn.raw("connect", list(dz.connect))
+    if not isinstance(connect, list) or not all(isinstance(c, str) for c in connect):
+        zn.fail(f"expected a list of endpoint strings, got {connect!r}", "connect")
+    zenoh_spec = ZenohSpec(
+        mode=zn.string("mode", dz.mode, ("peer", "client")),
+        listen_host=zn.string("listen_host", dz.listen_host),
+        launcher_port=zn.integer("launcher_port", dz.launcher_port, min_value=1024, max_value=65535),
+        connect=tuple(connect),
+    )
+    zn.finish()
+
+    crn = top.node("criteria")
+    dcr = Criteria()
+    criteria = Criteria(
+        settle_threshold_m=crn.number("settle_threshold_m", dcr.settle_threshold_m, positive=True),
+        settle_by_s=crn.number("settle_by_s", dcr.settle_by_s, min_value=0),
+        steady_max_m=crn.number("steady_max_m", dcr.steady_max_m, positive=True),
+    )
+    crn.finish()
+
+    hn = top.node("home")
+    dh = Home()
+    home = Home(
+        lat_deg=hn.number("lat_deg", dh.lat_deg),
+        lon_deg=hn.number("lon_deg", dh.lon_deg),
+        alt_m=hn.number("alt_m", dh.alt_m),
+    )
+    hn.finish()
+
+    swarm_id = top.string("swarm_id", name)
+    if any(c in swarm_id for c in "/*?#$ "):
+        top.fail(f"expected a Zenoh key chunk (no / * ? # $ or spaces), got {swarm_id!r}", "swarm_id")
+    scenario = Scenario(
+        name=name,
+        source=source,
+        swarm_id=swarm_id,
+        duration_s=top.number("duration_s", 30.0, positive=True),
+        agents=tuple(agents),
+        topology=topology,
+        leader=leader,
+        control=control,
+        mavlink=mavlink,
+        zenoh=zenoh_spec,
+        criteria=criteria,
+        home=home,
+    )
+    top.finish()
+    return scenario
+
+
+def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{source}: cannot read scenario file: {exc.strerror}") from exc
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{source}: not valid YAML: {exc}") from exc
+    raw = apply_overrides(raw if isinstance(raw, dict) else raw, overrides, source) if overrides else raw
+    return parse_scenario(raw, source)

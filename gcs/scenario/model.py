@@ -1,0 +1,142 @@
+"""Typed scenario: everything a run needs, validated before any process starts."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.control.attitude import CommandFilterParams
+from gcs.control.observer import ObserverGains
+from gcs.control.position import ThrustLimits
+from gcs.control.quadrotor import QuadrotorParams
+from gcs.control.trajectory import Trajectory
+from gcs.control.tsmc import TsmcGains
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float = 47.397742  # PX4 SITL default home (Zurich)
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    position_m: float = 0.0
+    velocity_mps: float = 0.0
+    attitude_rad: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """A simulated vehicle: physics, the inner attitude loop and its PX4-like behaviour."""
+
+    model: QuadrotorParams = field(default_factory=QuadrotorParams)
+    physics_hz: float = 1000.0
+    attitude_hz: float = 500.0
+    attitude_gains: TsmcGains = field(default_factory=lambda: TsmcGains(2.0, 0.5, 5.0, 0.1, 1e-3))
+    command_filter: CommandFilterParams = field(default_factory=CommandFilterParams)
+    hold_gains: TsmcGains = field(default_factory=lambda: TsmcGains(1.0, 0.5, 2.0, 0.2, 5e-2))
+    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
+    offboard_loss_action: str = "hold"  # COM_OBL_RC_ACT equivalent: hold | land
+    land_speed_mps: float = 0.7
+    disarm_after_land_s: float = 2.0  # COM_DISARM_LAND
+    disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT
+    gcs_loss_timeout_s: float = 10.0  # COM_DL_LOSS_T
+    wind_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    id: int  # 1-based agent id; MAVLink instance = id - 1
+    offset_m: tuple[float, float, float]  # f_i, desired deviation from the leader (Def. 1)
+    spawn_m: tuple[float, float, float]  # world ENU spawn point = origin of its LOCAL_POSITION_NED
+    vehicle: VehicleSpec
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    rate_hz: float = 100.0
+    observer: ObserverGains = field(default_factory=ObserverGains)
+    position_gains: TsmcGains = field(default_factory=TsmcGains)
+    limits: ThrustLimits = field(default_factory=ThrustLimits)
+    yaw_rad: float = 0.0  # psi_d, world ENU
+    neighbour_timeout_s: float = 0.5
+    telemetry_hz: float = 100.0  # LOCAL_POSITION_NED rate requested from the vehicle
+    offboard_prestream_s: float = 1.0  # setpoints streamed before arming / OFFBOARD
+    heartbeat_timeout_s: float = 10.0
+    land_timeout_s: float = 15.0
+
+
+@dataclass(frozen=True)
+class LeaderSpec:
+    trajectory: Trajectory
+    rate_hz: float = 50.0
+
+
+@dataclass(frozen=True)
+class Topology:
+    w: np.ndarray  # (N, N) W[i, j] > 0: agent i receives agent j
+    b: np.ndarray  # (N,) leader pinning weights
+
+    def in_neighbours(self, index: int) -> dict[int, float]:
+        """{neighbour index: w_ij} for agent index i (0-based)."""
+        return {j: float(self.w[index, j]) for j in range(len(self.b)) if self.w[index, j] > 0}
+
+
+@dataclass(frozen=True)
+class MavlinkSpec:
+    host: str = "127.0.0.1"
+    vehicle_base_port: int = 14580  # vehicle i listens on base + i (PX4 onboard link)
+    gcs_base_port: int = 14540  # vehicle i sends to base + i, where its agent listens
+
+
+@dataclass(frozen=True)
+class ZenohSpec:
+    mode: str = "peer"
+    listen_host: str = "127.0.0.1"
+    launcher_port: int = 7447  # the launcher's fixed endpoint that every child dials
+    connect: tuple[str, ...] = ()  # extra endpoints (routers) for multi-machine swarms
+
+
+@dataclass(frozen=True)
+class Criteria:
+    settle_threshold_m: float = 0.1
+    settle_by_s: float = 5.0  # every agent's formation error stays below the threshold after this
+    steady_max_m: float = 0.1
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    source: str  # the file it came from, for messages
+    swarm_id: str
+    duration_s: float
+    agents: tuple[AgentSpec, ...]
+    topology: Topology
+    leader: LeaderSpec
+    control: ControlSpec
+    mavlink: MavlinkSpec
+    zenoh: ZenohSpec
+    criteria: Criteria
+    home: Home
+
+    @property
+    def n(self) -> int:
+        return len(self.agents)
+
+    def agent(self, agent_id: int) -> AgentSpec:
+        for a in self.agents:
+            if a.id == agent_id:
+                return a
+        raise KeyError(f"{self.source}: no agent with id {agent_id} (ids are {[a.id for a in self.agents]})")
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return np.array([a.offset_m for a in self.agents], dtype=float)
+
+    @property
+    def spawns(self) -> np.ndarray:
+        return np.array([a.spawn_m for a in self.agents], dtype=float)
