@@ -1,0 +1,1 @@
+"""`gcs agent`: one controller process per agent (MAVLink to its vehicle, Zenoh to its neighbours)."""

@@ -1,0 +1,313 @@
+"""The agent process: MAVLink link + Zenoh bus + formation controller, on one deadline loop.
+
+Each tick (default 100 Hz): take the latest vehicle state (LOCAL_POSITION_NED -> swarm ENU), the
+latest in-neighbour estimates and, if pinned (b_i > 0), the leader; step the observer and the
+position TSMC; send SET_ATTITUDE_TARGET; publish the estimate. The tick phase is locked to the
+vehicle's position telemetry so the state used is fresh (low state-to-setpoint latency).
+"""
+from __future__ import annotations
+
+import logging
+import select
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from gcs.bus.agent_bus import AgentBus
+from gcs.bus.messages import AgentStatus, Estimate, LeaderState
+from gcs.bus.session import open_session, session_spec_for
+from gcs.control.formation import FormationParams, formation_tick
+from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
+from gcs.mavlink.link import UdpLink
+from gcs.mavlink.px4 import (
+    ATTITUDE_THRUST_TYPE_MASK,
+    GCS_SYSTEM_ID,
+    MAV_COMP_ID_MISSIONPLANNER,
+    mavlink2,
+    vehicle_endpoints,
+)
+from gcs.runtime import StopFlag
+from gcs.scenario.model import Scenario
+
+from .offboard import Command, OffboardSequencer, Phase
+from .recorder import Recorder
+from .vehicle_view import VehicleView
+
+log = logging.getLogger(__name__)
+
+HEARTBEAT_PERIOD_S = 1.0
+STATUS_EVERY_TICKS = 10
+PHASE_LOCK_GAIN = 0.1  # fraction of the telemetry phase error corrected per tick
+PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps period jitter small)
+PHASE_LOCK_LAG_S = 0.0005  # tick this long after the telemetry arrives
+RESYNC_AFTER_PERIODS = 5
+
+
+class AgentError(RuntimeError):
+    """A start-up or flight failure with a message that says what to check."""
+
+
+@dataclass
+class LoopStats:
+    periods_ms: list[float]
+    state_age_ms: list[float]
+    late_ticks: int = 0
+
+    def summary(self) -> dict[str, float]:
+        per = np.array(self.periods_ms[1:] or [np.nan])
+        age = np.array(self.state_age_ms or [np.nan])
+        return {
+            "loop_hz": float(1000.0 / np.nanmean(per)) if np.isfinite(np.nanmean(per)) else 0.0,
+            "loop_period_p50_ms": float(np.nanpercentile(per, 50)),
+            "loop_period_p99_ms": float(np.nanpercentile(per, 99)),
+            "state_age_p50_ms": float(np.nanpercentile(age, 50)),
+            "state_age_p99_ms": float(np.nanpercentile(age, 99)),
+            "late_ticks": self.late_ticks,
+        }
+
+
+class Agent:
+    def __init__(self, scenario: Scenario, agent_id: int, link: UdpLink, bus: AgentBus, run_dir: Path | None,
+                 clock: Callable[[], float] = time.monotonic, wall: Callable[[], float] = time.time) -> None:
+        self.sc, self.id, self.link, self.bus = scenario, agent_id, link, bus
+        self.spec = scenario.agent(agent_id)
+        self.index = agent_id - 1
+        self.clock, self.wall = clock, wall
+        c = scenario.control
+        self.dt = 1.0 / c.rate_hz
+        self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad, self.dt)
+        self.offset = np.array(self.spec.offset_m)
+        self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m))
+        self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s)
+        self.rec = Recorder(run_dir, agent_id)
+        self.stats = LoopStats([], [])
+        self.p_hat = np.zeros(3)
+        self.v_hat = np.zeros(3)
+        self.tx_seq = 0
+        self.t0_wall: float | None = None
+        self.engaged_wall: float | None = None
+        self.stale_reported: set[int] = set()
+        self.stale_events = 0
+        self._last_hb = -np.inf
+        self._boot = clock()
+        w, b = scenario.topology.w, scenario.topology.b
+        self.neighbours = scenario.topology.in_neighbours(self.index)  # {index: w_ij}
+        self.b_i = float(b[self.index])
+        bus.set_neighbours({j + 1 for j in self.neighbours}, self.b_i > 0)
+        del w
+
+    # -- MAVLink edge -------------------------------------------------------------------------
+    def _time_boot_ms(self) -> int:
+        return int((self.clock() - self._boot) * 1000) & 0xFFFFFFFF
+
+    def _send_heartbeat(self, now: float) -> None:
+        if now - self._last_hb >= HEARTBEAT_PERIOD_S:
+            self._last_hb = now
+            self.link.send(self.link.mav.heartbeat_encode(
+                type=mavlink2.MAV_TYPE_GCS, autopilot=mavlink2.MAV_AUTOPILOT_INVALID,
+                base_mode=0, custom_mode=0, system_status=mavlink2.MAV_STATE_ACTIVE))
+
+    def _send_command(self, cmd: Command) -> None:
+        p = cmd.params
+        self.link.send(self.link.mav.command_long_encode(
+            target_system=self.link.target_system, target_component=mavlink2.MAV_COMP_ID_AUTOPILOT1,
+            command=cmd.command, confirmation=0,
+            param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6]))
+
+    def _set_interval(self, msg_id: int, rate_hz: float) -> None:
+        self._send_command(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                   (float(msg_id), 1e6 / rate_hz, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+    def _send_setpoint(self, eta_d: np.ndarray, thrust: float) -> None:
+        q = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d))  # the one ENU/FLU -> NED/FRD conversion
+        self.link.send(self.link.mav.set_attitude_target_encode(
+            time_boot_ms=self._time_boot_ms(), target_system=self.link.target_system,
+            target_component=mavlink2.MAV_COMP_ID_AUTOPILOT1, type_mask=ATTITUDE_THRUST_TYPE_MASK,
+            q=[float(x) for x in q], body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
+            thrust=float(thrust)))
+
+    def _drain(self, now: float) -> None:
+        for msg in self.link.poll():
+            self.view.handle(msg, now)
+
+    def _wait_io(self, until: float) -> None:
+        """Process incoming MAVLink until the deadline (the only place the loop sleeps)."""
+        while True:
+            timeout = until - self.clock()
+            if timeout <= 0:
+                return
+            ready, _, _ = select.select([self.link], [], [], timeout)
+            if ready:
+                self._drain(self.clock())
+
+    # -- start-up -----------------------------------------------------------------------------
+    def connect(self, stop: StopFlag) -> None:
+        """Block (bounded) until the vehicle's HEARTBEAT and first position arrive."""
+        c = self.sc.control
+        deadline = self.clock() + c.heartbeat_timeout_s
+        host, port = self.link.local
+        requested = False
+        while not stop.is_set():
+            now = self.clock()
+            self._send_heartbeat(now)
+            if self.view.heartbeat_at is not None and not requested:
+                self._set_interval(mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, c.telemetry_hz)
+                self._set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, min(c.telemetry_hz, 50.0))
+                requested = True
+            if self.view.heartbeat_at is not None and self.view.p is not None:
+                log.info("vehicle %d connected on udp %s:%d (sysid %d)", self.id, host, port, self.link.target_system)
+                return
+            if now > deadline:
+                what = "no HEARTBEAT" if self.view.heartbeat_at is None else "HEARTBEAT but no LOCAL_POSITION_NED"
+                raise AgentError(
+                    f"agent {self.id}: {what} from system {self.link.target_system} within {c.heartbeat_timeout_s:.0f} s "
+                    f"(listening on udp {host}:{port}, sending to {self.link.remote[0]}:{self.link.remote[1]}); "
+                    "is the vehicle running, with matching mavlink ports and system id?")
+            self._wait_io(min(now + 0.05, deadline))
+        raise AgentError(f"agent {self.id}: stopped by {stop.signal_name} before the vehicle connected")
+
+    # -- the control tick ---------------------------------------------------------------------
+    def _neighbour_arrays(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        fresh = self.bus.neighbour_estimates(now)
+        k = max(1, len(self.neighbours))
+        nbr_p, nbr_v, nbr_f = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
+        w = np.zeros(k)
+        n_fresh = 0
+        timeout = self.sc.control.neighbour_timeout_s
+        for slot, (j, w_ij) in enumerate(sorted(self.neighbours.items())):
+            f = fresh.get(j + 1)
+            if f is not None and now - f.seen_at <= timeout:
+                est: Estimate = f.value  # type: ignore[assignment]
+                nbr_p[slot], nbr_v[slot], nbr_f[slot], w[slot] = est.p_hat, est.v_hat, est.offset, w_ij
+                n_fresh += 1
+                if j + 1 in self.stale_reported:
+                    self.stale_reported.discard(j + 1)
+                    log.info("neighbour %d is back", j + 1)
+            elif self.seq.engaged and j + 1 not in self.stale_reported:
+                self.stale_reported.add(j + 1)
+                self.stale_events += 1
+                log.warning("neighbour %d: no estimate for %.1f s; left out of the observer", j + 1, timeout)
+        return nbr_p, nbr_v, nbr_f, w, n_fresh
+
+    def _leader(self, now: float) -> tuple[np.ndarray, np.ndarray, float, bool]:
+        if self.b_i <= 0:
+            return np.zeros(3), np.zeros(3), 0.0, False
+        f = self.bus.leader_state(now)
+        if f is None or now - f.seen_at > self.sc.control.neighbour_timeout_s:
+            return np.zeros(3), np.zeros(3), 0.0, False
+        ls: LeaderState = f.value  # type: ignore[assignment]
+        return ls.p, ls.v, self.b_i, True
+
+    def tick(self, now: float, period_ms: float) -> None:
+        self._drain(now)
+        self._send_heartbeat(now)
+        if self.t0_wall is None:
+            self.t0_wall = self.bus.start_time(now)
+        v = self.view
+        if v.p is None or v.v is None:
+            return
+        was_engaged = self.seq.engaged
+        for cmd in self.seq.update(now, v):
+            self._send_command(cmd)
+        if self.seq.engaged and not was_engaged:
+            self.engaged_wall = self.wall()
+            log.info("OFFBOARD confirmed; observer starts at own position (bumpless)")
+        nbr_p, nbr_v, nbr_f, w, n_fresh = self._neighbour_arrays(now)
+        p0, v0, b, leader_fresh = self._leader(now)
+        self.p_hat, self.v_hat, sp = formation_tick(
+            v.p, v.v, self.p_hat, self.v_hat, self.offset, nbr_p, nbr_v, nbr_f, w, np.array(b), p0, v0,
+            np.array(self.seq.engaged), self.params)
+        state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
+        if self.seq.streaming:
+            self._send_setpoint(sp.eta_d, float(sp.thrust))
+            self.stats.state_age_ms.append(state_age_ms)
+        self.tx_seq += 1
+        t_wall = self.wall()
+        self.bus.publish_estimate(Estimate(self.id, self.tx_seq, t_wall, self.p_hat, self.v_hat, self.offset))
+        if self.tx_seq % STATUS_EVERY_TICKS == 0:
+            self._publish_status(t_wall)
+        self.rec.row(
+            [f"{t_wall:.6f}", self.seq.phase.value, v.mode.name if v.mode else "", int(v.armed), int(self.seq.engaged)]
+            + [float(x) for x in np.concatenate([v.p, v.v, self.p_hat, self.v_hat, v.eta, sp.eta_d])]
+            + [float(sp.thrust), state_age_ms, period_ms, n_fresh, int(leader_fresh)])
+
+    def _publish_status(self, t_wall: float) -> None:
+        v = self.view
+        recent = self.stats.periods_ms[-100:]
+        self.bus.publish_status(AgentStatus(
+            agent_id=self.id, seq=self.tx_seq, t=t_wall, phase=self.seq.phase.value,
+            mode=v.mode.name if v.mode else "?", armed=v.armed,
+            p=[float(x) for x in v.p] if v.p is not None else [], v=[float(x) for x in v.v] if v.v is not None else [],
+            p_hat=[float(x) for x in self.p_hat], engaged_t=self.engaged_wall,
+            loop_hz=float(1000.0 / np.mean(recent)) if recent else 0.0,
+            loop_period_p99_ms=float(np.percentile(recent, 99)) if recent else 0.0,
+            stale_neighbours=sorted(self.stale_reported), dropped=self.dropped))
+
+    @property
+    def dropped(self) -> int:
+        return self.link.counters.dropped + self.bus.dropped
+
+    def _phase_nudge(self, now: float) -> float:
+        """Deadline correction that moves the tick to just after the telemetry arrives."""
+        if self.view.state_at is None or abs(self.sc.control.telemetry_hz - self.sc.control.rate_hz) > 1e-9:
+            return 0.0
+        err = (now - self.view.state_at) - PHASE_LOCK_LAG_S
+        err = (err + self.dt / 2) % self.dt - self.dt / 2
+        return float(np.clip(-PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))
+
+    def run(self, stop: StopFlag, duration_s: float | None = None) -> int:
+        self.connect(stop)
+        next_t = self.clock()
+        last_tick: float | None = None
+        end_at = None if duration_s is None else next_t + duration_s
+        while True:
+            self._wait_io(next_t)
+            now = self.clock()
+            period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
+            if last_tick is not None:
+                self.stats.periods_ms.append(period_ms)
+            last_tick = now
+            if (stop.is_set() or (end_at is not None and now >= end_at)) and self.seq.phase not in (Phase.LANDING, Phase.DONE, Phase.FAILED):
+                log.info("landing (%s)", stop.signal_name or "end of run")
+                self.seq.request_land(now)
+            self.tick(now, period_ms)
+            if self.seq.phase in (Phase.DONE, Phase.FAILED):
+                break
+            next_t += self.dt + self._phase_nudge(now)
+            if now - next_t > RESYNC_AFTER_PERIODS * self.dt:
+                self.stats.late_ticks += 1
+                next_t = now + self.dt
+        self._publish_status(self.wall())
+        return 0 if self.seq.phase is Phase.DONE else 1
+
+    def facts(self) -> dict:
+        return {
+            "id": self.id,
+            "engaged_wall": self.engaged_wall,
+            "t0_wall": self.t0_wall,
+            "final_phase": self.seq.phase.value,
+            "failure": self.seq.failure,
+            "dropped_messages": self.dropped,
+            "stale_neighbour_events": self.stale_events,
+            "mavlink": vars(self.link.counters),
+            **self.stats.summary(),
+        }
+
+
+def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
+              duration_s: float | None = None) -> int:
+    ep = vehicle_endpoints(agent_id, scenario.mavlink.host, scenario.mavlink.vehicle_base_port, scenario.mavlink.gcs_base_port)
+    link = UdpLink(local=(ep.host, ep.gcs_port), remote=(ep.host, ep.vehicle_port), system_id=GCS_SYSTEM_ID,
+                   component_id=MAV_COMP_ID_MISSIONPLANNER, target_system=ep.system_id)
+    with link, open_session(session_spec_for(scenario.zenoh)) as session:
+        bus = AgentBus(session, scenario.swarm_id, agent_id)
+        agent = Agent(scenario, agent_id, link, bus, run_dir)
+        try:
+            return agent.run(stop, duration_s)
+        finally:
+            agent.rec.facts(agent.facts())
+            agent.rec.close()
+            bus.close()

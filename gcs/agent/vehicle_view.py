@@ -1,0 +1,85 @@
+"""The agent's latest knowledge of its vehicle, fed by one dispatch table of MAVLink handlers."""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_to_euler
+from gcs.mavlink.px4 import Px4Mode, mavlink2
+from gcs.mavlink.swarm_frame import local_ned_to_world
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class VehicleView:
+    origin_enu_m: np.ndarray
+    heartbeat_at: float | None = None
+    mode: Px4Mode | None = None
+    armed: bool = False
+    system_status: int = 0
+    landed_state: int = mavlink2.MAV_LANDED_STATE_UNDEFINED
+    p: np.ndarray | None = None  # world ENU (m)
+    v: np.ndarray | None = None
+    state_at: float | None = None  # local monotonic time of the latest LOCAL_POSITION_NED
+    state_boot_ms: int = 0
+    state_count: int = 0
+    eta: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # world ENU / body FLU
+    acks: dict[int, tuple[int, float]] = field(default_factory=dict)  # command -> (result, time)
+    statustext: list[str] = field(default_factory=list)
+
+    def handle(self, msg: "mavlink2.MAVLink_message", now: float) -> None:
+        handler = _HANDLERS.get(msg.get_msgId())
+        if handler is not None:
+            handler(self, msg, now)
+
+
+def _heartbeat(v: VehicleView, m, now: float) -> None:
+    if m.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1:
+        return
+    v.heartbeat_at = now
+    v.armed = bool(m.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+    v.mode = Px4Mode.from_custom_mode(m.custom_mode) if m.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+    v.system_status = m.system_status
+
+
+def _local_position(v: VehicleView, m, now: float) -> None:
+    vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+    if not all(np.isfinite(vals)):
+        return
+    v.p, v.v = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
+    v.state_at, v.state_boot_ms = now, m.time_boot_ms
+    v.state_count += 1
+
+
+def _attitude_quaternion(v: VehicleView, m, now: float) -> None:
+    q = np.array([m.q1, m.q2, m.q3, m.q4])
+    if np.all(np.isfinite(q)):
+        v.eta = quat_to_euler(quat_ned_frd_to_enu_flu(q))
+
+
+def _extended_sys_state(v: VehicleView, m, now: float) -> None:
+    v.landed_state = m.landed_state
+
+
+def _command_ack(v: VehicleView, m, now: float) -> None:
+    v.acks[m.command] = (m.result, now)
+
+
+def _statustext(v: VehicleView, m, now: float) -> None:
+    text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+    v.statustext.append(text)
+    log.info("vehicle says: %s", text.rstrip("\x00"))
+
+
+_HANDLERS: dict[int, Callable[[VehicleView, object, float], None]] = {
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _local_position,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _attitude_quaternion,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _extended_sys_state,
+    mavlink2.MAVLINK_MSG_ID_COMMAND_ACK: _command_ack,
+    mavlink2.MAVLINK_MSG_ID_STATUSTEXT: _statustext,
+}

@@ -1,0 +1,126 @@
+"""The agent's view of the swarm bus: its own publishers and latest-value subscriptions to its
+in-neighbours (and to the leader only while b_i > 0). The graph is real: an agent subscribes to
+nothing it does not use, and `set_neighbours` re-declares subscriptions when the topology changes.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+from . import keys
+from .messages import AgentStatus, Estimate, LeaderState, MessageError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Fresh:
+    """A latest value and the local monotonic time it was first seen."""
+
+    value: object
+    seen_at: float
+    seq: int
+
+
+class LatestValue:
+    """One RingChannel(1) subscription: never blocks the session, keeps only the newest sample."""
+
+    def __init__(self, session: zenoh.Session, key: str, decode) -> None:
+        self.key = key
+        self._decode = decode
+        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self.latest: Fresh | None = None
+        self.dropped = 0
+
+    def poll(self, now: float) -> Fresh | None:
+        sample = self._sub.try_recv()
+        if sample is not None:
+            try:
+                value = self._decode(sample.payload.to_bytes())
+            except MessageError as exc:
+                self.dropped += 1
+                log.warning("dropped malformed sample on %s: %s", self.key, exc)
+            else:
+                seq = getattr(value, "seq", 0)
+                if self.latest is None or seq != self.latest.seq:
+                    self.latest = Fresh(value, now, seq)
+        return self.latest
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class AgentBus:
+    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int) -> None:
+        self._s, self._sid, self.agent_id = session, swarm_id, agent_id
+        self._pub_est = session.declare_publisher(keys.estimate(swarm_id, agent_id))
+        self._pub_status = session.declare_publisher(keys.status(swarm_id, agent_id))
+        self._token = session.liveliness().declare_token(keys.alive(swarm_id, "agent", agent_id))
+        self._nbrs: dict[int, LatestValue] = {}
+        self._leader: LatestValue | None = None
+        self._start = LatestValue(session, keys.start(swarm_id), _decode_start)
+        self.neighbour_ids: tuple[int, ...] = ()
+        self.hears_leader = False
+
+    def set_neighbours(self, neighbour_ids: set[int], hears_leader: bool) -> None:
+        """Declare subscriptions to exactly these in-neighbours (and the leader iff hears_leader)."""
+        for j in set(self._nbrs) - neighbour_ids:
+            self._nbrs.pop(j).close()
+        for j in sorted(neighbour_ids - set(self._nbrs)):
+            self._nbrs[j] = LatestValue(self._s, keys.estimate(self._sid, j), Estimate.decode)
+        if hears_leader and self._leader is None:
+            self._leader = LatestValue(self._s, keys.leader(self._sid), LeaderState.decode)
+        elif not hears_leader and self._leader is not None:
+            self._leader.close()
+            self._leader = None
+        self.neighbour_ids = tuple(sorted(neighbour_ids))
+        self.hears_leader = hears_leader
+
+    def neighbour_estimates(self, now: float) -> dict[int, Fresh | None]:
+        return {j: sub.poll(now) for j, sub in self._nbrs.items()}
+
+    def leader_state(self, now: float) -> Fresh | None:
+        return self._leader.poll(now) if self._leader is not None else None
+
+    def start_time(self, now: float) -> float | None:
+        f = self._start.poll(now)
+        return f.value if f is not None else None  # type: ignore[return-value]
+
+    @property
+    def dropped(self) -> int:
+        subs = list(self._nbrs.values()) + ([self._leader] if self._leader else []) + [self._start]
+        return sum(s.dropped for s in subs)
+
+    def publish_estimate(self, est: Estimate) -> None:
+        self._pub_est.put(est.encode())
+
+    def publish_status(self, st: AgentStatus) -> None:
+        self._pub_status.put(st.encode())
+
+    def close(self) -> None:
+        for sub in self._nbrs.values():
+            sub.close()
+        if self._leader is not None:
+            self._leader.close()
+        self._start.close()
+        self._token.undeclare()
+        self._pub_est.undeclare()
+        self._pub_status.undeclare()
+
+
+def _decode_start(payload: bytes) -> float:
+    from .messages import decode_json
+
+    d = decode_json(payload)
+    t0 = d.get("t0")
+    if isinstance(t0, bool) or not isinstance(t0, (int, float)):
+        raise MessageError(f"start: expected t0 as a number, got {t0!r}")
+    return float(t0)
+
+
+def wall_time() -> float:
+    """Wall-clock time for cross-process timestamps (loops use monotonic time)."""
+    return time.time()

@@ -1,0 +1,54 @@
+"""Every Zenoh key expression of a swarm, built in one place."""
+from __future__ import annotations
+
+
+def root(swarm_id: str) -> str:
+    return f"swarm/{swarm_id}"
+
+
+def estimate(swarm_id: str, agent_id: int | str) -> str:
+    """Agent i's observer output (phat_i, vhat_i, f_i): what its out-neighbours consume (eq. 8)."""
+    return f"{root(swarm_id)}/agent/{agent_id}/estimate"
+
+
+def status(swarm_id: str, agent_id: int | str) -> str:
+    """Agent i's state for monitors (mode, position, loop figures)."""
+    return f"{root(swarm_id)}/agent/{agent_id}/status"
+
+
+def leader(swarm_id: str) -> str:
+    return f"{root(swarm_id)}/leader/state"
+
+
+def start(swarm_id: str) -> str:
+    """The synchronised start: the leader's t = 0, once every agent is in OFFBOARD."""
+    return f"{root(swarm_id)}/start"
+
+
+def command(swarm_id: str) -> str:
+    """Swarm-wide commands from the launcher (e.g. land)."""
+    return f"{root(swarm_id)}/command"
+
+
+def topology(swarm_id: str) -> str:
+    return f"{root(swarm_id)}/topology"
+
+
+def topology_ack(swarm_id: str, agent_id: int | str) -> str:
+    return f"{root(swarm_id)}/agent/{agent_id}/topology_ack"
+
+
+def alive(swarm_id: str, kind: str, agent_id: int | str) -> str:
+    """Liveliness token of a process: kind is 'agent', 'vehicle' or 'leader'."""
+    return f"{root(swarm_id)}/alive/{kind}/{agent_id}"
+
+
+def agent_id_of(key: str) -> int | None:
+    """The agent id in .../agent/<id>/... or .../alive/<kind>/<id>, else None."""
+    parts = key.split("/")
+    for marker in ("agent", "alive"):
+        if marker in parts:
+            idx = parts.index(marker) + (1 if marker == "agent" else 2)
+            if idx < len(parts) and parts[idx].isdigit():
+                return int(parts[idx])
+    return None

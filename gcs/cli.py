@@ -1,0 +1,83 @@
+"""`gcs` command line: thin parsing that calls typed run functions."""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from .runtime import StopFlag, die_with_parent, setup_logging
+from .scenario import ScenarioError, load_scenario
+
+log = logging.getLogger("gcs")
+
+EXIT_BAD_INPUT = 2
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value, e.g. --set control.observer.k1=20 (repeatable)")
+    p.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ERROR (default INFO)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gcs", description="Swarmlink ground side: formation controllers over MAVLink and Zenoh")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+
+    up = sub.add_parser("up", help="start a whole swarm (vehicles, agents, leader) from one scenario")
+    up.add_argument("config", help="scenario YAML file")
+    up.add_argument("--duration", type=float, default=None, help="flight time after the synchronised start (s)")
+    up.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
+    _common(up)
+
+    agent = sub.add_parser("agent", help="run one agent's controller (observer + position TSMC)")
+    agent.add_argument("--config", required=True, help="scenario YAML file")
+    agent.add_argument("--id", type=int, required=True, help="agent id (1-based)")
+    agent.add_argument("--run-dir", type=Path, default=None, help="write agent_<id>.csv/json here")
+    agent.add_argument("--duration", type=float, default=None, help="land after this many seconds (default: until SIGTERM)")
+    _common(agent)
+
+    leader = sub.add_parser("leader", help="publish the virtual leader's trajectory")
+    leader.add_argument("--config", required=True, help="scenario YAML file")
+    _common(leader)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    name = f"{args.cmd}" + (f"-{args.id}" if getattr(args, "id", None) else "")
+    setup_logging(args.log_level, name)
+    die_with_parent()
+    config = getattr(args, "config")
+    try:
+        scenario = load_scenario(config, args.overrides)
+        if getattr(args, "id", None) is not None:
+            scenario.agent(args.id)
+    except (ScenarioError, KeyError) as exc:
+        print(f"gcs: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    stop = StopFlag().install()
+    if args.cmd == "up":
+        from .launcher import run_up
+
+        return run_up(scenario, config, tuple(args.overrides), args.duration, args.run_dir, stop)
+    if args.cmd == "agent":
+        from .agent.loop import AgentError, run_agent
+
+        try:
+            return run_agent(scenario, args.id, args.run_dir, stop, args.duration)
+        except AgentError as exc:
+            log.error("%s", exc)
+            return 1
+        except OSError as exc:
+            log.error("%s", exc)
+            return 1
+    if args.cmd == "leader":
+        from .leader import run_leader
+
+        return run_leader(scenario, stop)
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""One tick of an agent's formation controller: observer (eq. 8) -> position TSMC (eq. 15) ->
+thrust and attitude reference (eq. 19). Pure and batchable: the agent process calls it for one
+agent, the offline simulator for all agents at once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .observer import ObserverGains, observer_step
+from .position import ThrustLimits, attitude_reference, limit_force, position_force
+from .quadrotor import QuadrotorParams
+from .tsmc import TsmcGains
+
+
+@dataclass(frozen=True)
+class FormationParams:
+    model: QuadrotorParams  # the controller's model of its vehicle (mass, drag, hover thrust)
+    observer: ObserverGains
+    position_gains: TsmcGains
+    limits: ThrustLimits
+    yaw_rad: float
+    dt: float  # control period (s)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    eta_d: np.ndarray  # desired (phi, theta, psi), world ENU / body FLU, rad
+    thrust: np.ndarray  # normalised collective thrust in [0, 1]
+    force_n: np.ndarray  # u_p after limits, world ENU (N)
+
+
+def formation_tick(
+    p: np.ndarray,
+    v: np.ndarray,
+    p_hat: np.ndarray,
+    v_hat: np.ndarray,
+    offset: np.ndarray,
+    nbr_p_hat: np.ndarray,
+    nbr_v_hat: np.ndarray,
+    nbr_offset: np.ndarray,
+    w_nbrs: np.ndarray,
+    b: np.ndarray,
+    p0: np.ndarray,
+    v0: np.ndarray,
+    engaged: np.ndarray,
+    params: FormationParams,
+) -> tuple[np.ndarray, np.ndarray, Setpoint]:
+    """Returns (phat, vhat, setpoint). Until `engaged`, the observer is held at the agent's own
+    position with zero velocity (the bumpless start of the control notes)."""
+    engaged = np.asarray(engaged, dtype=bool)[..., None]
+    p_hat = np.where(engaged, p_hat, p)
+    v_hat = np.where(engaged, v_hat, 0.0)
+    # The control law uses the estimate at this tick (eq. 13), then the observer advances (eq. 8).
+    u_p = position_force(p, v, p_hat, v_hat, params.model, params.position_gains)
+    u_p = limit_force(u_p, params.model, params.limits)
+    u_t, eta_d = attitude_reference(u_p, np.full(np.shape(u_p)[:-1], params.yaw_rad))
+    thrust = np.clip(u_t / params.model.max_thrust_n, 0.0, 1.0)
+    p_next, v_next = observer_step(
+        p_hat, v_hat, offset, nbr_p_hat, nbr_v_hat, nbr_offset, w_nbrs, b, p0, v0, params.observer, params.dt
+    )
+    p_next = np.where(engaged, p_next, p)
+    v_next = np.where(engaged, v_next, 0.0)
+    return p_next, v_next, Setpoint(eta_d=eta_d, thrust=thrust, force_n=u_p)

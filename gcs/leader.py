@@ -1,0 +1,52 @@
+"""`gcs leader`: the virtual leader (eq. 5), published at a fixed rate on the swarm bus.
+
+Before the synchronised start it waits at p0(0) (v0 = u0 = 0); from the start time t0 (published
+by the launcher once every agent is in OFFBOARD) it follows the scenario trajectory.
+"""
+from __future__ import annotations
+
+import logging
+import time
+
+from gcs.bus import keys
+from gcs.bus.agent_bus import LatestValue, _decode_start
+from gcs.bus.messages import LeaderState
+from gcs.bus.session import open_session, session_spec_for
+from gcs.runtime import StopFlag
+from gcs.scenario.model import Scenario
+
+log = logging.getLogger(__name__)
+NOT_STARTED_T = -1.0  # leader time reported before the start
+
+
+def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=time.time) -> int:
+    traj = scenario.leader.trajectory
+    dt = 1.0 / scenario.leader.rate_hz
+    with open_session(session_spec_for(scenario.zenoh)) as session:
+        pub = session.declare_publisher(keys.leader(scenario.swarm_id))
+        token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
+        start = LatestValue(session, keys.start(scenario.swarm_id), _decode_start)
+        try:
+            seq, next_t, t0 = 0, clock(), None
+            log.info("leader publishing at %.0f Hz on %s", scenario.leader.rate_hz, keys.leader(scenario.swarm_id))
+            while not stop.is_set():
+                now = clock()
+                if t0 is None:
+                    f = start.poll(now)
+                    if f is not None:
+                        t0 = float(f.value)  # type: ignore[arg-type]
+                        log.info("synchronised start received")
+                t_wall = wall()
+                t_rel = t_wall - t0 if t0 is not None else NOT_STARTED_T
+                p, v, u = traj.sample(t_rel)
+                seq += 1
+                pub.put(LeaderState(seq, t_wall, t_rel, p, v, u).encode())
+                next_t += dt
+                if next_t < now:
+                    next_t = now + dt
+                stop.wait(max(0.0, next_t - clock()))
+        finally:
+            start.close()
+            token.undeclare()
+            pub.undeclare()
+    return 0

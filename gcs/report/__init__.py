@@ -1,0 +1,1 @@
+"""Run directories: metrics (`summary`), and figures (`figures`, optional matplotlib)."""

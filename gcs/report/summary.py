@@ -1,0 +1,131 @@
+"""summary.json from a run directory: settle times, steady formation error, observer error, loop figures.
+
+Formation error (Def. 1, eq. 7): ||p_i - f_i - p0(t)||; observer error: ||phat_i - f_i - p0(t)||.
+Settle time: time after OFFBOARD engaged from which the error stays below the threshold.
+Steady figures: over the last half of the flight (synchronised start to the landing command).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.agent.recorder import agent_csv_path, agent_json_path, read_agent_csv
+from gcs.scenario.model import Scenario
+
+SETTLE_THRESHOLDS_M = (0.1, 0.05)
+
+
+def settle_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:
+    """First time from which err stays < threshold until the end; None if it ends above it."""
+    if len(t) == 0 or err[-1] >= threshold:
+        return None
+    above = np.nonzero(err >= threshold)[0]
+    return float(t[0]) if len(above) == 0 else float(t[above[-1] + 1])
+
+
+def leader_positions(scenario: Scenario, t_rel: np.ndarray) -> np.ndarray:
+    return np.array([scenario.leader.trajectory.sample(float(t))[0] for t in t_rel]).reshape(-1, 3)
+
+
+def _xyz(d: dict[str, np.ndarray], name: str) -> np.ndarray:
+    return np.stack([d[f"{name}_{c}"] for c in "xyz"], axis=-1)
+
+
+def _field(threshold: float) -> str:
+    return f"settle_time_{str(threshold).replace('.', 'p')}_s"
+
+
+def agent_metrics(scenario: Scenario, agent_id: int, data: dict[str, np.ndarray], facts: dict[str, Any],
+                  t0_wall: float | None) -> tuple[dict[str, Any], float | None]:
+    """(summary row, settle time at the scenario's own threshold)."""
+    spec = scenario.agent(agent_id)
+    thresholds = sorted(set(SETTLE_THRESHOLDS_M) | {scenario.criteria.settle_threshold_m}, reverse=True)
+    out: dict[str, Any] = {"id": agent_id, **{_field(t): None for t in SETTLE_THRESHOLDS_M},
+                           "steady_rms_m": None, "steady_max_m": None, "observer_rms_m": None}
+    settle: dict[float, float | None] = {t: None for t in thresholds}
+    engaged = data["engaged"] > 0.5 if len(data.get("engaged", [])) else np.array([], dtype=bool)
+    eng_wall = facts.get("engaged_wall")
+    if t0_wall is not None and eng_wall is not None and np.any(engaged):
+        t = data["t_wall"][engaged]
+        p0 = leader_positions(scenario, t - t0_wall)
+        err = np.linalg.norm(_xyz(data, "p")[engaged] - spec.offset_m - p0, axis=1)
+        obs = np.linalg.norm(_xyz(data, "p_hat")[engaged] - spec.offset_m - p0, axis=1)
+        settle = {thr: settle_time(t - eng_wall, err, thr) for thr in thresholds}
+        out.update({_field(thr): settle[thr] for thr in SETTLE_THRESHOLDS_M})
+        steady = t >= t0_wall + 0.5 * (t[-1] - t0_wall)
+        if np.any(steady):
+            out["steady_rms_m"] = float(np.sqrt(np.mean(err[steady] ** 2)))
+            out["steady_max_m"] = float(np.max(err[steady]))
+            out["observer_rms_m"] = float(np.sqrt(np.mean(obs[steady] ** 2)))
+    for key in ("loop_hz", "loop_period_p99_ms", "state_age_p99_ms", "dropped_messages", "stale_neighbour_events",
+                "final_phase", "failure"):
+        out[key] = facts.get(key)
+    return out, settle[scenario.criteria.settle_threshold_m]
+
+
+def check(scenario: Scenario, agent: dict[str, Any], settle: float | None) -> list[str]:
+    """Reasons an agent fails the scenario's criteria (empty if it passes)."""
+    cr = scenario.criteria
+    reasons = []
+    if settle is None or settle > cr.settle_by_s:
+        reasons.append(f"did not stay within {cr.settle_threshold_m} m from {cr.settle_by_s} s (settle time {settle})")
+    if agent.get("steady_max_m") is None or agent["steady_max_m"] > cr.steady_max_m:
+        reasons.append(f"steady max error {agent.get('steady_max_m')} m exceeds {cr.steady_max_m} m")
+    if agent.get("failure"):
+        reasons.append(str(agent["failure"]))
+    return reasons
+
+
+def summarise(scenario: Scenario, run_dir: Path, t0_wall: float | None, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    agents, failures = [], {}
+    for spec in scenario.agents:
+        csv_path, json_path = agent_csv_path(run_dir, spec.id), agent_json_path(run_dir, spec.id)
+        if csv_path.exists() and json_path.exists():
+            row, settle = agent_metrics(scenario, spec.id, read_agent_csv(csv_path), json.loads(json_path.read_text()), t0_wall)
+        else:
+            row, settle = {"id": spec.id, "failure": "no data recorded"}, None
+        agents.append(row)
+        reasons = check(scenario, row, settle)
+        if reasons:
+            failures[str(spec.id)] = reasons
+    summary = {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "t0_wall": t0_wall,
+        "criteria": {"settle_threshold_m": scenario.criteria.settle_threshold_m,
+                     "settle_by_s": scenario.criteria.settle_by_s, "steady_max_m": scenario.criteria.steady_max_m},
+        "agents": agents,
+        "failures": failures,
+        "passed": t0_wall is not None and not failures,
+        **(extra or {}),
+    }
+    (run_dir / "summary.json").write_text(json.dumps(_clean(summary), indent=2))
+    return summary
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    def f(v: Any, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    lines = [f"{'agent':>5} {'settle0.1':>9} {'settle0.05':>10} {'rms_m':>7} {'max_m':>7} {'obs_m':>7} {'hz':>6} {'p99ms':>6} {'drop':>5}"]
+    for a in summary["agents"]:
+        lines.append(
+            f"{a['id']:>5} {f(a.get('settle_time_0p1_s'), '9.2f')} {f(a.get('settle_time_0p05_s'), '10.2f')} "
+            f"{f(a.get('steady_rms_m'), '7.3f')} {f(a.get('steady_max_m'), '7.3f')} {f(a.get('observer_rms_m'), '7.3f')} "
+            f"{f(a.get('loop_hz'), '6.1f')} {f(a.get('loop_period_p99_ms'), '6.2f')} {f(a.get('dropped_messages'), '5d')}")
+    lines.append("PASSED" if summary["passed"] else f"FAILED: {summary['failures'] or 'no synchronised start'}")
+    return "\n".join(lines)

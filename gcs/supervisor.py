@@ -1,0 +1,100 @@
+"""Child processes of the launcher: started from pure command lines, always reaped.
+
+Every child gets SWARMLINK_PARENT_PID so it dies with the launcher (PR_SET_PDEATHSIG), its output
+goes to a log file in the run directory, and `Supervisor.__exit__` terminates, then kills, anything
+still running: no orphan process, even when a child or the launcher itself fails.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .runtime import PARENT_PID_ENV
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ChildSpec:
+    name: str  # e.g. "vehicle-1", "agent-1", "leader"
+    role: str  # vehicle | agent | leader
+    argv: tuple[str, ...]
+
+
+def swarm_commands(config: str, overrides: tuple[str, ...], n_agents: int, run_dir: Path) -> list[ChildSpec]:
+    """The command lines of a whole swarm (pure)."""
+    sets = tuple(x for o in overrides for x in ("--set", o))
+    py = sys.executable
+    out = [ChildSpec(f"vehicle-{i}", "vehicle", (py, "-m", "simvehicle", "--config", config, "--id", str(i)) + sets)
+           for i in range(1, n_agents + 1)]
+    out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
+    out += [ChildSpec(f"agent-{i}", "agent", (py, "-m", "gcs", "agent", "--config", config, "--id", str(i),
+                                              "--run-dir", str(run_dir)) + sets)
+            for i in range(1, n_agents + 1)]
+    return out
+
+
+class Supervisor:
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.procs: dict[str, tuple[ChildSpec, subprocess.Popen]] = {}
+        self.expected_exit: set[str] = set()
+
+    def start(self, spec: ChildSpec) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})
+        with (self.log_dir / f"{spec.name}.log").open("wb") as out:
+            proc = subprocess.Popen(spec.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, env=env)
+        self.procs[spec.name] = (spec, proc)
+        log.debug("started %s (pid %d)", spec.name, proc.pid)
+
+    def crashed(self) -> list[tuple[str, int]]:
+        """Children that exited while they were still expected to run."""
+        return [(name, p.returncode) for name, (_, p) in self.procs.items()
+                if name not in self.expected_exit and p.poll() is not None]
+
+    def running(self, role: str | None = None) -> list[str]:
+        return [n for n, (s, p) in self.procs.items() if p.poll() is None and (role is None or s.role == role)]
+
+    def signal_role(self, role: str, sig: int = signal.SIGTERM) -> None:
+        for name, (spec, proc) in self.procs.items():
+            if spec.role == role and proc.poll() is None:
+                self.expected_exit.add(name)
+                proc.send_signal(sig)
+
+    def wait_role(self, role: str, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if not self.running(role):
+                return True
+            time.sleep(0.05)
+        return not self.running(role)
+
+    def stop_all(self, grace_s: float = 3.0) -> None:
+        for name, (_, proc) in self.procs.items():
+            self.expected_exit.add(name)
+            if proc.poll() is None:
+                proc.terminate()
+        deadline = time.monotonic() + grace_s
+        for name, (_, proc) in self.procs.items():
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop within %.0f s; killing it", name, grace_s)
+                proc.kill()
+                proc.wait()
+
+    def returncodes(self) -> dict[str, int | None]:
+        return {name: p.returncode for name, (_, p) in self.procs.items()}
+
+    def __enter__(self) -> "Supervisor":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
