@@ -1,0 +1,47 @@
+"""The closed loop of the paper's Sec. IV through the same functions the processes fly."""
+import numpy as np
+
+from gcs.control.formation import FormationParams, formation_tick
+from gcs.control.inner_loop import InnerLoopParams, initial_state, inner_step
+from gcs.scenario import load_scenario
+
+
+def test_square4_closed_loop_converges():
+    s = load_scenario("configs/square4.yaml")
+    veh = s.agents[0].vehicle
+    fp = FormationParams(veh.model, s.control.observer, s.control.position_gains, s.control.limits, 0.0, 0.01)
+    ip = InnerLoopParams.from_rates(veh.model, veh.attitude_gains, veh.command_filter, veh.physics_hz, veh.attitude_hz)
+    f = s.offsets
+    nbr = np.array([[np.nonzero(s.topology.w[i])[0][0]] for i in range(4)])
+    w = np.ones((4, 1))
+    st = initial_state(s.spawns)
+    p_hat, v_hat = st.body.p.copy(), np.zeros((4, 3))
+    traj = s.leader.trajectory
+    per_ctrl = ip.attitude_every * 5  # 100 Hz control over 1 kHz physics
+    errs = []
+    for k in range(12000):
+        t = k * ip.physics_dt
+        if k % per_ctrl == 0:
+            p0, v0, _ = traj.sample(t)
+            p_hat, v_hat, sp = formation_tick(st.body.p, st.body.v, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr],
+                                              w, s.topology.b, p0, v0, np.ones(4, bool), fp)
+        st = inner_step(st, sp.eta_d, sp.thrust * veh.model.max_thrust_n, ip)
+        errs.append(np.linalg.norm(st.body.p - f - traj.sample(t + ip.physics_dt)[0], axis=1))
+    e = np.array(errs)
+    assert np.all(e[3000:] < 0.1), e[3000:].max(axis=0)  # within 0.1 m after 3 s, paper says 4 s
+    assert np.all(e[6000:] < 0.05)
+    assert np.all(st.body.p[:, 2] > 2.5)
+
+
+def test_not_engaged_holds_observer_at_own_position():
+    s = load_scenario("configs/square4.yaml")
+    veh = s.agents[0].vehicle
+    fp = FormationParams(veh.model, s.control.observer, s.control.position_gains, s.control.limits, 0.0, 0.01)
+    p = np.array([4.0, 1.0, 0.0])
+    p_hat, v_hat, sp = formation_tick(p, np.zeros(3), np.full(3, 9.0), np.ones(3), np.array(s.agents[0].offset_m),
+                                      np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones(1), np.array(1.0),
+                                      np.array([0, 1, 3.0]), np.zeros(3), np.array(False), fp)
+    np.testing.assert_allclose(p_hat, p)
+    np.testing.assert_allclose(v_hat, 0)
+    np.testing.assert_allclose(sp.thrust, veh.model.hover_thrust, rtol=1e-3)  # hover, level
+    np.testing.assert_allclose(sp.eta_d[:2], 0, atol=1e-9)

@@ -1,0 +1,70 @@
+import numpy as np
+
+from gcs.agent.offboard import OffboardSequencer, Phase
+from gcs.agent.vehicle_view import VehicleView
+from gcs.mavlink.px4 import Px4Mode, mavlink2
+
+
+def view(**kw):
+    v = VehicleView(origin_enu_m=np.zeros(3))
+    for k, val in kw.items():
+        setattr(v, k, val)
+    return v
+
+
+def test_full_sequence_with_retries():
+    seq = OffboardSequencer(prestream_s=1.0, land_timeout_s=5.0)
+    v = view(mode=Px4Mode.HOLD)
+    assert seq.update(0.0, v) == [] and seq.phase is Phase.PRESTREAM
+    seq.update(1.0, v)
+    assert seq.phase is Phase.ARMING
+    cmds = seq.update(1.01, v)
+    assert [c.command for c in cmds] == [mavlink2.MAV_CMD_COMPONENT_ARM_DISARM]
+    assert seq.update(1.2, v) == []  # retry only after 0.5 s
+    assert len(seq.update(1.6, v)) == 1
+    v.armed = True
+    seq.update(1.7, v)
+    assert seq.phase is Phase.ENGAGING
+    (cmd,) = seq.update(1.71, v)
+    assert cmd.command == mavlink2.MAV_CMD_DO_SET_MODE and cmd.params[1:3] == (6.0, 0.0)
+    assert int(cmd.params[0]) & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    v.mode = Px4Mode.OFFBOARD
+    seq.update(1.8, v)
+    assert seq.engaged and seq.engaged_at == 1.8
+    seq.request_land(5.0)
+    (cmd,) = seq.update(5.0, v)
+    assert cmd.params[1:3] == (4.0, 6.0)
+    v.mode = Px4Mode.LAND
+    assert seq.update(5.1, v) == []
+    v.armed = False
+    seq.update(6.0, v)
+    assert seq.phase is Phase.DONE
+
+
+def test_gives_up_after_max_attempts():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0, max_attempts=3)
+    v = view()
+    t = 0.0
+    while seq.phase is not Phase.FAILED and t < 10:
+        seq.update(t, v)
+        t += 0.1
+    assert seq.phase is Phase.FAILED and "arm" in seq.failure
+
+
+def test_leaving_offboard_in_flight_is_a_failure():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
+    v = view(armed=True, mode=Px4Mode.OFFBOARD)
+    seq.update(0.0, v)
+    seq.update(0.1, v)
+    assert seq.engaged
+    v.mode = Px4Mode.HOLD
+    seq.update(0.2, v)
+    assert seq.phase is Phase.FAILED and "HOLD" in seq.failure
+
+
+def test_takes_over_an_armed_vehicle_without_arming():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
+    v = view(armed=True, mode=Px4Mode.HOLD)
+    seq.update(0.0, v)
+    seq.update(0.0, v)
+    assert seq.phase is Phase.ENGAGING
