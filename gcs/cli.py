@@ -40,6 +40,14 @@ def build_parser() -> argparse.ArgumentParser:
     leader = sub.add_parser("leader", help="publish the virtual leader's trajectory")
     leader.add_argument("--config", required=True, help="scenario YAML file")
     _common(leader)
+    sim = sub.add_parser("sim", help="run the scenario in one process, faster than real time (no network)")
+    sim.add_argument("config", help="scenario YAML file")
+    sim.add_argument("--duration", type=float, default=None, help="simulated flight time (s)")
+    sim.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
+    sim.add_argument("--delay-ms", type=float, default=0.0, help="modelled setpoint delay (ms)")
+    sim.add_argument("--loss", type=float, default=0.0, help="modelled message loss probability (0..1)")
+    sim.add_argument("--seed", type=int, default=0, help="random seed for the link model")
+    _common(sim)
     return parser
 
 
@@ -72,6 +80,22 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             log.error("%s", exc)
             return 1
+    if args.cmd == "sim":
+        from .launcher import default_run_dir
+        from .report.summary import format_table
+        from .sim.engine import LinkModel
+        from .sim.run import run_sim
+
+        try:
+            link = LinkModel(delay_s=args.delay_ms / 1000.0, loss=args.loss, seed=args.seed)
+        except ValueError as exc:
+            print(f"gcs sim: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        run_dir = args.run_dir or default_run_dir(scenario)
+        summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, link, config)
+        print(format_table(summary))
+        print(f"run directory: {run_dir}")
+        return 0 if summary["passed"] else 1
     if args.cmd == "leader":
         from .leader import run_leader
 

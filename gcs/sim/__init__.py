@@ -1,0 +1,1 @@
+"""`gcs sim`: the scenario's closed loop in one process, vectorised over agents, deterministic."""

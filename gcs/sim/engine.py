@@ -1,0 +1,139 @@
+"""Offline closed loop with exactly the code the processes fly: `formation_tick` at the control
+rate (zero-order hold on setpoints) over `inner_step` at the physics rate, per vehicle type.
+
+Optional modelled links: a setpoint delay (in physics steps) and a loss probability for setpoints
+and neighbour estimates (a lost message leaves the previous value in place, as over UDP/Zenoh).
+Deterministic: the same scenario, options and seed give the same numbers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.formation import FormationParams, formation_tick
+from gcs.control.inner_loop import InnerLoopParams, InnerLoopState, initial_state, inner_step
+from gcs.scenario.model import Scenario
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    delay_s: float = 0.0  # setpoint path: agent -> vehicle
+    loss: float = 0.0  # probability that one setpoint or one estimate message is lost
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.delay_s < 0 or not 0 <= self.loss < 1:
+            raise ValueError(f"link model needs delay_s >= 0 and 0 <= loss < 1, got {self}")
+
+
+@dataclass(frozen=True)
+class SimResult:
+    t: np.ndarray  # (T,) control-tick times, s since start (the synchronised start is t = 0)
+    p: np.ndarray  # (T, N, 3) world ENU
+    v: np.ndarray
+    p_hat: np.ndarray
+    v_hat: np.ndarray
+    eta: np.ndarray  # (T, N, 3) attitude
+    eta_d: np.ndarray
+    thrust: np.ndarray  # (T, N)
+    p0: np.ndarray  # (T, 3)
+
+
+def neighbour_table(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Padded in-neighbour indices and weights, (N, K) each; padding has weight 0."""
+    n = w.shape[0]
+    lists = [np.nonzero(w[i] > 0)[0] for i in range(n)]
+    k = max(1, max(len(x) for x in lists))
+    idx, wt = np.zeros((n, k), dtype=int), np.zeros((n, k))
+    for i, js in enumerate(lists):
+        idx[i, : len(js)], wt[i, : len(js)] = js, w[i, js]
+    return idx, wt
+
+
+def _groups(scenario: Scenario) -> list[tuple[np.ndarray, object]]:
+    """Agents sharing one vehicle spec are stepped together."""
+    specs: dict[object, list[int]] = {}
+    for i, a in enumerate(scenario.agents):
+        specs.setdefault(a.vehicle, []).append(i)
+    return [(np.array(ix), spec) for spec, ix in specs.items()]
+
+
+def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel()) -> SimResult:
+    groups = _groups(scenario)
+    physics_hz = {g[1].physics_hz for g in groups}
+    if len(physics_hz) != 1:
+        raise ValueError("gcs sim needs one physics rate for all vehicles")
+    physics_dt = 1.0 / physics_hz.pop()
+    c = scenario.control
+    ctrl_every = max(1, round(1.0 / (c.rate_hz * physics_dt)))
+    dt_ctrl = ctrl_every * physics_dt
+    n = scenario.n
+    f = scenario.offsets
+    nbr_idx, nbr_w = neighbour_table(scenario.topology.w)
+    b = scenario.topology.b
+    rng = np.random.default_rng(link.seed)
+    delay_steps = int(round(link.delay_s / physics_dt))
+
+    inner = [InnerLoopParams.from_rates(s.model, s.attitude_gains, s.command_filter, s.physics_hz, s.attitude_hz)
+             for _, s in groups]
+    form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl) for _, s in groups]
+    winds = [np.array(s.wind_n) for _, s in groups]
+    max_thrust = np.zeros(n)
+    for (ix, s) in groups:
+        max_thrust[ix] = s.model.max_thrust_n
+    states: list[InnerLoopState] = [initial_state(scenario.spawns[ix], c.yaw_rad) for ix, _ in groups]
+
+    def gather(attr: str) -> np.ndarray:
+        out = np.zeros((n, 3))
+        for (ix, _), st in zip(groups, states):
+            out[ix] = getattr(st.body, attr)
+        return out
+
+    p_hat, v_hat = scenario.spawns.copy(), np.zeros((n, 3))
+    pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()  # what the neighbours last received
+    eta_sp = np.zeros((n, 3))
+    eta_sp[:, 2] = c.yaw_rad
+    thrust_sp = np.zeros(n)
+    pipeline: list[tuple[np.ndarray, np.ndarray]] = []  # delayed setpoints, oldest first
+
+    n_ticks = int(round(duration_s / dt_ctrl))
+    rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "eta", "eta_d")}
+    rec_thrust, rec_p0, rec_t = np.zeros((n_ticks, n)), np.zeros((n_ticks, 3)), np.zeros(n_ticks)
+    traj = scenario.leader.trajectory
+    engaged = np.ones(n, dtype=bool)
+    step = 0
+    for k in range(n_ticks):
+        t = k * dt_ctrl
+        p0, v0, _ = traj.sample(t)
+        p, v = gather("p"), gather("v")
+        new_p_hat, new_v_hat = np.zeros((n, 3)), np.zeros((n, 3))
+        new_eta, new_thrust = np.zeros((n, 3)), np.zeros(n)
+        for (ix, _), fp in zip(groups, form):
+            ph, vh, sp = formation_tick(
+                p[ix], v[ix], p_hat[ix], v_hat[ix], f[ix], pub_p_hat[nbr_idx[ix]], pub_v_hat[nbr_idx[ix]],
+                f[nbr_idx[ix]], nbr_w[ix], b[ix], p0, v0, engaged[ix], fp)
+            new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix] = ph, vh, sp.eta_d, sp.thrust
+        rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k] = p, v, p_hat, v_hat
+        rec["eta"][k], rec["eta_d"][k], rec_thrust[k], rec_p0[k], rec_t[k] = gather("eta"), new_eta, new_thrust, p0, t
+        p_hat, v_hat = new_p_hat, new_v_hat
+        delivered = rng.random(n) >= link.loss if link.loss > 0 else np.ones(n, dtype=bool)
+        pub_p_hat[delivered], pub_v_hat[delivered] = p_hat[delivered], v_hat[delivered]
+        sp_ok = rng.random(n) >= link.loss if link.loss > 0 else np.ones(n, dtype=bool)
+        pipeline.append((np.where(sp_ok[:, None], new_eta, np.nan), np.where(sp_ok, new_thrust, np.nan)))
+        for _ in range(ctrl_every):
+            # a setpoint reaches the vehicle delay_steps after it was sent (zero-order hold otherwise)
+            if pipeline and _due(pipeline, step, k, ctrl_every, delay_steps):
+                eta_new, thr_new = pipeline.pop(0)
+                ok = ~np.isnan(thr_new)
+                eta_sp[ok], thrust_sp[ok] = eta_new[ok], thr_new[ok]
+            for gi, (ix, _) in enumerate(groups):
+                states[gi] = inner_step(states[gi], eta_sp[ix], thrust_sp[ix] * max_thrust[ix], inner[gi], winds[gi])
+            step += 1
+    return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust, rec_p0)
+
+
+def _due(pipeline: list, step: int, tick: int, ctrl_every: int, delay_steps: int) -> bool:
+    """The oldest queued setpoint was sent at the start of its tick; it is due delay_steps later."""
+    sent_tick = tick - (len(pipeline) - 1)
+    return step >= sent_tick * ctrl_every + delay_steps
