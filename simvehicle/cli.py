@@ -1,0 +1,47 @@
+"""`simvehicle --config FILE --id N [--set key.path=value ...] [--log-level INFO]`."""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from gcs.runtime import StopFlag, die_with_parent, setup_logging
+from gcs.scenario import ScenarioError, load_scenario
+
+from .vehicle import run
+
+log = logging.getLogger("simvehicle")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="simvehicle", description="One PX4-like SITL quadrotor over MAVLink 2 / UDP.")
+    p.add_argument("--config", required=True, help="scenario YAML file")
+    p.add_argument("--id", type=int, required=True, help="agent id (1-based); PX4 instance = id - 1")
+    p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a scenario key (value parsed as YAML); repeatable")
+    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    die_with_parent()
+    args = _parser().parse_args(argv)
+    setup_logging(args.log_level, name=f"simvehicle[{args.id}]")
+    stop = StopFlag().install()
+    try:
+        scenario = load_scenario(args.config, args.set)
+        scenario.agent(args.id)
+    except ScenarioError as exc:
+        print(f"simvehicle: {exc}", file=sys.stderr)
+        return 2
+    except KeyError as exc:
+        print(f"simvehicle: {exc.args[0]}", file=sys.stderr)
+        return 2
+    try:
+        run(scenario, args.id, stop)
+    except OSError as exc:  # e.g. the port is taken
+        log.error("cannot run vehicle %d: %s", args.id, exc)
+        return 1
+    if stop.signal_name:
+        log.info("stopped by %s", stop.signal_name)
+    return 0

@@ -1,0 +1,343 @@
+"""The vehicle's MAVLink 2 edge: one UDP socket, a sans-IO codec, a reader that drains and dispatches
+by message type through a table, PX4 command semantics (§2.3, §3.4), and the telemetry streams.
+
+Bad input (malformed datagrams, bad CRC, unknown ids, invalid setpoints) is counted, logged at most
+every few seconds, reported as SYS_STATUS.errors_comm, and never applied.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import socket
+from collections import Counter
+from typing import Callable
+
+from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints, mavlink2, new_codec
+
+from .params import Facts, param_list, set_param
+from .state import FlightState, SetpointRejected, parse_attitude_target
+from .telemetry import ENCODERS, Identity, Snapshot, StreamScheduler
+
+log = logging.getLogger(__name__)
+
+INT32_MAX = 2**31 - 1
+FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force (§3.4)
+MAX_DATAGRAMS_PER_POLL = 512
+REJECT_LOG_PERIOD_S = 5.0
+Address = tuple[str, int]
+
+
+class UdpLink:
+    """Bound to the vehicle port; sends to the controller's fixed port from boot, and also to whoever
+    last sent a valid message (a pymavlink client on an ephemeral port). Receives on the same socket."""
+
+    def __init__(self, endpoints: VehicleEndpoints) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((endpoints.host, endpoints.vehicle_port))
+        self.sock.setblocking(False)
+        self.fixed: Address = (endpoints.host, endpoints.gcs_port)
+        self.peer: Address | None = None
+        self.send_errors = 0
+
+    def write(self, buf: bytes) -> None:
+        """File-like sink for the pymavlink codec."""
+        for dest in (self.fixed,) if self.peer in (None, self.fixed) else (self.fixed, self.peer):
+            try:
+                self.sock.sendto(buf, dest)
+            except OSError:
+                self.send_errors += 1
+
+    def receive(self) -> list[tuple[bytes, Address]]:
+        out: list[tuple[bytes, Address]] = []
+        while len(out) < MAX_DATAGRAMS_PER_POLL:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP port unreachable reported on the socket
+                continue
+            out.append((data, addr[:2]))
+        return out
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _finite_int(x: float, default: int = -1) -> int:
+    return int(round(x)) if math.isfinite(x) else default
+
+
+class MavlinkServer:
+    def __init__(
+        self,
+        endpoints: VehicleEndpoints,
+        identity: Identity,
+        fsm: FlightState,
+        facts: Facts,
+        snapshot: Callable[[], Snapshot],
+        now: float,
+    ) -> None:
+        self.ep, self.identity, self.fsm, self.facts, self.snapshot = endpoints, identity, fsm, facts, snapshot
+        self.link = UdpLink(endpoints)
+        self.mav = new_codec(endpoints.system_id, endpoints.component_id)
+        self.mav.file = self.link
+        self.streams = StreamScheduler(now)
+        self.rejected: Counter[str] = Counter()
+        self.ignored: Counter[str] = Counter()
+        self._last_reject_reason = ""
+        self._logged_total, self._logged_at = 0, -math.inf
+        self._handlers: dict[str, Callable[[float, mavlink2.MAVLink_message], None]] = {
+            "HEARTBEAT": self._on_heartbeat,
+            "SET_ATTITUDE_TARGET": self._on_set_attitude_target,
+            "COMMAND_LONG": self._on_command_long,
+            "COMMAND_INT": self._on_command_int,
+            "SET_MODE": self._on_set_mode,
+            "PING": self._on_ping,
+            "TIMESYNC": self._on_timesync,
+            "PARAM_REQUEST_LIST": self._on_param_request_list,
+            "PARAM_REQUEST_READ": self._on_param_request_read,
+            "PARAM_SET": self._on_param_set,
+            "MISSION_REQUEST_LIST": self._on_mission_request_list,
+            "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+        }
+        self._commands: dict[int, Callable[[float, tuple[float, ...]], tuple[int, list[int]]]] = {
+            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
+            mavlink2.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
+            mavlink2.MAV_CMD_NAV_LAND: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.LAND), []),
+            mavlink2.MAV_CMD_NAV_TAKEOFF: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.TAKEOFF), []),
+            mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
+            mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
+            mavlink2.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
+            mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda now, _p: (
+                mavlink2.MAV_RESULT_ACCEPTED, [mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION]),
+            mavlink2.MAV_CMD_GET_HOME_POSITION: lambda now, _p: (
+                mavlink2.MAV_RESULT_ACCEPTED, [mavlink2.MAVLINK_MSG_ID_HOME_POSITION]),
+        }
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    # --- reader ---------------------------------------------------------------------------------
+    def poll(self, now: float) -> int:
+        """Drain the socket, dispatch every valid message; returns the number of datagrams read."""
+        datagrams = self.link.receive()
+        for data, addr in datagrams:
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception as exc:  # pymavlink raises on some malformed input even when robust
+                msgs = [mavlink2.MAVLink_bad_data(bytearray(data), str(exc))]
+            if self.mav.buf_len() > 0:  # a datagram carries whole frames; never splice two datagrams
+                self._reject("bad_data", f"truncated frame from {addr}")
+                self._reset_parser()
+            for msg in msgs:
+                self._dispatch(now, msg, addr)
+        self._maybe_log_rejects(now)
+        return len(datagrams)
+
+    def _reset_parser(self) -> None:
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+
+    def _dispatch(self, now: float, msg: mavlink2.MAVLink_message, addr: Address) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self._reject("bad_data", f"{getattr(msg, 'reason', 'bad data')} from {addr}")
+            return
+        if kind.startswith("UNKNOWN_"):
+            self._reject("unknown_msg", f"unknown message id {kind[8:]} from {addr}")
+            return
+        self.link.peer = addr
+        handler = self._handlers.get(kind)
+        if handler is None:
+            self.ignored[kind] += 1
+            return
+        try:
+            handler(now, msg)
+        except (ValueError, TypeError, OverflowError) as exc:  # a field pymavlink decoded but we cannot use
+            self._reject("bad_field", f"{kind}: {exc}")
+
+    def _reject(self, category: str, reason: str) -> None:
+        self.rejected[category] += 1
+        self._last_reject_reason = reason
+
+    def _maybe_log_rejects(self, now: float) -> None:
+        total = self.rejected_total
+        if total != self._logged_total and now - self._logged_at >= REJECT_LOG_PERIOD_S:
+            counts = ", ".join(f"{k}={v}" for k, v in sorted(self.rejected.items()))
+            log.warning("rejected %d message(s) so far (%s); last: %s", total, counts, self._last_reject_reason)
+            self._logged_total, self._logged_at = total, now
+
+    def _for_us(self, target_system: int, target_component: int, allow_broadcast: bool) -> bool:
+        sys_ok = target_system == self.ep.system_id or (allow_broadcast and target_system == 0)
+        return sys_ok and target_component in (self.ep.component_id, 0)
+
+    # --- message handlers -----------------------------------------------------------------------
+    def _on_heartbeat(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if msg.type == mavlink2.MAV_TYPE_GCS:  # §1.4: any sysid counts as a GCS
+            self.fsm.on_gcs_heartbeat(now)
+
+    def _on_set_attitude_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=True):
+            self.ignored["SET_ATTITUDE_TARGET(other)"] += 1
+            return
+        try:
+            self.fsm.on_setpoint(parse_attitude_target(msg.type_mask, msg.q, msg.thrust, now))
+        except SetpointRejected as exc:
+            self._reject("bad_setpoint", f"SET_ATTITUDE_TARGET: {exc}")
+
+    def _on_command_long(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        denied = msg.param5 == INT32_MAX and msg.param6 == INT32_MAX  # PX4: COMMAND_INT-only sentinel
+        self._command(now, msg, params, denied)
+
+    def _on_command_int(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        self._command(now, msg, params, False)
+
+    def _command(self, now: float, msg: mavlink2.MAVLink_message, params: tuple[float, ...], denied: bool) -> None:
+        cmd = msg.command
+        legacy = cmd in (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=legacy):
+            self.ignored["COMMAND(other)"] += 1  # PX4 sends no ACK for commands addressed elsewhere
+            return
+        followups: list[int] = []
+        handler = self._commands.get(cmd)
+        if denied:
+            result = mavlink2.MAV_RESULT_DENIED
+        elif handler is None:
+            result = mavlink2.MAV_RESULT_UNSUPPORTED
+        else:
+            result, followups = handler(now, params)
+        self.mav.send(self.mav.command_ack_encode(command=cmd, result=result, progress=0, result_param2=0,
+                                                  target_system=msg.get_srcSystem(),
+                                                  target_component=msg.get_srcComponent()))
+        log.info("command %d %s -> %s", cmd, _name(mavlink2.enums["MAV_CMD"], cmd),
+                 _name(mavlink2.enums["MAV_RESULT"], result))
+        for msg_id in followups:
+            self._send_now(msg_id)
+
+    def _cmd_arm(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        arm = _finite_int(p[0])
+        if arm not in (0, 1):
+            return mavlink2.MAV_RESULT_DENIED, []
+        return self.fsm.request_arm(now, bool(arm), force=_finite_int(p[1]) == FORCE_MAGIC), []
+
+    def _cmd_set_mode(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        if not _finite_int(p[0], 0) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink2.MAV_RESULT_DENIED, []  # only PX4 custom modes (param2 main, param3 sub)
+        return self.fsm.request_mode(now, Px4Mode.from_set_mode(_finite_int(p[1]), _finite_int(p[2], 0))), []
+
+    def _cmd_set_message_interval(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        ok = self.streams.set_interval(now, _finite_int(p[0]), p[1])
+        return (mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED), []
+
+    def _cmd_get_message_interval(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        msg_id = _finite_int(p[0])
+        self.mav.send(self.mav.message_interval_encode(message_id=msg_id & 0xFFFF,
+                                                       interval_us=self.streams.interval_us(msg_id)))
+        return mavlink2.MAV_RESULT_ACCEPTED, []
+
+    def _cmd_request_message(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        msg_id = _finite_int(p[0])
+        if msg_id not in ENCODERS:
+            return mavlink2.MAV_RESULT_DENIED, []
+        return mavlink2.MAV_RESULT_ACCEPTED, [msg_id]
+
+    def _on_set_mode(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if msg.target_system == self.ep.system_id and msg.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self.fsm.request_mode(now, Px4Mode.from_custom_mode(msg.custom_mode))
+
+    def _on_ping(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if msg.target_system == 0:  # a request; PX4 echoes it back addressed to the sender
+            self.mav.send(self.mav.ping_encode(time_usec=msg.time_usec, seq=msg.seq,
+                                               target_system=msg.get_srcSystem(),
+                                               target_component=msg.get_srcComponent()))
+
+    def _on_timesync(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if msg.tc1 == 0:
+            self.mav.send(self.mav.timesync_encode(tc1=self.snapshot_time_ns(now), ts1=msg.ts1))
+
+    def snapshot_time_ns(self, now: float) -> int:
+        return int((now - self.fsm.boot_s) * 1e9)
+
+    def _on_param_request_list(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            for index in range(len(self._params())):
+                self._send_param(index)
+
+    def _on_param_request_read(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            return
+        index = msg.param_index if msg.param_index >= 0 else self._param_index(msg.param_id)
+        if 0 <= index < len(self._params()):
+            self._send_param(index)
+
+    def _on_param_set(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            return
+        index = self._param_index(msg.param_id)
+        if index < 0:
+            return
+        updated = set_param(self.fsm.behaviour, msg.param_id, msg.param_value)
+        if updated is not None:
+            self.fsm.behaviour = updated
+            log.info("parameter %s set to %g", msg.param_id, msg.param_value)
+        else:
+            self._reject("bad_param", f"PARAM_SET {msg.param_id}={msg.param_value} refused")
+        self._send_param(index)
+
+    def _on_mission_request_list(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            self.mav.send(self.mav.mission_count_encode(target_system=msg.get_srcSystem(),
+                                                        target_component=msg.get_srcComponent(), count=0,
+                                                        mission_type=msg.mission_type))
+
+    def _on_mission_clear_all(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            self.mav.send(self.mav.mission_ack_encode(target_system=msg.get_srcSystem(),
+                                                      target_component=msg.get_srcComponent(),
+                                                      type=mavlink2.MAV_MISSION_ACCEPTED,
+                                                      mission_type=msg.mission_type))
+
+    def _params(self) -> list[tuple[str, float]]:
+        return param_list(self.fsm.behaviour, self.facts)
+
+    def _param_index(self, name: str) -> int:
+        names = [n for n, _ in self._params()]
+        return names.index(name) if name in names else -1
+
+    def _send_param(self, index: int) -> None:
+        params = self._params()
+        name, value = params[index]
+        self.mav.send(self.mav.param_value_encode(param_id=name.encode(), param_value=value,
+                                                  param_type=mavlink2.MAV_PARAM_TYPE_REAL32,
+                                                  param_count=len(params), param_index=index))
+
+    # --- writer ---------------------------------------------------------------------------------
+    def send_due(self, now: float) -> None:
+        """Streams whose deadline has passed, and any pending STATUSTEXT."""
+        while self.fsm.outbox:
+            severity, text = self.fsm.outbox.pop(0)
+            log.info("STATUSTEXT: %s", text)
+            self.mav.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:50]))
+        due = self.streams.due(now)
+        if due:
+            snap = self.snapshot()
+            for msg_id in due:
+                self.mav.send(ENCODERS[msg_id](self.mav, snap, self.identity))
+
+    def next_due(self) -> float:
+        return self.streams.next_due()
+
+    def _send_now(self, msg_id: int) -> None:
+        self.mav.send(ENCODERS[msg_id](self.mav, self.snapshot(), self.identity))
+
+    def close(self) -> None:
+        self.link.close()
+
+
+def _name(enum: dict, value: int) -> str:
+    entry = enum.get(value)
+    return entry.name if entry is not None else str(value)

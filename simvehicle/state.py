@@ -1,0 +1,252 @@
+"""PX4-like mode, arming and failsafe logic (docs/px4-mavlink.md §1.3, §3.3-3.5), pure.
+
+No sockets and no clock reads: every method takes `now` (s, any monotonic origin) so tests can
+drive it step by step. The vehicle loop feeds it ground contact and position, and applies what it
+decides; the MAVLink server maps its answers to COMMAND_ACK results.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_normalised, quat_to_euler
+from gcs.mavlink.px4 import THRUST_BODY_SET, Px4Mode, mavlink2
+from gcs.scenario.model import VehicleSpec
+
+SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF)
+QUAT_NORM_TOL = 1e-3
+
+_ROLL_PITCH_RATE_IGNORE = (
+    mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+)
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """The PX4 parameters the sim honours (names in comments); PARAM_SET may replace some."""
+
+    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
+    offboard_loss_action: Px4Mode = Px4Mode.HOLD  # COM_OBL_RC_ACT: 5 Hold, 4 Land
+    disarm_after_land_s: float = 2.0  # COM_DISARM_LAND
+    disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT
+    gcs_loss_timeout_s: float = 10.0  # COM_DL_LOSS_T (NAV_DLL_ACT 0: report only)
+    land_speed_mps: float = 0.7  # MPC_LAND_SPEED
+    takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT
+    land_detect_s: float = 0.3  # continuous ground contact before "landed"
+
+    def __post_init__(self) -> None:
+        for name in ("offboard_loss_timeout_s", "disarm_preflight_s", "gcs_loss_timeout_s", "land_speed_mps",
+                     "takeoff_alt_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not (self.disarm_after_land_s >= 0 and self.land_detect_s >= 0):
+            raise ValueError("disarm_after_land_s and land_detect_s must be >= 0")
+        if self.offboard_loss_action not in (Px4Mode.HOLD, Px4Mode.LAND):
+            raise ValueError(f"offboard_loss_action must be HOLD or LAND, got {self.offboard_loss_action}")
+
+    @classmethod
+    def from_spec(cls, spec: VehicleSpec) -> "Behaviour":
+        return cls(
+            offboard_loss_timeout_s=spec.offboard_loss_timeout_s,
+            offboard_loss_action=Px4Mode.LAND if spec.offboard_loss_action == "land" else Px4Mode.HOLD,
+            disarm_after_land_s=spec.disarm_after_land_s,
+            disarm_preflight_s=spec.disarm_preflight_s,
+            gcs_loss_timeout_s=spec.gcs_loss_timeout_s,
+            land_speed_mps=spec.land_speed_mps,
+        )
+
+
+class SetpointRejected(ValueError):
+    """A SET_ATTITUDE_TARGET that must not be applied; the message says why."""
+
+
+@dataclass(frozen=True)
+class AttitudeSetpoint:
+    """An accepted offboard attitude setpoint (§3.1): q body FRD -> NED (w, x, y, z), thrust 0..1."""
+
+    q_ned_frd: np.ndarray
+    thrust: float
+    type_mask: int
+    time_s: float
+    eta_enu_rad: np.ndarray  # the same attitude as ZYX Euler, body FLU in ENU
+
+
+def parse_attitude_target(type_mask: int, q: object, thrust: float, now: float) -> AttitudeSetpoint:
+    """Validate one SET_ATTITUDE_TARGET per PX4 (§3.1, §3.5.1); raise SetpointRejected if unusable."""
+    if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+        rates = (type_mask & _ROLL_PITCH_RATE_IGNORE) == 0
+        raise SetpointRejected("body-rate setpoints are not supported" if rates else "no attitude and no rates")
+    if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+        raise SetpointRejected("THROTTLE_IGNORE without thrust_body")  # PX4 PR #27627
+    if type_mask & THRUST_BODY_SET:
+        raise SetpointRejected("thrust_body is not supported (pymavlink's common.xml lacks it)")
+    qn = quat_normalised(np.asarray(q, dtype=float).reshape(-1), QUAT_NORM_TOL)
+    if qn is None:
+        raise SetpointRejected(f"quaternion not finite and unit within {QUAT_NORM_TOL}: {list(q)}")  # type: ignore[call-overload]
+    if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
+        raise SetpointRejected(f"thrust {thrust} outside [0, 1]")
+    eta = quat_to_euler(quat_ned_frd_to_enu_flu(qn))
+    return AttitudeSetpoint(q_ned_frd=qn, thrust=float(thrust), type_mask=int(type_mask), time_s=now, eta_enu_rad=eta)
+
+
+@dataclass
+class FlightState:
+    """Arming, mode, landed detection and failsafes of one vehicle. Mutable; never reads a clock."""
+
+    behaviour: Behaviour
+    boot_s: float
+    armed: bool = False
+    mode: Px4Mode = Px4Mode.HOLD
+    failsafe: bool = False
+    landed: bool = True
+    took_off: bool = False
+    setpoint: AttitudeSetpoint | None = None
+    mode_target_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, where HOLD/LAND/TAKEOFF aim
+    mode_yaw_rad: float = 0.0
+    mode_entered_landed: bool = True
+    gcs_lost: bool = False
+    outbox: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text) for STATUSTEXT
+    _p: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _yaw: float = 0.0
+    _contact_since: float | None = None
+    _landed_at: float = 0.0
+    _armed_at: float = 0.0
+    _gcs_seen_at: float | None = None
+
+    def __post_init__(self) -> None:
+        self._contact_since = self.boot_s - self.behaviour.land_detect_s
+        self._landed_at = self.boot_s
+
+    def offboard_fresh(self, now: float) -> bool:
+        sp = self.setpoint
+        return sp is not None and now - sp.time_s <= self.behaviour.offboard_loss_timeout_s
+
+    def on_setpoint(self, sp: AttitudeSetpoint) -> None:
+        """Proof of life in any mode; applied only in OFFBOARD (§3.5.1)."""
+        self.setpoint = sp
+
+    def on_gcs_heartbeat(self, now: float) -> None:
+        if self.gcs_lost:
+            self._say(mavlink2.MAV_SEVERITY_INFO, "GCS connection regained")
+        self.gcs_lost = False
+        self._gcs_seen_at = now
+
+    def request_arm(self, now: float, arm: bool, force: bool = False) -> int:
+        """COMPONENT_ARM_DISARM (§3.4, §3.5.4) -> MAV_RESULT."""
+        if arm:
+            if self.armed:
+                return mavlink2.MAV_RESULT_ACCEPTED
+            if not force and self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
+                self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Arming denied: no offboard signal")
+                return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+            if not force and not self.landed:
+                return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+            self.armed, self.took_off, self.failsafe, self._armed_at = True, False, False, now
+            self._enter(self.mode)
+            self._say(mavlink2.MAV_SEVERITY_INFO, "Armed by external command")
+            return mavlink2.MAV_RESULT_ACCEPTED
+        if not self.armed:
+            return mavlink2.MAV_RESULT_ACCEPTED
+        if not force and not self.landed:
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+        self._disarm("Disarmed by external command")
+        return mavlink2.MAV_RESULT_ACCEPTED
+
+    def request_mode(self, now: float, mode: Px4Mode | None) -> int:
+        """DO_SET_MODE (§3.4, §3.5.3) -> MAV_RESULT. Disarmed, every supported mode is accepted."""
+        if mode not in SUPPORTED_MODES:
+            return mavlink2.MAV_RESULT_DENIED
+        if self.armed and mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not available")
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+        if mode != self.mode or self.failsafe:
+            self._enter(mode)
+        self.failsafe = False
+        return mavlink2.MAV_RESULT_ACCEPTED
+
+    def update(self, now: float, contact: bool, p_enu_m: np.ndarray, yaw_rad: float) -> None:
+        """Landed detection, offboard loss, takeoff completion, touchdown and auto-disarm, GCS loss."""
+        self._p, self._yaw = np.array(p_enu_m, dtype=float), float(yaw_rad)
+        b = self.behaviour
+        if contact:
+            if self._contact_since is None:
+                self._contact_since = now
+            landed = now - self._contact_since >= b.land_detect_s
+        else:
+            self._contact_since, landed = None, False
+        if landed and not self.landed:
+            self._landed_at = now
+        elif self.landed and not landed and self.armed:
+            self.took_off = True
+        self.landed = landed
+        if self._gcs_seen_at is not None and not self.gcs_lost and now - self._gcs_seen_at > b.gcs_loss_timeout_s:
+            self.gcs_lost = True
+            self._say(mavlink2.MAV_SEVERITY_WARNING, "GCS connection lost")
+        if not self.armed:
+            return
+        if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
+            self._enter(b.offboard_loss_action)
+            self.failsafe = True
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Offboard loss, failsafe: {b.offboard_loss_action.name}")
+        elif self.mode == Px4Mode.TAKEOFF and self._p[2] >= self.mode_target_m[2] - 0.1:
+            self._enter(Px4Mode.HOLD)
+        if self.mode == Px4Mode.LAND and self.landed and (self.took_off or now - self._armed_at > b.land_detect_s):
+            self._disarm("Landing detected, disarmed")
+        elif self.landed and self.took_off and now - max(self._landed_at, self._armed_at) >= b.disarm_after_land_s:
+            self._disarm("Disarmed after landing")
+        elif self.landed and not self.took_off and now - self._armed_at >= b.disarm_preflight_s:
+            self._disarm("Disarmed: no takeoff after arming")
+
+    @property
+    def ground_idle(self) -> bool:
+        """Armed on the ground in HOLD or LAND entered there: motors idle, like PX4 (no takeoff)."""
+        return self.mode in (Px4Mode.HOLD, Px4Mode.LAND) and self.mode_entered_landed and self.landed
+
+    @property
+    def base_mode(self) -> int:
+        """§1.1: CUSTOM_MODE_ENABLED, SAFETY_ARMED, and the flags PX4 adds per mode."""
+        bits = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.mode != Px4Mode.OFFBOARD:
+            bits |= mavlink2.MAV_MODE_FLAG_AUTO_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            bits |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+        return bits
+
+    @property
+    def custom_mode(self) -> int:
+        return self.mode.custom_mode
+
+    @property
+    def system_status(self) -> int:
+        """§1.3: STANDBY disarmed, ACTIVE armed, CRITICAL armed with a failsafe active."""
+        if not self.armed:
+            return mavlink2.MAV_STATE_STANDBY
+        return mavlink2.MAV_STATE_CRITICAL if self.failsafe else mavlink2.MAV_STATE_ACTIVE
+
+    @property
+    def landed_state(self) -> int:
+        if self.landed:
+            return mavlink2.MAV_LANDED_STATE_ON_GROUND
+        if self.armed and self.mode == Px4Mode.LAND:
+            return mavlink2.MAV_LANDED_STATE_LANDING
+        if self.armed and self.mode == Px4Mode.TAKEOFF:
+            return mavlink2.MAV_LANDED_STATE_TAKEOFF
+        return mavlink2.MAV_LANDED_STATE_IN_AIR
+
+    def _enter(self, mode: Px4Mode) -> None:
+        self.mode = mode
+        self.mode_target_m = self._p.copy()
+        if mode == Px4Mode.TAKEOFF:
+            self.mode_target_m[2] += self.behaviour.takeoff_alt_m
+        self.mode_yaw_rad = self._yaw
+        self.mode_entered_landed = self.landed
+
+    def _disarm(self, why: str) -> None:
+        self.armed, self.failsafe = False, False
+        self._say(mavlink2.MAV_SEVERITY_INFO, why)
+
+    def _say(self, severity: int, text: str) -> None:
+        self.outbox.append((severity, text))

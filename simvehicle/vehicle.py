@@ -1,0 +1,233 @@
+"""The vehicle loop: physics + attitude TSMC (`gcs.control.inner_loop.inner_step`) on fixed deadlines,
+the PX4 state machine, and the MAVLink server, all driven by one injected clock.
+
+Pacing: step deadlines advance by exactly dt (`next_t += dt`, never a variable dt). The loop wakes
+every `wake_period_s` and runs the steps that are due in a batch, then serves the socket and the
+telemetry. If it falls more than `max_lag_s` behind it logs and resynchronises instead of spiralling.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from gcs.control.frames import (
+    enu_offset_to_geodetic,
+    enu_to_ned,
+    euler_enu_to_ned,
+    euler_to_quat,
+    flu_to_frd,
+    quat_enu_flu_to_ned_frd,
+)
+from gcs.control.inner_loop import InnerLoopParams, InnerLoopState, initial_state, inner_step
+from gcs.mavlink.px4 import Px4Mode, vehicle_endpoints
+from gcs.scenario.model import AgentSpec, Scenario
+
+from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
+from .params import Facts
+from .server import MavlinkServer
+from .state import Behaviour, FlightState
+from .telemetry import Identity, Snapshot
+
+log = logging.getLogger(__name__)
+
+
+class Clock(Protocol):
+    def now(self) -> float: ...
+    def sleep(self, seconds: float) -> None: ...
+
+
+class MonotonicClock:
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        time.sleep(seconds)
+
+
+class Stop(Protocol):
+    def is_set(self) -> bool: ...
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    wake_period_s: float = 0.002  # wake at 500 Hz, run the physics steps that are due
+    max_lag_s: float = 0.5  # further behind than this: resynchronise
+    autopilot_hz: float = 100.0  # HOLD / LAND / TAKEOFF position controller rate
+    stats_window: int = 200_000  # step-lateness samples kept for the exit report
+
+    def __post_init__(self) -> None:
+        if not (self.wake_period_s > 0 and self.max_lag_s > 0 and self.autopilot_hz > 0):
+            raise ValueError("loop periods and rates must be > 0")
+
+
+@dataclass
+class LoopStats:
+    """What the bench reads: steps run, lateness of each step behind its deadline, CPU time."""
+
+    steps: int = 0
+    wakes: int = 0
+    resyncs: int = 0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    lateness_s: deque = field(default_factory=deque)
+
+    def summary(self, physics_hz: float) -> str:
+        lat = np.asarray(self.lateness_s) * 1e3 if self.lateness_s else np.zeros(1)
+        rate = self.steps / self.wall_s if self.wall_s > 0 else 0.0
+        cpu = 100.0 * self.cpu_s / self.wall_s if self.wall_s > 0 else 0.0
+        return (f"stats: wall {self.wall_s:.2f} s, physics {rate:.1f} Hz (nominal {physics_hz:g}), "
+                f"steps {self.steps}, wakes {self.wakes}, resyncs {self.resyncs}, "
+                f"step lateness p50 {np.percentile(lat, 50):.3f} ms p99 {np.percentile(lat, 99):.3f} ms "
+                f"max {lat.max():.3f} ms, cpu {cpu:.2f} %")
+
+
+class SimVehicle:
+    """One PX4-like vehicle. Owns its socket; `tick(now)` does one wake's worth of work."""
+
+    def __init__(self, scenario: Scenario, agent: AgentSpec, now: float, loop: LoopConfig = LoopConfig()) -> None:
+        spec = agent.vehicle
+        self.agent, self.spec, self.loop = agent, spec, loop
+        self.model = spec.model
+        self.params = InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter,
+                                                 spec.physics_hz, spec.attitude_hz)
+        self.autopilot = AutopilotParams(spec.model, spec.hold_gains, scenario.control.limits)
+        self.spawn = np.asarray(agent.spawn_m, dtype=float)
+        self.wind = np.asarray(spec.wind_n, dtype=float) if any(spec.wind_n) else None
+        self.rng = np.random.default_rng(spec.noise.seed + agent.id)
+        self.inner: InnerLoopState = initial_state(self.spawn.copy())
+        self.boot_s = now
+        self.fsm = FlightState(Behaviour.from_spec(spec), boot_s=now)
+        self.fsm.update(now, True, self.spawn, 0.0)
+        self.command: InnerCommand = idle(0.0)
+        self._command_at = -np.inf
+        self.endpoints = vehicle_endpoints(agent.id, scenario.mavlink.host, scenario.mavlink.vehicle_base_port,
+                                           scenario.mavlink.gcs_base_port)
+        h = scenario.home
+        identity = Identity(self.endpoints, *enu_offset_to_geodetic(self.spawn, h.lat_deg, h.lon_deg, h.alt_m))
+        self.home = h
+        self.server = MavlinkServer(self.endpoints, identity, self.fsm,
+                                    Facts(self.endpoints.system_id, spec.model.hover_thrust), self.snapshot, now)
+        self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window))
+        self.next_step = now
+        self._now = now
+        self._load_mark = (now, time.process_time())
+        self.load_permille = 0
+
+    @property
+    def contact(self) -> bool:
+        return bool(np.all(self.inner.on_ground))
+
+    def tick(self, now: float) -> None:
+        """Run the physics steps due by `now`, serve MAVLink, update the state machine and telemetry."""
+        self._now = now
+        lag = now - self.next_step
+        if lag > self.loop.max_lag_s:
+            log.warning("fell %.3f s behind the physics deadline; resynchronising", lag)
+            self.stats.resyncs += 1
+            self.next_step = now
+        dt = self.params.physics_dt
+        thrust = np.float64(self.command.thrust_n)
+        eta_sp = self.command.eta_sp_rad
+        while self.next_step <= now:
+            self.inner = inner_step(self.inner, eta_sp, thrust, self.params, self.wind)
+            self.stats.lateness_s.append(now - self.next_step)
+            self.next_step += dt
+            self.stats.steps += 1
+        self.stats.wakes += 1
+        self.server.poll(now)
+        body = self.inner.body
+        self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
+        self._update_command(now)
+        self._update_load(now)
+        self.server.send_due(now)
+
+    def _update_command(self, now: float) -> None:
+        autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
+        if autopilot and now - self._command_at < 1.0 / self.loop.autopilot_hz:
+            return
+        self.command = mode_command(self.fsm, self.inner.body, self.autopilot)
+        self._command_at = now
+
+    def _update_load(self, now: float) -> None:
+        t0, c0 = self._load_mark
+        if now - t0 >= 1.0:
+            c1 = time.process_time()
+            self.load_permille = int(min(1000, 1000 * (c1 - c0) / (now - t0)))
+            self._load_mark = (now, c1)
+
+    def snapshot(self) -> Snapshot:
+        """Telemetry in wire frames: local NED about the spawn point, FRD body, optional sensor noise."""
+        body, noise = self.inner.body, self.spec.noise
+        p, v, eta = body.p, body.v, body.eta
+        if noise.position_m > 0:
+            p = p + self.rng.normal(0.0, noise.position_m, 3)
+        if noise.velocity_mps > 0:
+            v = v + self.rng.normal(0.0, noise.velocity_mps, 3)
+        if noise.attitude_rad > 0:
+            eta = eta + self.rng.normal(0.0, noise.attitude_rad, 3)
+        lat, lon, alt = enu_offset_to_geodetic(p, self.home.lat_deg, self.home.lon_deg, self.home.alt_m)
+        elapsed = self._now - self.boot_s
+        fsm, cmd = self.fsm, self.command
+        return Snapshot(
+            time_boot_ms=int(elapsed * 1e3) & 0xFFFFFFFF,
+            time_usec=int(elapsed * 1e6),
+            p_ned_m=enu_to_ned(p - self.spawn),
+            v_ned_mps=enu_to_ned(v),
+            q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(eta)),
+            euler_ned_rad=euler_enu_to_ned(eta),
+            rates_frd_rad_s=flu_to_frd(body.omega),
+            target_q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(cmd.eta_sp_rad)),
+            target_thrust=cmd.thrust_normalised(self.model),
+            target_type_mask=fsm.setpoint.type_mask if fsm.setpoint is not None else 7,
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_amsl_m=alt,
+            base_mode=fsm.base_mode,
+            custom_mode=fsm.custom_mode,
+            system_status=fsm.system_status,
+            landed_state=fsm.landed_state,
+            errors_comm=self.server.rejected_total,
+            load_permille=self.load_permille,
+        )
+
+    def close(self) -> None:
+        self.server.close()
+
+
+def run(
+    scenario: Scenario,
+    agent_id: int,
+    stop: Stop,
+    clock: Clock | None = None,
+    loop: LoopConfig = LoopConfig(),
+) -> LoopStats:
+    """Run agent `agent_id`'s vehicle until `stop` is set; returns the loop statistics."""
+    clock = clock or MonotonicClock()
+    agent = scenario.agent(agent_id)
+    start = clock.now()
+    vehicle = SimVehicle(scenario, agent, start, loop)
+    ep = vehicle.endpoints
+    log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",
+             agent_id, ep.system_id, ep.component_id, ep.host, ep.vehicle_port, ep.host, ep.gcs_port,
+             agent.vehicle.physics_hz, agent.vehicle.attitude_hz)
+    cpu0 = time.process_time()
+    wake = start
+    try:
+        while not stop.is_set():
+            now = clock.now()
+            vehicle.tick(now)
+            wake += loop.wake_period_s
+            if wake < now:  # overran a wake: keep the grid, skip the missed wakes
+                wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
+            clock.sleep(max(0.0, wake - clock.now()))
+    finally:
+        vehicle.stats.wall_s = clock.now() - start
+        vehicle.stats.cpu_s = time.process_time() - cpu0
+        vehicle.close()
+    log.info("%s", vehicle.stats.summary(agent.vehicle.physics_hz))
+    return vehicle.stats
