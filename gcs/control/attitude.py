@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .frames import wrap_angle
-from .quadrotor import QuadrotorParams, body_acceleration_for, euler_rates
+from .quadrotor import QuadrotorParams, body_acceleration_for, cross, euler_rates
 from .tsmc import TsmcGains, tsmc_command
 
 
@@ -54,4 +54,4 @@ def attitude_torque(
     eta_ddot_des = eta_d_ddot + tsmc_command(e1, e2, gains)  # eq. 23: s' = -k1 s - k2 sat(s)
     omega_dot = body_acceleration_for(eta, eta_dot, eta_ddot_des)
     inertia = params.inertia
-    return inertia * omega_dot + np.cross(omega, inertia * omega)
+    return inertia * omega_dot + cross(omega, inertia * omega)

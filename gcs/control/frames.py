@@ -108,7 +108,7 @@ def quat_normalised(q: np.ndarray, tol: float) -> np.ndarray | None:
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap angles to [-pi, pi)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def enu_offset_to_geodetic(

@@ -9,6 +9,7 @@ R and Gamma are functions of the attitude eta (the printed R(Omega), Gamma(Omega
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -40,18 +41,22 @@ class QuadrotorParams:
         if any(not v > 0 for v in self.inertia_kgm2 + self.max_torque_nm):
             raise ValueError("inertia_kgm2 and max_torque_nm must be > 0")
 
-    @property
+    @cached_property
     def max_thrust_n(self) -> float:
         """Thrust at normalised command 1: F_max = m g / T_hover."""
         return self.mass_kg * self.gravity_mps2 / self.hover_thrust
 
-    @property
+    @cached_property
     def drag(self) -> np.ndarray:
         return np.asarray(self.drag_ns_per_m, dtype=float)
 
-    @property
+    @cached_property
     def inertia(self) -> np.ndarray:
         return np.asarray(self.inertia_kgm2, dtype=float)
+
+    @cached_property
+    def max_torque(self) -> np.ndarray:
+        return np.asarray(self.max_torque_nm, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -64,36 +69,49 @@ class RigidBodyState:
     omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+def vec3(a, b, c) -> np.ndarray:
+    """Stack three components into (..., 3); fast path for scalars (one vehicle)."""
+    if np.ndim(a) == 0 and np.ndim(b) == 0 and np.ndim(c) == 0:
+        return np.array((a, b, c), dtype=float)
+    a, b, c = np.broadcast_arrays(a, b, c)
+    return np.stack((a, b, c), axis=-1)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (np.cross is slow on 3-vectors)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return vec3(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
 def euler_rates(eta: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """eta' = Gamma(eta) Omega for ZYX Euler angles."""
-    sf, cf = np.sin(eta[..., 0]), np.cos(eta[..., 0])
-    ct, tt = np.cos(eta[..., 1]), np.tan(eta[..., 1])
+    s, c = np.sin(eta), np.cos(eta)
+    sf, cf, ct = s[..., 0], c[..., 0], c[..., 1]
+    tt = s[..., 1] / ct
     p, q, r = omega[..., 0], omega[..., 1], omega[..., 2]
-    return np.stack([p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct], axis=-1)
+    k = sf * q + cf * r
+    return vec3(p + k * tt, cf * q - sf * r, k / ct)
 
 
 def body_acceleration_for(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray) -> np.ndarray:
     """Omega' that realises eta'' exactly: Omega = W(eta) eta', so Omega' = W eta'' + W' eta'."""
-    sf, cf = np.sin(eta[..., 0]), np.cos(eta[..., 0])
-    st, ct = np.sin(eta[..., 1]), np.cos(eta[..., 1])
+    s, c = np.sin(eta), np.cos(eta)
+    sf, cf, st, ct = s[..., 0], c[..., 0], s[..., 1], c[..., 1]
     fd, td, pd = eta_dot[..., 0], eta_dot[..., 1], eta_dot[..., 2]
     fdd, tdd, pdd = eta_ddot[..., 0], eta_ddot[..., 1], eta_ddot[..., 2]
-    return np.stack(
-        [
-            fdd - st * pdd - ct * td * pd,
-            cf * tdd + sf * ct * pdd - sf * fd * td + (cf * ct * fd - sf * st * td) * pd,
-            -sf * tdd + cf * ct * pdd - cf * fd * td - (sf * ct * fd + cf * st * td) * pd,
-        ],
-        axis=-1,
+    return vec3(
+        fdd - st * pdd - ct * td * pd,
+        cf * tdd + sf * ct * pdd - sf * fd * td + (cf * ct * fd - sf * st * td) * pd,
+        -sf * tdd + cf * ct * pdd - cf * fd * td - (sf * ct * fd + cf * st * td) * pd,
     )
 
 
 def thrust_axis(eta: np.ndarray) -> np.ndarray:
     """R(eta) e3, the body z axis in the world (eq. 4 divided by u_T)."""
-    sf, cf = np.sin(eta[..., 0]), np.cos(eta[..., 0])
-    st, ct = np.sin(eta[..., 1]), np.cos(eta[..., 1])
-    sp, cp = np.sin(eta[..., 2]), np.cos(eta[..., 2])
-    return np.stack([cf * cp * st + sf * sp, cf * sp * st - sf * cp, cf * ct], axis=-1)
+    s, c = np.sin(eta), np.cos(eta)
+    sf, cf, st, ct, sp, cp = s[..., 0], c[..., 0], s[..., 1], c[..., 1], s[..., 2], c[..., 2]
+    return vec3(cf * cp * st + sf * sp, cf * sp * st - sf * cp, cf * ct)
 
 
 def step(
@@ -108,19 +126,20 @@ def step(
 
     Returns (state, on_ground). On the ground (z <= 0 and not climbing) the vehicle rests level.
     """
-    thrust = np.clip(thrust_n, 0.0, params.max_thrust_n)
-    torque = np.clip(torque_nm, -np.asarray(params.max_torque_nm), np.asarray(params.max_torque_nm))
+    thrust = np.minimum(np.maximum(thrust_n, 0.0), params.max_thrust_n)
+    torque = np.minimum(np.maximum(torque_nm, -params.max_torque), params.max_torque)
     inertia = params.inertia
     force = thrust[..., None] * thrust_axis(s.eta) - params.drag * s.v
     if wind_n is not None:
         force = force + wind_n
-    accel = force / params.mass_kg - params.gravity_mps2 * E3
-    omega_dot = (torque - np.cross(s.omega, inertia * s.omega)) / inertia
+    accel = force * (1.0 / params.mass_kg)
+    accel[..., 2] -= params.gravity_mps2
+    omega_dot = (torque - cross(s.omega, inertia * s.omega)) / inertia
     v = s.v + dt * accel
     p = s.p + dt * v
     omega = s.omega + dt * omega_dot
     eta = s.eta + dt * euler_rates(s.eta, omega)
-    eta = np.concatenate([eta[..., :2], (eta[..., 2:] + np.pi) % (2 * np.pi) - np.pi], axis=-1)
+    eta[..., 2] = (eta[..., 2] + np.pi) % (2 * np.pi) - np.pi
     on_ground = p[..., 2] <= 0.0
     if np.any(on_ground):
         g = on_ground[..., None]

@@ -35,17 +35,18 @@ class TsmcGains:
 
 def sat(x: np.ndarray) -> np.ndarray:
     """eq. 16: sign(x) for |x| > 1, else x."""
-    return np.clip(x, -1.0, 1.0)
+    return np.minimum(np.maximum(x, -1.0), 1.0)
 
 
 def surface(e1: np.ndarray, e2: np.ndarray, g: TsmcGains) -> tuple[np.ndarray, np.ndarray]:
     """Sliding variable s (eqs. 14, 22, smoothed) and dsigma/de1."""
     e1 = np.asarray(e1, dtype=float)
-    r2 = e1 * e1 + g.eps * g.eps
-    base = r2 ** ((g.beta - 1.0) / 2.0)
-    sigma = g.alpha * e1 * base
-    dsigma = g.alpha * base * (g.beta * e1 * e1 + g.eps * g.eps) / r2
-    return np.asarray(e2, dtype=float) + sigma, dsigma
+    e1sq = e1 * e1
+    eps2 = g.eps * g.eps
+    r2 = e1sq + eps2
+    base = g.alpha * r2 ** ((g.beta - 1.0) / 2.0)
+    dsigma = base * (g.beta * e1sq + eps2) / r2
+    return e2 + e1 * base, dsigma
 
 
 def tsmc_command(e1: np.ndarray, e2: np.ndarray, g: TsmcGains) -> np.ndarray:
