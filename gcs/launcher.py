@@ -48,7 +48,6 @@ class Monitor:
 
     def table(self, statuses: dict[int, AgentStatus | None], t0: float | None, now_wall: float) -> str:
         t_rel = now_wall - t0 if t0 is not None else -1.0
-        p0 = self.sc.leader.trajectory.sample(t_rel)[0]
         head = f"t={t_rel:6.1f}s  " if t0 is not None else "waiting for OFFBOARD  "
         rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} {'hz':>6}"]
         for i, st in statuses.items():
@@ -56,6 +55,7 @@ class Monitor:
                 rows.append(" " * len(head) + f"{i:>3} {'(no status yet)':>30}")
                 continue
             f = np.array(self.sc.agent(i).offset_m)
+            p0 = self.sc.leader.trajectory.sample(st.t - t0 if t0 is not None else -1.0)[0]  # at the status time
             form = np.linalg.norm(np.array(st.p) - f - p0)
             obs = np.linalg.norm(np.array(st.p_hat) - f - p0)
             stale = f" stale:{st.stale_neighbours}" if st.stale_neighbours else ""

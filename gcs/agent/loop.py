@@ -42,7 +42,8 @@ HEARTBEAT_PERIOD_S = 1.0
 STATUS_EVERY_TICKS = 10
 PHASE_LOCK_GAIN = 0.1  # fraction of the telemetry phase error corrected per tick
 PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps period jitter small)
-PHASE_LOCK_LAG_S = 0.0005  # tick this long after the telemetry arrives
+PHASE_LOCK_LAG_S = 0.001  # tick this long after the telemetry arrives
+FRESH_STATE_GRACE_S = 0.003  # at a deadline, wait at most this long for the telemetry sample due now
 RESYNC_AFTER_PERIODS = 5
 
 
@@ -209,30 +210,35 @@ class Agent:
         v = self.view
         if v.p is None or v.v is None:
             return
-        was_engaged = self.seq.engaged
         for cmd in self.seq.update(now, v):
             self._send_command(cmd)
-        if self.seq.engaged and not was_engaged:
+        if self.engaged_wall is None and self.seq.engaged and self.t0_wall is not None:
             self.engaged_wall = self.wall()
-            log.info("OFFBOARD confirmed; observer starts at own position (bumpless)")
+            log.info("OFFBOARD and synchronised start: formation control engaged, observer starts at own position")
+        engaged = self.engaged_wall is not None and self.seq.engaged
         nbr_p, nbr_v, nbr_f, w, n_fresh = self._neighbour_arrays(now)
         p0, v0, b, leader_fresh = self._leader(now)
         self.p_hat, self.v_hat, sp = formation_tick(
             v.p, v.v, self.p_hat, self.v_hat, self.offset, nbr_p, nbr_v, nbr_f, w, np.array(b), p0, v0,
-            np.array(self.seq.engaged), self.params)
+            np.array(engaged), self.params)
         state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
         if self.seq.streaming:
-            self._send_setpoint(sp.eta_d, float(sp.thrust))
+            # Until the synchronised start the vehicle idles on the ground, level, at minimum thrust.
+            thrust = float(sp.thrust) if engaged else self.sc.control.limits.min_thrust_fraction
+            eta_d = sp.eta_d if engaged else np.array([0.0, 0.0, self.sc.control.yaw_rad])
+            self._send_setpoint(eta_d, thrust)
             self.stats.state_age_ms.append(state_age_ms)
         self.tx_seq += 1
         t_wall = self.wall()
+        if not self.seq.streaming:
+            eta_d, thrust = np.full(3, np.nan), np.nan
         self.bus.publish_estimate(Estimate(self.id, self.tx_seq, t_wall, self.p_hat, self.v_hat, self.offset))
         if self.tx_seq % STATUS_EVERY_TICKS == 0:
             self._publish_status(t_wall)
         self.rec.row(
-            [f"{t_wall:.6f}", self.seq.phase.value, v.mode.name if v.mode else "", int(v.armed), int(self.seq.engaged)]
-            + [float(x) for x in np.concatenate([v.p, v.v, self.p_hat, self.v_hat, v.eta, sp.eta_d])]
-            + [float(sp.thrust), state_age_ms, period_ms, n_fresh, int(leader_fresh)])
+            [f"{t_wall:.6f}", self.seq.phase.value, v.mode.name if v.mode else "", int(v.armed), int(engaged)]
+            + [float(x) for x in np.concatenate([v.p, v.v, self.p_hat, self.v_hat, v.eta, eta_d])]
+            + [thrust, state_age_ms, period_ms, n_fresh, int(leader_fresh)])
 
     def _publish_status(self, t_wall: float) -> None:
         v = self.view
@@ -258,6 +264,20 @@ class Agent:
         err = (err + self.dt / 2) % self.dt - self.dt / 2
         return float(np.clip(-PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))
 
+    def _wait_fresh_state(self, deadline: float) -> None:
+        """If the telemetry sample due at this tick has not arrived yet, wait for it (bounded)."""
+        if self.view.state_at is None or deadline - self.view.state_at < 0.5 * self.dt:
+            return
+        seen = self.view.state_count
+        until = deadline + FRESH_STATE_GRACE_S
+        while self.view.state_count == seen:
+            timeout = until - self.clock()
+            if timeout <= 0:
+                return
+            ready, _, _ = select.select([self.link], [], [], timeout)
+            if ready:
+                self._drain(self.clock())
+
     def run(self, stop: StopFlag, duration_s: float | None = None) -> int:
         self.connect(stop)
         next_t = self.clock()
@@ -265,6 +285,7 @@ class Agent:
         end_at = None if duration_s is None else next_t + duration_s
         while True:
             self._wait_io(next_t)
+            self._wait_fresh_state(next_t)
             now = self.clock()
             period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
             if last_tick is not None:
