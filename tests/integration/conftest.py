@@ -1,0 +1,101 @@
+"""Helpers for tests that start real processes on 127.0.0.1."""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_port_block(n: int, kind: int = socket.SOCK_DGRAM) -> int:
+    """A base port such that base .. base + n - 1 are currently free (UDP or TCP)."""
+    for _ in range(200):
+        with socket.socket(socket.AF_INET, kind) as s:
+            s.bind(("127.0.0.1", 0))
+            base = s.getsockname()[1]
+        if base + n >= 65000:
+            continue
+        socks = []
+        try:
+            for k in range(n):
+                t = socket.socket(socket.AF_INET, kind)
+                socks.append(t)
+                t.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for t in socks:
+                t.close()
+    raise RuntimeError("no free port block")
+
+
+def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=None) -> Path:
+    """The scenario with ports of its own, so tests never collide with a user's swarm."""
+    raw = yaml.safe_load((ROOT / source).read_text())
+    n = len(raw["agents"])
+    raw.setdefault("mavlink", {})
+    raw["mavlink"]["vehicle_base_port"] = free_port_block(n)
+    raw["mavlink"]["gcs_base_port"] = free_port_block(n)
+    raw.setdefault("zenoh", {})["launcher_port"] = free_port_block(1, socket.SOCK_STREAM)
+    raw["swarm_id"] = f"test{os.getpid()}x{time.monotonic_ns() % 10**6}"
+    if mutate:
+        mutate(raw)
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def processes_mentioning(text: str) -> list[int]:
+    """PIDs whose command line contains `text` (to prove nothing was left behind)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if text in cmd:
+            pids.append(int(d.name))
+    return pids
+
+
+def wait_for(predicate, timeout: float, interval: float = 0.1) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return predicate()
+
+
+@pytest.fixture
+def launch():
+    """Start `gcs ...` as a real process; everything it started is killed at the end regardless."""
+    procs: list[tuple[subprocess.Popen, str]] = []
+
+    def start(*args: str, marker: str) -> subprocess.Popen:
+        p = subprocess.Popen([sys.executable, "-m", "gcs", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+        procs.append((p, marker))
+        return p
+
+    yield start
+    for p, marker in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+        for pid in processes_mentioning(marker):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
