@@ -123,6 +123,9 @@ class MavlinkServer:
         """Drain the socket, dispatch every valid message; returns the number of datagrams read."""
         datagrams = self.link.receive()
         for data, addr in datagrams:
+            if not data:
+                self._reject("bad_data", f"empty datagram from {addr}")
+                continue
             try:
                 msgs = self.mav.parse_buffer(data) or []
             except Exception as exc:  # pymavlink raises on some malformed input even when robust
