@@ -48,6 +48,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--loss", type=float, default=0.0, help="modelled message loss probability (0..1)")
     sim.add_argument("--seed", type=int, default=0, help="random seed for the link model")
     _common(sim)
+    report = sub.add_parser("report", help="figures like the paper's (Figs. 2-4), observer and loop timing, into RUN_DIR/report/")
+    report.add_argument("run_dir", type=Path, help="a run directory written by gcs sim or gcs up")
+    report.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ERROR (default INFO)")
+    sweep = sub.add_parser("sweep", help="gcs sim over a grid of scenario overrides; one table of metrics per grid point")
+    sweep.add_argument("config", help="scenario YAML file")
+    sweep.add_argument("--set", dest="grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                       help="one grid axis, e.g. --set control.observer.k1=10,20,30 (repeatable: cartesian product)")
+    sweep.add_argument("--duration", type=float, default=None, help="simulated flight time of each point (s)")
+    sweep.add_argument("--run-dir", type=Path, default=None, help="sweep directory: one subdirectory per point, sweep.csv/json")
+    sweep.add_argument("--delay-ms", type=float, default=0.0, help="modelled setpoint delay (ms)")
+    sweep.add_argument("--loss", type=float, default=0.0, help="modelled message loss probability (0..1)")
+    sweep.add_argument("--seed", type=int, default=0, help="random seed for the link model")
+    sweep.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ERROR (default INFO)")
     return parser
 
 
@@ -56,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     name = f"{args.cmd}" + (f"-{args.id}" if getattr(args, "id", None) else "")
     setup_logging(args.log_level, name)
     die_with_parent()
+    if args.cmd in ("report", "sweep"):
+        return _report(args) if args.cmd == "report" else _sweep(args)
     config = getattr(args, "config")
     try:
         scenario = load_scenario(config, args.overrides)
@@ -101,6 +116,37 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_leader(scenario, stop)
     return EXIT_BAD_INPUT
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report.cli_report import ReportError, run_report
+
+    try:
+        paths = run_report(args.run_dir)
+    except ReportError as exc:
+        print(f"gcs report: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print("\n".join(str(p) for p in paths))
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .launcher import default_run_dir
+    from .sim.engine import LinkModel
+    from .sim.sweep import SweepError, format_sweep_table, plan_sweep, run_sweep
+
+    try:
+        link = LinkModel(delay_s=args.delay_ms / 1000.0, loss=args.loss, seed=args.seed)
+        default_dir = default_run_dir(load_scenario(args.config))
+        run_dir = args.run_dir or default_dir.with_name(f"{default_dir.name}-sweep")
+        plan = plan_sweep(args.config, args.grid, args.duration, run_dir)
+    except (ScenarioError, SweepError, ValueError) as exc:
+        print(f"gcs sweep: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    rows = run_sweep(plan, link)
+    print(format_sweep_table(plan.axes, rows))
+    print(f"sweep directory: {plan.run_dir}")
+    return 0 if any(r.passed for r in rows) else 1
 
 
 if __name__ == "__main__":

@@ -1,0 +1,154 @@
+"""A run directory (`gcs sim` or `gcs up`) read into arrays for the figures.
+
+Times are seconds since the synchronised start t0 = summary["t0_wall"]; p0(t) is the scenario's
+leader trajectory at those times, so p_i - f_i - p0(t) is the formation error of Def. 1 (eq. 7).
+"""
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.agent.recorder import agent_csv_path, read_agent_csv
+from gcs.control.frames import wrap_angle
+from gcs.scenario import Scenario, ScenarioError, load_scenario
+
+log = logging.getLogger(__name__)
+
+SUMMARY_FILE = "summary.json"
+SCENARIO_FILE = "scenario.yaml"
+META_FILE = "meta.json"  # written by `gcs up`: t0_wall and the --set overrides of the run
+LEADER_PATH_SAMPLES = 400  # points on the leader's path drawn in the 3-D figure
+
+
+class ReportError(Exception):
+    """A run directory that cannot be reported on; the message says what is missing."""
+
+
+@dataclass(frozen=True)
+class AgentSeries:
+    id: int
+    offset_m: np.ndarray  # (3,) f_i
+    t_s: np.ndarray  # (T,) since the synchronised start
+    engaged: np.ndarray  # (T,) bool: formation control was flying this row
+    p: np.ndarray  # (T, 3) world ENU
+    p_hat: np.ndarray  # (T, 3) observer estimate of the agent's own slot, f_i + p0
+    eta: np.ndarray  # (T, 3) roll, pitch, yaw (rad)
+    eta_d: np.ndarray  # (T, 3) attitude reference (eq. 19)
+    p0: np.ndarray  # (T, 3) leader position at t_s
+    period_ms: np.ndarray  # (T,) control loop period, NaN where unknown
+    state_age_ms: np.ndarray  # (T,) age of the vehicle state used by the tick
+
+    @property
+    def formation_error(self) -> np.ndarray:
+        """(T, 3) p_i - f_i - p0(t)."""
+        return self.p - self.offset_m - self.p0
+
+    @property
+    def attitude_error(self) -> np.ndarray:
+        """(T, 3) eta_i - eta_d, wrapped to [-pi, pi)."""
+        return wrap_angle(self.eta - self.eta_d)
+
+    @property
+    def observer_error(self) -> np.ndarray:
+        """(T,) ||phat_i - f_i - p0(t)||."""
+        return np.linalg.norm(self.p_hat - self.offset_m - self.p0, axis=1)
+
+
+@dataclass(frozen=True)
+class RunData:
+    name: str
+    run_dir: Path
+    summary: dict[str, Any]
+    agents: tuple[AgentSeries, ...]
+    missing_ids: tuple[int, ...]  # agents of the scenario without a CSV
+    leader_t_s: np.ndarray  # (L,) dense times over the flight
+    leader_p: np.ndarray  # (L, 3)
+    nominal_period_ms: float  # 1000 / control rate
+    has_start: bool  # False when the run never reached its synchronised start (t = 0 is then the first row)
+
+
+def leader_path(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
+    """(T, 3) p0 at each time, sampling the trajectory once per distinct time."""
+    uniq, inverse = np.unique(t_s, return_inverse=True)
+    p0 = np.array([scenario.leader.trajectory.sample(float(t))[0] for t in uniq]).reshape(-1, 3)
+    return p0[inverse.reshape(-1)]
+
+
+def _xyz(d: dict[str, np.ndarray], name: str, comps: str = "xyz") -> np.ndarray:
+    return np.stack([d[f"{name}_{c}"] for c in comps], axis=-1).astype(float)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ReportError(f"{path}: cannot read: {exc}") from exc
+
+
+def load_scenario_of_run(run_dir: Path) -> Scenario:
+    """The run's own scenario: its copy of the YAML plus the overrides `gcs up` recorded in meta.json."""
+    path = run_dir / SCENARIO_FILE
+    if not path.exists():
+        raise ReportError(f"{run_dir}: no {SCENARIO_FILE} (was the run started from a file?)")
+    meta = run_dir / META_FILE
+    overrides = _read_json(meta).get("overrides", []) if meta.exists() else []
+    try:
+        return load_scenario(path, overrides)
+    except ScenarioError as exc:
+        raise ReportError(str(exc)) from exc
+
+
+def agent_series(scenario: Scenario, agent_id: int, data: dict[str, np.ndarray], t0_wall: float) -> AgentSeries:
+    t_s = data["t_wall"].astype(float) - t0_wall
+    return AgentSeries(
+        id=agent_id,
+        offset_m=np.array(scenario.agent(agent_id).offset_m, dtype=float),
+        t_s=t_s,
+        engaged=data["engaged"].astype(float) > 0.5,
+        p=_xyz(data, "p"),
+        p_hat=_xyz(data, "p_hat"),
+        eta=_xyz(data, "eta", ("phi", "theta", "psi")),
+        eta_d=_xyz(data, "eta_d", ("phi", "theta", "psi")),
+        p0=leader_path(scenario, t_s),
+        period_ms=data["period_ms"].astype(float),
+        state_age_ms=data["state_age_ms"].astype(float),
+    )
+
+
+def load_run(run_dir: Path) -> RunData:
+    run_dir = Path(run_dir)
+    summary_path = run_dir / SUMMARY_FILE
+    if not summary_path.exists():
+        raise ReportError(f"{run_dir}: not a run directory (no {SUMMARY_FILE}); write one with `gcs sim` or `gcs up`")
+    summary = _read_json(summary_path)
+    scenario = load_scenario_of_run(run_dir)
+    tables = {a.id: read_agent_csv(agent_csv_path(run_dir, a.id)) for a in scenario.agents
+              if agent_csv_path(run_dir, a.id).exists()}
+    missing = tuple(a.id for a in scenario.agents if a.id not in tables)
+    if missing:
+        log.warning("%s: no CSV for agent(s) %s", run_dir, list(missing))
+    t0_wall = summary.get("t0_wall")
+    has_start = t0_wall is not None
+    if not has_start:
+        starts = [float(d["t_wall"][0]) for d in tables.values() if len(d.get("t_wall", []))]
+        t0_wall = min(starts) if starts else 0.0
+        log.warning("%s: the run has no synchronised start; times are from its first row", run_dir)
+    agents = tuple(agent_series(scenario, i, d, t0_wall) for i, d in tables.items() if len(d.get("t_wall", [])))
+    t_end = max((float(a.t_s[-1]) for a in agents), default=0.0)
+    leader_t = np.linspace(0.0, max(t_end, 0.0), LEADER_PATH_SAMPLES)
+    return RunData(
+        name=scenario.name,
+        run_dir=run_dir,
+        summary=summary,
+        agents=agents,
+        missing_ids=missing,
+        leader_t_s=leader_t,
+        leader_p=leader_path(scenario, leader_t),
+        nominal_period_ms=1000.0 / scenario.control.rate_hz,
+        has_start=has_start,
+    )
