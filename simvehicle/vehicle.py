@@ -55,7 +55,7 @@ class Stop(Protocol):
 
 @dataclass(frozen=True)
 class LoopConfig:
-    wake_period_s: float = 0.002  # wake at 500 Hz, run the physics steps that are due
+    wake_period_s: float = 0.005  # wake at 200 Hz and run the physics steps that are due (a wake costs CPU)
     max_lag_s: float = 0.5  # further behind than this: resynchronise
     autopilot_hz: float = 100.0  # HOLD / LAND / TAKEOFF position controller rate
     stats_window: int = 200_000  # step-lateness samples kept for the exit report
@@ -74,16 +74,19 @@ class LoopStats:
     resyncs: int = 0
     wall_s: float = 0.0
     cpu_s: float = 0.0
-    lateness_s: deque = field(default_factory=deque)
+    lateness_s: deque = field(default_factory=deque)  # per step: time computed - its deadline
+    wake_late_s: deque = field(default_factory=deque)  # per wake: time woken - time asked for
 
     def summary(self, physics_hz: float) -> str:
         lat = np.asarray(self.lateness_s) * 1e3 if self.lateness_s else np.zeros(1)
+        wl = np.asarray(self.wake_late_s) * 1e3 if self.wake_late_s else np.zeros(1)
         rate = self.steps / self.wall_s if self.wall_s > 0 else 0.0
         cpu = 100.0 * self.cpu_s / self.wall_s if self.wall_s > 0 else 0.0
         return (f"stats: wall {self.wall_s:.2f} s, physics {rate:.1f} Hz (nominal {physics_hz:g}), "
                 f"steps {self.steps}, wakes {self.wakes}, resyncs {self.resyncs}, "
                 f"step lateness p50 {np.percentile(lat, 50):.3f} ms p99 {np.percentile(lat, 99):.3f} ms "
-                f"max {lat.max():.3f} ms, cpu {cpu:.2f} %")
+                f"max {lat.max():.3f} ms, wake late p50 {np.percentile(wl, 50):.3f} ms p99 {np.percentile(wl, 99):.3f} ms, "
+                f"cpu {cpu:.2f} %")
 
 
 class SimVehicle:
@@ -112,7 +115,8 @@ class SimVehicle:
         self.home = h
         self.server = MavlinkServer(self.endpoints, identity, self.fsm,
                                     Facts(self.endpoints.system_id, spec.model.hover_thrust), self.snapshot, now)
-        self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window))
+        self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
+                               wake_late_s=deque(maxlen=loop.stats_window))
         self.next_step = now
         self._now = now
         self._load_mark = (now, time.process_time())
@@ -220,6 +224,7 @@ def run(
     try:
         while not stop.is_set():
             now = clock.now()
+            vehicle.stats.wake_late_s.append(now - wake)
             vehicle.tick(now)
             wake += loop.wake_period_s
             if wake < now:  # overran a wake: keep the grid, skip the missed wakes
