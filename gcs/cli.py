@@ -37,6 +37,26 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--duration", type=float, default=None, help="land after this many seconds (default: until SIGTERM)")
     _common(agent)
 
+    topo = sub.add_parser("topology", help="show or change the communication graph of a running swarm")
+    tsub = topo.add_subparsers(dest="topo_cmd", required=True)
+    t_show = tsub.add_parser("show", help="the current graph, its version, who applied it, who can reach the leader")
+    t_apply = tsub.add_parser("apply", help="publish a topology file (W, B, observer_gains, or leader/cut/link edits)")
+    t_apply.add_argument("file", type=Path, help="topology YAML")
+    t_set = tsub.add_parser("set", help="set which agents hear the leader")
+    t_set.add_argument("--leader", required=True, help="agent id(s) pinned to the leader, comma separated")
+    t_cut = tsub.add_parser("cut", help="agent I stops hearing agent J")
+    t_link = tsub.add_parser("link", help="agent I hears agent J")
+    for p in (t_cut, t_link):
+        p.add_argument("receiver", type=int, help="agent I (the one that listens)")
+        p.add_argument("sender", type=int, help="agent J (the one it hears)")
+    t_link.add_argument("--weight", type=float, default=1.0, help="w_ij (default 1)")
+    for p in (t_show, t_apply, t_set, t_cut, t_link):
+        p.add_argument("--config", default=None, help="the running swarm's scenario (a topology file may name it with `scenario:`)")
+        if p is not t_show:
+            p.add_argument("--force", action="store_true", help="publish even without a spanning tree from the leader")
+            p.add_argument("--timeout", type=float, default=2.0, help="how long to wait for the agents' acknowledgements (s)")
+        _common(p)
+
     leader = sub.add_parser("leader", help="publish the virtual leader's trajectory")
     leader.add_argument("--config", required=True, help="scenario YAML file")
     _common(leader)
@@ -72,6 +92,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd in ("report", "sweep"):
         return _report(args) if args.cmd == "report" else _sweep(args)
     config = getattr(args, "config")
+    if args.cmd == "topology" and config is None:
+        from .topology.cli import scenario_named_by
+        from .topology.document import TopologyError
+
+        try:
+            named = scenario_named_by(args.file) if args.topo_cmd == "apply" else None
+        except TopologyError as exc:
+            print(f"gcs: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if named is None:
+            print("gcs topology: give --config SCENARIO (the running swarm's scenario file)", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        config = str(named)
     try:
         scenario = load_scenario(config, args.overrides)
         if getattr(args, "id", None) is not None:
@@ -111,11 +144,38 @@ def main(argv: list[str] | None = None) -> int:
         print(format_table(summary))
         print(f"run directory: {run_dir}")
         return 0 if summary["passed"] else 1
+    if args.cmd == "topology":
+        return _topology(args, scenario)
     if args.cmd == "leader":
         from .leader import run_leader
 
         return run_leader(scenario, stop)
     return EXIT_BAD_INPUT
+
+
+def _topology(args: argparse.Namespace, scenario) -> int:
+    from .topology.cli import SwarmUnreachable, load_edit_file, propose, show
+    from .topology.document import TopologyError
+
+    try:
+        if args.topo_cmd == "show":
+            return show(scenario)
+        if args.topo_cmd == "apply":
+            edit = {k: v for k, v in load_edit_file(args.file).items() if k != "scenario"}
+        elif args.topo_cmd == "set":
+            try:
+                edit = {"leader": [int(x) for x in args.leader.split(",")]}
+            except ValueError:
+                print(f"gcs topology set: --leader expects agent ids like 3 or 1,3, got {args.leader!r}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+        elif args.topo_cmd == "cut":
+            edit = {"cut": [[args.receiver, args.sender]]}
+        else:
+            edit = {"link": [[args.receiver, args.sender, args.weight]]}
+        return propose(scenario, edit, args.force, args.timeout)
+    except (TopologyError, SwarmUnreachable) as exc:
+        print(f"gcs topology: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT if isinstance(exc, TopologyError) else 1
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -19,10 +19,14 @@ from .report.summary import format_table, summarise
 from .runtime import StopFlag
 from .scenario.model import Scenario
 from .supervisor import Supervisor, swarm_commands
+from .topology.document import TopologyError
+from .topology.service import TopologyService
 
 log = logging.getLogger(__name__)
 
 STATUS_PERIOD_S = 1.0
+LOOP_PERIOD_S = 0.01  # the launcher serves topology proposals at this period
+START_REPUBLISH_S = 0.2  # t0 is re-sent this often for late joiners (an agent that rejoins)
 START_TIMEOUT_S = 30.0  # from launch until every agent is in OFFBOARD
 SHUTDOWN_MARGIN_S = 5.0
 
@@ -46,11 +50,16 @@ class Monitor:
             out[i] = f.value if f is not None else None  # type: ignore[assignment]
         return out
 
-    def table(self, statuses: dict[int, AgentStatus | None], t0: float | None, now_wall: float) -> str:
+    def table(self, statuses: dict[int, AgentStatus | None], t0: float | None, now_wall: float,
+              topo: dict | None = None) -> str:
         t_rel = now_wall - t0 if t0 is not None else -1.0
         head = f"t={t_rel:6.1f}s  " if t0 is not None else "waiting for OFFBOARD  "
-        rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} {'hz':>6}"]
+        rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} {'hz':>6} {'topo':>4}"]
+        lost = set(topo["lost"]["agent"]) if topo else set()
         for i, st in statuses.items():
+            if i in lost:
+                rows.append(" " * len(head) + f"{i:>3} {'LOST':>9} (agent process gone; its vehicle fails over on its own)")
+                continue
             if st is None or len(st.p) != 3:
                 rows.append(" " * len(head) + f"{i:>3} {'(no status yet)':>30}")
                 continue
@@ -60,7 +69,14 @@ class Monitor:
             obs = np.linalg.norm(np.array(st.p_hat) - f - p0)
             stale = f" stale:{st.stale_neighbours}" if st.stale_neighbours else ""
             rows.append(" " * len(head) + f"{i:>3} {st.phase:>9} {st.mode:>9} {('yes' if st.armed else 'no'):>3} "
-                        f"{st.p[0]:7.2f} {st.p[1]:7.2f} {st.p[2]:6.2f} {form:7.3f} {obs:7.3f} {st.loop_hz:6.1f}{stale}")
+                        f"{st.p[0]:7.2f} {st.p[1]:7.2f} {st.p[2]:6.2f} {form:7.3f} {obs:7.3f} {st.loop_hz:6.1f} "
+                        f"{'v' + str(st.topology_version):>4}{stale}")
+        if topo:
+            version = topo["doc"]["version"]
+            if topo["doc"]["forced"]:
+                rows.append(f"WARNING: topology v{version} was forced: agents {topo['cut_off']} cannot reach the leader")
+            elif topo["cut_off_alive"]:
+                rows.append(f"WARNING: agents {topo['cut_off_alive']} have no path to the leader through live agents")
         return "\n".join(rows)
 
 
@@ -75,7 +91,11 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     crash: list[tuple[str, int]] = []
     with open_session(session_spec_for(scenario.zenoh, launcher=True)) as session, Supervisor(run_dir / "logs") as sup:
         monitor = Monitor(session, scenario)
+        topology = TopologyService(session, scenario)
         start_pub = session.declare_publisher(keys.start(scenario.swarm_id))
+        schedule = list(scenario.topology_schedule)
+        lost_agents: set[str] = set()
+        next_start_pub = 0.0
         try:
             for child in swarm_commands(config, overrides, scenario.n, run_dir):
                 sup.start(child)
@@ -83,10 +103,16 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             next_status = launched
             while not stop.is_set():
                 now = time.monotonic()
-                crash = sup.crashed()
+                crash = [(n, c) for n, c in sup.crashed() if not n.startswith("agent-")]
                 if crash:
                     log.error("child exited unexpectedly: %s (logs in %s)", crash, run_dir / "logs")
                     break
+                for name, code in sup.crashed():
+                    if name not in lost_agents:
+                        lost_agents.add(name)
+                        log.error("%s exited with code %s; its vehicle fails over on its own. Rejoin with: "
+                                  "gcs agent --config %s --id %s", name, code, config, name.split("-")[1])
+                topology.poll()
                 statuses = monitor.latest(now)
                 if t0 is None:
                     if all(s is not None and s.phase == "flying" for s in statuses.values()):
@@ -96,15 +122,24 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                     elif now - launched > START_TIMEOUT_S:
                         log.error("not every agent reached OFFBOARD within %.0f s", START_TIMEOUT_S)
                         break
-                elif time.time() - t0 >= duration:
-                    break
                 else:
-                    start_pub.put(encode_json({"t0": t0}))  # late joiners (and lost samples) still learn t0
+                    flight = time.time() - t0
+                    if flight >= duration:
+                        break
+                    if now >= next_start_pub:  # late joiners (and lost samples) still learn t0
+                        next_start_pub = now + START_REPUBLISH_S
+                        start_pub.put(encode_json({"t0": t0}))
+                    while schedule and flight >= schedule[0].at_s:
+                        change = schedule.pop(0)
+                        try:
+                            topology.publish_edit(change.edit, change.force)
+                        except TopologyError as exc:  # checked at load time; a refusal here is a bug
+                            log.error("scheduled topology change at %.1f s refused: %s", change.at_s, exc)
                 if now >= next_status:
                     next_status += STATUS_PERIOD_S
-                    out.write(monitor.table(statuses, t0, time.time()) + "\n\n")
+                    out.write(monitor.table(statuses, t0, time.time(), topology.status()) + "\n\n")
                     out.flush()
-                stop.wait(0.05)
+                stop.wait(LOOP_PERIOD_S)
             if stop.is_set():
                 log.info("%s: landing the swarm", stop.signal_name)
             land_wait = scenario.control.land_timeout_s + SHUTDOWN_MARGIN_S
@@ -112,12 +147,15 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             if not sup.wait_role("agent", land_wait):
                 log.error("agents still running %.0f s after the landing request", land_wait)
             agent_codes = {n: c for n, c in sup.returncodes().items() if n.startswith("agent")}
+            topology_report = {"changes": topology.report(), "final": topology.status()}
         finally:
             sup.stop_all()
             start_pub.undeclare()
-    summary = summarise(scenario, run_dir, t0, extra={"crashed": [n for n, _ in crash], "agent_exit_codes": agent_codes,
-                                                      "duration_s": duration, "run_dir": str(run_dir)})
+            topology.close()
+    summary = summarise(scenario, run_dir, t0, extra={
+        "crashed": [n for n, _ in crash] + sorted(lost_agents), "agent_exit_codes": agent_codes,
+        "duration_s": duration, "run_dir": str(run_dir), "topology": topology_report})
     out.write(format_table(summary) + "\n")
     out.write(f"run directory: {run_dir}\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": t0, "config": config, "overrides": list(overrides)}))
-    return 0 if summary["passed"] and not crash and not stop.is_set() else 1
+    return 0 if summary["passed"] and not crash and not lost_agents and not stop.is_set() else 1

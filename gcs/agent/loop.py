@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import select
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -31,6 +31,7 @@ from gcs.mavlink.px4 import (
 )
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
+from gcs.topology.document import TopologyDoc, TopologyError
 
 from .offboard import Command, OffboardSequencer, Phase
 from .recorder import Recorder
@@ -45,6 +46,7 @@ PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps period jitte
 PHASE_LOCK_LAG_S = 0.001  # tick this long after the telemetry arrives
 FRESH_STATE_GRACE_S = 0.003  # at a deadline, wait at most this long for the telemetry sample due now
 RESYNC_AFTER_PERIODS = 5
+VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 
 
 class AgentError(RuntimeError):
@@ -94,11 +96,36 @@ class Agent:
         self.stale_events = 0
         self._last_hb = -np.inf
         self._boot = clock()
-        w, b = scenario.topology.w, scenario.topology.b
-        self.neighbours = scenario.topology.in_neighbours(self.index)  # {index: w_ij}
-        self.b_i = float(b[self.index])
-        bus.set_neighbours({j + 1 for j in self.neighbours}, self.b_i > 0)
-        del w
+        self.lost_reported: set[int] = set()
+        self.topology_drops = 0
+        self.topo = TopologyDoc(0, scenario.topology.w, scenario.topology.b)  # until the launcher's arrives
+        self.neighbours: dict[int, float] = {}
+        self.b_i = 0.0
+        self.apply_topology(self.topo)
+
+    def apply_topology(self, doc: TopologyDoc) -> None:
+        """Switch graph at a tick boundary: re-declare subscriptions, take new gains, acknowledge."""
+        self.topo = doc
+        self.neighbours = doc.in_neighbours(self.id)  # {neighbour id: w_ij}
+        self.b_i = float(doc.b[self.index])
+        self.params = replace(self.params, observer=doc.observer_gains.get(self.id, self.sc.control.observer))
+        self.bus.set_neighbours(set(self.neighbours), self.b_i > 0)
+        if doc.version > 0:
+            self.bus.publish_ack(doc.version)
+            log.info("applied topology v%d: hears %s%s", doc.version, sorted(self.neighbours) or "nobody",
+                     " and the leader" if self.b_i > 0 else "")
+
+    def _maybe_new_topology(self, payload: bytes | None) -> None:
+        if payload is None:
+            return
+        try:
+            doc = TopologyDoc.from_json(payload, self.sc.n)
+        except TopologyError as exc:
+            self.topology_drops += 1
+            log.warning("dropped topology document: %s", exc)
+            return
+        if doc.version > self.topo.version:
+            self.apply_topology(doc)
 
     # -- MAVLink edge -------------------------------------------------------------------------
     def _time_boot_ms(self) -> int:
@@ -172,6 +199,7 @@ class Agent:
 
     # -- the control tick ---------------------------------------------------------------------
     def _neighbour_arrays(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """Fresh, live in-neighbour estimates; the stale and the lost get weight 0 (left out of eq. 8)."""
         fresh = self.bus.neighbour_estimates(now)
         k = max(1, len(self.neighbours))
         nbr_p, nbr_v, nbr_f = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
@@ -179,18 +207,25 @@ class Agent:
         n_fresh = 0
         timeout = self.sc.control.neighbour_timeout_s
         for slot, (j, w_ij) in enumerate(sorted(self.neighbours.items())):
-            f = fresh.get(j + 1)
+            f = fresh.get(j)
+            if self.bus.is_lost(j):
+                if j not in self.lost_reported:
+                    self.lost_reported.add(j)
+                    self.stale_events += 1
+                    log.warning("neighbour %d lost (liveliness token gone); left out of the observer", j)
+                continue
+            self.lost_reported.discard(j)
             if f is not None and now - f.seen_at <= timeout:
                 est: Estimate = f.value  # type: ignore[assignment]
                 nbr_p[slot], nbr_v[slot], nbr_f[slot], w[slot] = est.p_hat, est.v_hat, est.offset, w_ij
                 n_fresh += 1
-                if j + 1 in self.stale_reported:
-                    self.stale_reported.discard(j + 1)
-                    log.info("neighbour %d is back", j + 1)
-            elif self.seq.engaged and j + 1 not in self.stale_reported:
-                self.stale_reported.add(j + 1)
+                if j in self.stale_reported:
+                    self.stale_reported.discard(j)
+                    log.info("neighbour %d is back", j)
+            elif self.seq.engaged and j not in self.stale_reported:
+                self.stale_reported.add(j)
                 self.stale_events += 1
-                log.warning("neighbour %d: no estimate for %.1f s; left out of the observer", j + 1, timeout)
+                log.warning("neighbour %d: no estimate for %.1f s; left out of the observer", j, timeout)
         return nbr_p, nbr_v, nbr_f, w, n_fresh
 
     def _leader(self, now: float) -> tuple[np.ndarray, np.ndarray, float, bool]:
@@ -207,7 +242,9 @@ class Agent:
         self._send_heartbeat(now)
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time(now)
+        self._maybe_new_topology(self.bus.topology_update(now))
         v = self.view
+        self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if v.p is None or v.v is None:
             return
         for cmd in self.seq.update(now, v):
@@ -223,9 +260,11 @@ class Agent:
             np.array(engaged), self.params)
         state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
         if self.seq.streaming:
-            # Until the synchronised start the vehicle idles on the ground, level, at minimum thrust.
-            thrust = float(sp.thrust) if engaged else self.sc.control.limits.min_thrust_fraction
-            eta_d = sp.eta_d if engaged else np.array([0.0, 0.0, self.sc.control.yaw_rad])
+            # Until the synchronised start a landed vehicle idles, level, at minimum thrust; one already
+            # in the air (an agent that rejoins) is held by the same law with the observer frozen.
+            idle = not engaged and v.landed_state != mavlink2.MAV_LANDED_STATE_IN_AIR
+            thrust = self.sc.control.limits.min_thrust_fraction if idle else float(sp.thrust)
+            eta_d = np.array([0.0, 0.0, self.sc.control.yaw_rad]) if idle else sp.eta_d
             self._send_setpoint(eta_d, thrust)
             self.stats.state_age_ms.append(state_age_ms)
         self.tx_seq += 1
@@ -250,11 +289,12 @@ class Agent:
             p_hat=[float(x) for x in self.p_hat], engaged_t=self.engaged_wall,
             loop_hz=float(1000.0 / np.mean(recent)) if recent else 0.0,
             loop_period_p99_ms=float(np.percentile(recent, 99)) if recent else 0.0,
-            stale_neighbours=sorted(self.stale_reported), dropped=self.dropped))
+            stale_neighbours=sorted(self.stale_reported | self.lost_reported), dropped=self.dropped,
+            topology_version=self.topo.version))
 
     @property
     def dropped(self) -> int:
-        return self.link.counters.dropped + self.bus.dropped
+        return self.link.counters.dropped + self.bus.dropped + self.topology_drops
 
     def _phase_nudge(self, now: float) -> float:
         """Deadline correction that moves the tick to just after the telemetry arrives."""
@@ -326,6 +366,7 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
     with link, open_session(session_spec_for(scenario.zenoh)) as session:
         bus = AgentBus(session, scenario.swarm_id, agent_id)
         agent = Agent(scenario, agent_id, link, bus, run_dir)
+        agent._maybe_new_topology(bus.fetch_topology())  # a late joiner takes the current version
         try:
             return agent.run(stop, duration_s)
         finally:

@@ -4,7 +4,9 @@ nothing it does not use, and `set_neighbours` re-declares subscriptions when the
 """
 from __future__ import annotations
 
+import json
 import logging
+import threading
 import time
 from dataclasses import dataclass
 
@@ -43,10 +45,8 @@ class LatestValue:
             except MessageError as exc:
                 self.dropped += 1
                 log.warning("dropped malformed sample on %s: %s", self.key, exc)
-            else:
-                seq = getattr(value, "seq", 0)
-                if self.latest is None or seq != self.latest.seq:
-                    self.latest = Fresh(value, now, seq)
+            else:  # try_recv only returns samples not seen before
+                self.latest = Fresh(value, now, getattr(value, "seq", 0))
         return self.latest
 
     def close(self) -> None:
@@ -62,8 +62,53 @@ class AgentBus:
         self._nbrs: dict[int, LatestValue] = {}
         self._leader: LatestValue | None = None
         self._start = LatestValue(session, keys.start(swarm_id), _decode_start)
+        self._topology = LatestValue(session, keys.topology(swarm_id), _raw_payload)  # subscribe before get
+        self._pub_ack = session.declare_publisher(keys.topology_ack(swarm_id, agent_id))
+        self._vehicle_token = None
+        self._lock = threading.Lock()
+        self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
+        self._alive_sub = session.liveliness().declare_subscriber(
+            f"{keys.root(swarm_id)}/alive/agent/*", self._on_alive, history=True)
         self.neighbour_ids: tuple[int, ...] = ()
         self.hears_leader = False
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        ident = str(sample.key_expr).rsplit("/", 1)[-1]
+        if not ident.isdigit():
+            return
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.lost_agents.discard(int(ident))
+            else:
+                self.lost_agents.add(int(ident))
+
+    def is_lost(self, agent_id: int) -> bool:
+        with self._lock:
+            return agent_id in self.lost_agents
+
+    def fetch_topology(self, timeout_s: float = 1.0) -> bytes | None:
+        """The current topology document from whoever serves it (the launcher), or None."""
+        for reply in self._s.get(keys.topology(self._sid), timeout=timeout_s):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        return None
+
+    def topology_update(self, now: float) -> bytes | None:
+        """The newest published topology document, once per new sample."""
+        before = self._topology.latest
+        f = self._topology.poll(now)
+        return f.value if f is not None and f is not before else None  # type: ignore[return-value]
+
+    def publish_ack(self, version: int) -> None:
+        self._pub_ack.put(json.dumps({"id": self.agent_id, "version": version, "t": time.time()}).encode())
+
+    def set_vehicle_alive(self, alive: bool) -> None:
+        """Hold the vehicle-link liveliness token while the vehicle's heartbeat is fresh."""
+        if alive and self._vehicle_token is None:
+            self._vehicle_token = self._s.liveliness().declare_token(keys.alive(self._sid, "vehicle", self.agent_id))
+        elif not alive and self._vehicle_token is not None:
+            self._vehicle_token.undeclare()
+            self._vehicle_token = None
 
     def set_neighbours(self, neighbour_ids: set[int], hears_leader: bool) -> None:
         """Declare subscriptions to exactly these in-neighbours (and the leader iff hears_leader)."""
@@ -106,9 +151,18 @@ class AgentBus:
         if self._leader is not None:
             self._leader.close()
         self._start.close()
+        self._topology.close()
+        self._alive_sub.undeclare()
+        if self._vehicle_token is not None:
+            self._vehicle_token.undeclare()
+        self._pub_ack.undeclare()
         self._token.undeclare()
         self._pub_est.undeclare()
         self._pub_status.undeclare()
+
+
+def _raw_payload(payload: bytes) -> bytes:
+    return payload
 
 
 def _decode_start(payload: bytes) -> float:

@@ -34,8 +34,22 @@ def topology(swarm_id: str) -> str:
     return f"{root(swarm_id)}/topology"
 
 
+def topology_propose(swarm_id: str) -> str:
+    """Queryable of the launcher: a proposed change in, the published version (or a refusal) out."""
+    return f"{root(swarm_id)}/topology/propose"
+
+
+def topology_status(swarm_id: str) -> str:
+    """Queryable of the launcher: the current document, who applied it, who is alive."""
+    return f"{root(swarm_id)}/topology/status"
+
+
 def topology_ack(swarm_id: str, agent_id: int | str) -> str:
     return f"{root(swarm_id)}/agent/{agent_id}/topology_ack"
+
+
+def alive_all(swarm_id: str) -> str:
+    return f"{root(swarm_id)}/alive/**"
 
 
 def alive(swarm_id: str, kind: str, agent_id: int | str) -> str:

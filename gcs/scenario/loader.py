@@ -26,6 +26,7 @@ from .model import (
     MavlinkSpec,
     NoiseSpec,
     Scenario,
+    ScheduledChange,
     Topology,
     VehicleSpec,
     ZenohSpec,
@@ -243,6 +244,33 @@ def topology_from_mapping(data: Any, n_agents: int, source: str, path: str = "to
     return Topology(w=w, b=b)
 
 
+def _schedule(top: _Node, topology: Topology, n_agents: int) -> tuple[ScheduledChange, ...]:
+    """Scheduled topology edits, each checked in order as it will be published."""
+    from gcs.topology.document import TopologyDoc, TopologyError, apply_edit, build
+
+    raw = top.raw("topology_schedule", [])
+    if not isinstance(raw, list):
+        top.fail(f"expected a list of {{at_s, ...edit}}, got {raw!r}", "topology_schedule")
+    doc = TopologyDoc(1, topology.w, topology.b)
+    out, last_t = [], -1.0
+    for k, entry in enumerate(raw):
+        en = _Node(entry, f"topology_schedule[{k}]", top.source)
+        at_s = en.number("at_s", min_value=0)
+        if at_s < last_t:
+            en.fail(f"entries must be in time order ({at_s} after {last_t})", "at_s")
+        force = en.raw("force", False)
+        if not isinstance(force, bool):
+            en.fail(f"expected true or false, got {force!r}", "force")
+        edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
+        try:
+            doc = build(apply_edit(doc, edit), n_agents, version=doc.version + 1, force=force)
+        except TopologyError as exc:
+            en.fail(str(exc))
+        out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))
+        last_t = at_s
+    return tuple(out)
+
+
 def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
     """Apply `dotted.key=value` overrides (value parsed as YAML) to a raw scenario mapping."""
     for item in overrides:
@@ -366,6 +394,8 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     )
     hn.finish()
 
+    schedule = _schedule(top, topology, len(agents))
+
     swarm_id = top.string("swarm_id", name)
     if any(c in swarm_id for c in "/*?#$ "):
         top.fail(f"expected a Zenoh key chunk (no / * ? # $ or spaces), got {swarm_id!r}", "swarm_id")
@@ -382,6 +412,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         zenoh=zenoh_spec,
         criteria=criteria,
         home=home,
+        topology_schedule=schedule,
     )
     top.finish()
     return scenario

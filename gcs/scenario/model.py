@@ -109,6 +109,15 @@ class Criteria:
 
 
 @dataclass(frozen=True)
+class ScheduledChange:
+    """A topology edit the launcher publishes `at_s` seconds after the synchronised start."""
+
+    at_s: float
+    edit: dict  # W / B / observer_gains / leader / cut / link, see gcs.topology.document.apply_edit
+    force: bool = False
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     source: str  # the file it came from, for messages
@@ -122,6 +131,7 @@ class Scenario:
     zenoh: ZenohSpec
     criteria: Criteria
     home: Home
+    topology_schedule: tuple[ScheduledChange, ...] = ()
 
     @property
     def n(self) -> int:

@@ -1,0 +1,160 @@
+"""The launcher's side of runtime topology and membership, on Zenoh primitives only.
+
+- `swarm/<id>/topology`: queryable (current document, for late joiners) and publisher (each new version).
+- `swarm/<id>/topology/propose`: queryable; a proposed edit is validated, versioned and published.
+- `swarm/<id>/topology/status`: queryable; the document, the version each agent acknowledged, who is alive.
+- `swarm/<id>/agent/*/topology_ack` and liveliness tokens `swarm/<id>/alive/<kind>/<id>` are tracked.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+import zenoh
+
+from gcs.bus import keys
+from gcs.scenario.model import Scenario
+
+from .document import TopologyDoc, TopologyError, apply_edit, build
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Change:
+    version: int
+    published_wall: float
+    acks: dict[int, float] = field(default_factory=dict)  # agent id -> ack receipt wall time
+
+
+class Membership:
+    """Liveliness tokens of the swarm: {kind: set of ids}; DELETE events are remembered as losses."""
+
+    def __init__(self, session: zenoh.Session, swarm_id: str) -> None:
+        self._lock = threading.Lock()
+        self.alive: dict[str, set[int]] = {"agent": set(), "vehicle": set(), "leader": set()}
+        self.lost: dict[str, dict[int, float]] = {"agent": {}, "vehicle": {}, "leader": {}}
+        self._sub = session.liveliness().declare_subscriber(keys.alive_all(swarm_id), self._on, history=True)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        parts = str(sample.key_expr).split("/")
+        kind, ident = parts[-2], parts[-1]
+        if kind not in self.alive or not ident.isdigit():
+            return
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive[kind].add(int(ident))
+                self.lost[kind].pop(int(ident), None)
+            else:
+                self.alive[kind].discard(int(ident))
+                self.lost[kind][int(ident)] = time.time()
+                log.warning("%s %s lost (liveliness token gone)", kind, ident)
+
+    def snapshot(self) -> tuple[dict[str, set[int]], dict[str, dict[int, float]]]:
+        with self._lock:
+            return {k: set(v) for k, v in self.alive.items()}, {k: dict(v) for k, v in self.lost.items()}
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class TopologyService:
+    def __init__(self, session: zenoh.Session, scenario: Scenario) -> None:
+        self.sc = scenario
+        sid = scenario.swarm_id
+        self._lock = threading.Lock()
+        self.doc = TopologyDoc(1, scenario.topology.w.copy(), scenario.topology.b.copy())
+        self.changes: list[Change] = [Change(1, time.time())]
+        self.applied: dict[int, int] = {}  # agent id -> version it runs
+        self.membership = Membership(session, sid)
+        self._pub = session.declare_publisher(keys.topology(sid), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._get = session.declare_queryable(keys.topology(sid), self._on_get, complete=True)
+        self._status = session.declare_queryable(keys.topology_status(sid), self._on_status, complete=True)
+        self._propose = session.declare_queryable(keys.topology_propose(sid), zenoh.handlers.FifoChannel(16))
+        self._acks = session.declare_subscriber(keys.topology_ack(sid, "*"), self._on_ack)
+
+    # callbacks (zenoh threads): only read/update state under the lock and reply
+    def _on_get(self, query: zenoh.Query) -> None:
+        with self._lock:
+            payload = self.doc.to_json()
+        query.reply(keys.topology(self.sc.swarm_id), payload)
+
+    def status(self) -> dict:
+        alive, lost = self.membership.snapshot()
+        with self._lock:
+            doc, applied = self.doc, dict(self.applied)
+            last = self.changes[-1]
+            latency = {str(k): (t - last.published_wall) * 1000.0 for k, t in sorted(last.acks.items())}
+        return {
+            "apply_latency_ms": latency,
+            "doc": json.loads(doc.to_json()),
+            "applied": {str(k): v for k, v in sorted(applied.items())},
+            "alive": {k: sorted(v) for k, v in alive.items()},
+            "lost": {k: sorted(v) for k, v in lost.items()},
+            "cut_off": doc.cut_off(),
+            "cut_off_alive": doc.cut_off(alive=alive["agent"]) if alive["agent"] else doc.cut_off(),
+        }
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        query.reply(keys.topology_status(self.sc.swarm_id), json.dumps(self.status()).encode())
+
+    def _on_ack(self, sample: zenoh.Sample) -> None:
+        try:
+            d = json.loads(sample.payload.to_bytes())
+            aid, version = int(d["id"]), int(d["version"])
+        except (ValueError, KeyError, TypeError):
+            log.warning("dropped malformed topology ack on %s", sample.key_expr)
+            return
+        now = time.time()
+        with self._lock:
+            self.applied[aid] = version
+            for ch in self.changes:
+                if ch.version == version and aid not in ch.acks:
+                    ch.acks[aid] = now
+
+    # the launcher loop
+    def publish_edit(self, edit: dict, force: bool) -> Change:
+        """Validate, version and publish an edit (raises TopologyError if refused)."""
+        with self._lock:
+            new = build(apply_edit(self.doc, edit), self.doc.n, version=self.doc.version + 1, force=force)
+            self.doc = new
+            change = Change(new.version, time.time())
+            self.changes.append(change)
+            payload = new.to_json()
+        self._pub.put(payload)
+        if new.forced:
+            log.warning("topology v%d FORCED: agents %s cannot be reached from the leader", new.version, new.cut_off())
+        else:
+            log.info("published topology v%d", new.version)
+        return change
+
+    def poll(self) -> None:
+        """Serve proposals (edits from `gcs topology ...`)."""
+        while True:
+            query = self._propose.try_recv()
+            if query is None:
+                return
+            try:
+                req = json.loads(query.payload.to_bytes()) if query.payload is not None else None
+                if not isinstance(req, dict) or not isinstance(req.get("edit"), dict):
+                    raise TopologyError("expected {\"edit\": {...}, \"force\": bool}")
+                change = self.publish_edit(req["edit"], bool(req.get("force", False)))
+                reply = {"ok": True, "version": change.version, "published_wall": change.published_wall,
+                         "forced": self.doc.forced, "cut_off": self.doc.cut_off()}
+            except (TopologyError, ValueError) as exc:
+                reply = {"ok": False, "error": str(exc)}
+            query.reply(keys.topology_propose(self.sc.swarm_id), json.dumps(reply).encode())
+
+    def report(self) -> list[dict]:
+        with self._lock:
+            return [{"version": c.version, "published_wall": c.published_wall,
+                     "apply_latency_ms": {str(k): (t - c.published_wall) * 1000.0 for k, t in sorted(c.acks.items())}}
+                    for c in self.changes]
+
+    def close(self) -> None:
+        for ent in (self._acks, self._propose, self._status, self._get, self._pub):
+            ent.undeclare()
+        self.membership.close()
