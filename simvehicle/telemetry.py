@@ -51,6 +51,7 @@ class Snapshot:
     time_boot_ms: int
     time_usec: int  # since boot
     p_ned_m: np.ndarray  # relative to the spawn point (this vehicle's local origin)
+    height_m: float  # above the spawn point (flat ground), i.e. ENU z - spawn z
     v_ned_mps: np.ndarray
     q_ned_frd: np.ndarray  # (w, x, y, z)
     euler_ned_rad: np.ndarray  # roll, pitch, yaw
@@ -130,12 +131,12 @@ def global_position_int(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -
     hdg = math.degrees(float(s.euler_ned_rad[2])) % 360.0
     return mav.global_position_int_encode(
         time_boot_ms=s.time_boot_ms, lat=round(s.lat_deg * 1e7), lon=round(s.lon_deg * 1e7),
-        alt=round(s.alt_amsl_m * 1e3), relative_alt=round(-s.p_ned_m[2] * 1e3),
+        alt=round(s.alt_amsl_m * 1e3), relative_alt=round(s.height_m * 1e3),
         vx=_clip_i16(v[0] * 100), vy=_clip_i16(v[1] * 100), vz=_clip_i16(v[2] * 100), hdg=round(hdg * 100) % 36000)
 
 
 def altitude(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -> "mavlink2.MAVLink_message":
-    up = float(-s.p_ned_m[2])  # flat ground at the spawn height
+    up = s.height_m  # flat ground at the spawn height
     return mav.altitude_encode(time_usec=s.time_usec, altitude_monotonic=s.alt_amsl_m, altitude_amsl=s.alt_amsl_m,
                                altitude_local=up, altitude_relative=up, altitude_terrain=up, bottom_clearance=up)
 

@@ -181,6 +181,7 @@ class SimVehicle:
             time_boot_ms=int(elapsed * 1e3) & 0xFFFFFFFF,
             time_usec=int(elapsed * 1e6),
             p_ned_m=enu_to_ned(p - self.spawn),
+            height_m=float(p[2] - self.spawn[2]),
             v_ned_mps=enu_to_ned(v),
             q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(eta)),
             euler_ned_rad=euler_enu_to_ned(eta),

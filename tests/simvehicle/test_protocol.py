@@ -133,7 +133,7 @@ def test_requests_params_mission_ping_and_targeting(vehicle: VehicleProcess) -> 
         c.close()
 
 
-def test_malformed_input_is_counted_and_survived(gcs: MavClient) -> None:
+def test_malformed_input_is_counted_and_survived(vehicle: VehicleProcess, gcs: MavClient) -> None:
     good = gcs.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(gcs.mav)
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
@@ -153,3 +153,4 @@ def test_malformed_input_is_counted_and_survived(gcs: MavClient) -> None:
     assert _rate(gcs, "LOCAL_POSITION_NED", 1.0) == pytest.approx(50.0, rel=0.2)
     gcs.wait_for("HEARTBEAT", since=time.monotonic())
     assert gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink2.MAV_RESULT_ACCEPTED
+    assert "rejected" in vehicle.output() and "bad_data=" in vehicle.output()  # the log line

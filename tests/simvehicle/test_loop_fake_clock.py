@@ -1,0 +1,94 @@
+"""The vehicle loop driven by an injected clock: fixed-step pacing, resync, telemetry frames, noise."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from simvehicle_harness import CONFIG, free_port_bases
+from gcs.control.frames import enu_to_ned
+from gcs.mavlink.px4 import Px4Mode
+from gcs.scenario import load_scenario
+from simvehicle.state import parse_attitude_target
+from simvehicle.vehicle import LoopConfig, SimVehicle, run
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += seconds
+
+
+def _vehicle(*overrides: str) -> SimVehicle:
+    vbase, gbase = free_port_bases()
+    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", *overrides])
+    return SimVehicle(sc, sc.agent(2), now=0.0)
+
+
+def test_steps_follow_fixed_deadlines_whatever_the_wake_pattern() -> None:
+    v = _vehicle()
+    try:
+        rng = np.random.default_rng(1)
+        t = 0.0
+        for _ in range(300):
+            t += rng.uniform(0.0, 0.009)
+            v.tick(t)
+        assert v.stats.steps == int(np.floor(t / 1e-3 + 1e-9)) + 1  # steps at 0, 1 ms, 2 ms, ... <= t
+        assert v.stats.resyncs == 0
+        v.tick(t + 2.0)  # stalled for 2 s: resynchronise rather than run 2000 steps
+        assert v.stats.resyncs == 1 and v.next_step == pytest.approx(t + 2.0 + 1e-3)
+    finally:
+        v.close()
+
+
+def test_telemetry_is_local_ned_about_the_spawn_point() -> None:
+    v = _vehicle()
+    try:
+        v.tick(0.0)
+        s = v.snapshot()
+        np.testing.assert_allclose(s.p_ned_m, 0.0)
+        np.testing.assert_allclose(s.q_ned_frd, [np.sqrt(0.5), 0, 0, np.sqrt(0.5)], atol=1e-12)  # facing East
+        spawn = np.array(v.agent.spawn_m)
+        assert s.lat_deg > v.home.lat_deg  # agent 2 spawns north of the leader's start
+        # Armed in OFFBOARD with a climb setpoint: the reported NED position follows the ENU body.
+        v.fsm.on_setpoint(parse_attitude_target(7, (1.0, 0, 0, 0), 0.7, 0.0))
+        v.fsm.request_arm(0.0, True)
+        assert v.fsm.request_mode(0.0, Px4Mode.OFFBOARD) == 0
+        for k in range(1, 200):
+            v.fsm.on_setpoint(parse_attitude_target(7, (1.0, 0, 0, 0), 0.7, k * 0.005))
+            v.tick(k * 0.005)
+        s = v.snapshot()
+        assert v.inner.body.p[2] > 0.5
+        np.testing.assert_allclose(s.p_ned_m, enu_to_ned(v.inner.body.p - spawn))
+        assert s.height_m == pytest.approx(v.inner.body.p[2])
+    finally:
+        v.close()
+
+
+def test_sensor_noise_reaches_telemetry_only() -> None:
+    v = _vehicle("vehicle.noise.position_m=0.01")
+    try:
+        v.tick(0.0)
+        samples = np.array([v.snapshot().p_ned_m for _ in range(200)])
+        assert 0.005 < samples.std() < 0.02
+        np.testing.assert_allclose(v.inner.body.p, v.agent.spawn_m)  # the truth is untouched
+    finally:
+        v.close()
+
+
+def test_run_stops_on_the_flag_with_a_fake_clock() -> None:
+    vbase, gbase = free_port_bases()
+    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}"])
+    clock = FakeClock()
+
+    class StopAfter:
+        def is_set(self) -> bool:
+            return clock.t >= 101.0
+
+    stats = run(sc, 1, StopAfter(), clock=clock, loop=LoopConfig())
+    # 1 s of fake time: 200 wakes of 5 ms (one more if float sums land just short of 101.0), 1 kHz steps.
+    assert stats.wakes in (200, 201) and abs(stats.steps - 5 * stats.wakes) <= 5 and stats.resyncs == 0
