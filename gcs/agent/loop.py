@@ -46,7 +46,16 @@ PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps period jitte
 PHASE_LOCK_LAG_S = 0.001  # tick this long after the telemetry arrives
 FRESH_STATE_GRACE_S = 0.003  # at a deadline, wait at most this long for the telemetry sample due now
 RESYNC_AFTER_PERIODS = 5
-VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
+VEHICLE_LINK_TIMEOUT_S = 3.0
+STREAM_OFF = -1.0  # SET_MESSAGE_INTERVAL param2 that disables a stream
+ATTITUDE_LOG_HZ = 50.0  # ATTITUDE_QUATERNION, recorded for the attitude figures
+# Streams this onboard link does not use are switched off: less to encode on the vehicle, less to parse here.
+UNUSED_STREAMS = (
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    mavlink2.MAVLINK_MSG_ID_ALTITUDE,
+)  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 
 
 class AgentError(RuntimeError):
@@ -145,9 +154,17 @@ class Agent:
             command=cmd.command, confirmation=0,
             param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6]))
 
-    def _set_interval(self, msg_id: int, rate_hz: float) -> None:
+    def _set_interval(self, msg_id: int, rate_hz: float | None) -> None:
+        """Ask for a stream at rate_hz, or switch it off with None."""
+        interval_us = STREAM_OFF if rate_hz is None else 1e6 / rate_hz
         self._send_command(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
-                                   (float(msg_id), 1e6 / rate_hz, 0.0, 0.0, 0.0, 0.0, 0.0)))
+                                   (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+    def _request_streams(self) -> None:
+        self._set_interval(mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.sc.control.telemetry_hz)
+        self._set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ATTITUDE_LOG_HZ)
+        for msg_id in UNUSED_STREAMS:
+            self._set_interval(msg_id, None)
 
     def _send_setpoint(self, eta_d: np.ndarray, thrust: float) -> None:
         q = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d))  # the one ENU/FLU -> NED/FRD conversion
@@ -182,8 +199,7 @@ class Agent:
             now = self.clock()
             self._send_heartbeat(now)
             if self.view.heartbeat_at is not None and not requested:
-                self._set_interval(mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, c.telemetry_hz)
-                self._set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, min(c.telemetry_hz, 50.0))
+                self._request_streams()
                 requested = True
             if self.view.heartbeat_at is not None and self.view.p is not None:
                 log.info("vehicle %d connected on udp %s:%d (sysid %d)", self.id, host, port, self.link.target_system)
