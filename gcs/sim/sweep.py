@@ -118,6 +118,8 @@ def point_dir_name(index: int, axes: tuple[SweepAxis, ...], values: tuple[str, .
 def plan_sweep(config: str, specs: Iterable[str], duration_s: float | None, run_dir: Path) -> SweepPlan:
     """Every grid point parsed and validated; ScenarioError (naming the point) or SweepError otherwise."""
     axes = parse_axes(specs)
+    if duration_s is not None and not duration_s > 0:
+        raise SweepError(f"--duration must be > 0 s, got {duration_s}")
     raw: Any = None
     points = []
     for index, values in enumerate(itertools.product(*(a.values for a in axes))):

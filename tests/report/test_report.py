@@ -1,3 +1,4 @@
+import importlib.util
 import json
 import shutil
 import struct
@@ -20,6 +21,8 @@ CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 DURATION_S = 4.0
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MIN_WIDTH, MIN_HEIGHT, MIN_BYTES = 400, 300, 10_000
+needs_matplotlib = pytest.mark.skipif(importlib.util.find_spec("matplotlib") is None,
+                                      reason="figures need matplotlib: pip install -e '.[plot]'")
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +45,7 @@ def png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+@needs_matplotlib
 def test_every_figure_is_a_sensible_png(run_dir, written):
     assert [p.name for p in written] == [f.filename for f in FIGURES] + [REPORT_MD]
     for spec in FIGURES:
@@ -51,6 +55,7 @@ def test_every_figure_is_a_sensible_png(run_dir, written):
         assert path.stat().st_size > MIN_BYTES, spec.filename
 
 
+@needs_matplotlib
 def test_report_md_links_every_figure_and_holds_the_summary_table(run_dir, written):
     md = (run_dir / REPORT_DIR / REPORT_MD).read_text()
     for spec in FIGURES:
@@ -86,6 +91,7 @@ def test_overrides_recorded_by_gcs_up_are_applied(run_dir, tmp_path):
     assert load_scenario_of_run(up).leader.trajectory.radius_m == 2.5
 
 
+@needs_matplotlib
 def test_cli_report_writes_the_figures(run_dir, capsys):
     assert main(["report", str(run_dir)]) == 0
     out = capsys.readouterr().out

@@ -87,6 +87,11 @@ def test_an_unknown_key_path_is_the_scenario_error(tmp_path, capsys):
     assert "unknown key(s) ['observer']" in capsys.readouterr().err
 
 
+def test_a_non_positive_duration_exits_2(tmp_path, capsys):
+    assert main(["sweep", str(CONFIG), "--set", "control.observer.k1=10", "--duration", "0", "--run-dir", str(tmp_path / "x")]) == 2
+    assert "--duration must be > 0" in capsys.readouterr().err
+
+
 def test_a_malformed_set_exits_2(tmp_path, capsys):
     assert main(["sweep", str(CONFIG), "--set", "control.observer.k1", "--run-dir", str(tmp_path / "x")]) == 2
     assert "expected key.path=" in capsys.readouterr().err
