@@ -60,6 +60,7 @@ class Client:
         self.dest = ("127.0.0.1", vehicle_port)
         self.mav = new_codec(GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER)
         self.heard = False
+        self.up_m, self.vup_mps = 0.0, 0.0
 
     def send(self, msg) -> None:
         self.sock.sendto(msg.pack(self.mav), self.dest)
@@ -73,6 +74,12 @@ class Client:
                 return
             for m in self.mav.parse_buffer(data) or []:
                 self.heard |= m.get_type() == "HEARTBEAT"
+                if m.get_type() == "LOCAL_POSITION_NED":
+                    self.up_m, self.vup_mps = -m.z, -m.vz
+
+    def hover_thrust(self, hover: float = 0.5, height_m: float = 2.0) -> float:
+        """Hover thrust plus a PD on height, like the closed-loop test's client."""
+        return min(1.0, max(0.0, hover * (1.0 + 0.4 * (height_m - self.up_m) - 0.5 * self.vup_mps)))
 
     def setpoint(self, thrust: float) -> None:
         self.send(self.mav.set_attitude_target_encode(0, 1, 1, ATTITUDE_THRUST_TYPE_MASK, [1, 0, 0, 0], 0, 0, 0, thrust))
@@ -107,13 +114,19 @@ def measure(seconds: float, fly: bool, overrides: tuple[str, ...] = ()) -> dict[
             client.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             main, sub = Px4Mode.OFFBOARD.value
             client.command(mavlink2.MAV_CMD_DO_SET_MODE, 129, main, sub)
-        time.sleep(0.5)
+        t_up = time.monotonic() + (3.0 if fly else 0.5)  # let it climb to 2 m before measuring
+        while time.monotonic() < t_up:
+            client.drain()
+            if fly:
+                client.setpoint(client.hover_thrust())
+            time.sleep(0.01)
+        height_at_start = client.up_m
         c0, t0 = _cpu_s(proc.pid), time.monotonic()
         next_sp = t0
         while time.monotonic() - t0 < seconds:
             client.drain()
             if fly and time.monotonic() >= next_sp:
-                client.setpoint(0.5)
+                client.setpoint(client.hover_thrust())
                 next_sp += 0.01
             time.sleep(0.005)
         cpu = 100.0 * (_cpu_s(proc.pid) - c0) / (time.monotonic() - t0)
@@ -133,6 +146,7 @@ def measure(seconds: float, fly: bool, overrides: tuple[str, ...] = ()) -> dict[
         raise RuntimeError(f"no statistics line in the vehicle's output:\n{text}")
     out = {k: float(v) for k, v in m.groupdict().items()}
     out["cpu_proc"] = cpu
+    out["height_m"] = height_at_start
     return out
 
 
@@ -148,9 +162,11 @@ def main() -> int:
     ap.add_argument("--no-sweep", action="store_true", help="skip the largest-sustained-rate sweep")
     args = ap.parse_args()
     print(f"simvehicle benchmark on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
-    for label, fly in (("idle on the ground, no client", False), ("flying OFFBOARD, 100 Hz setpoints and position", True)):
+    for label, fly in (("idle on the ground, no client", False), ("flying OFFBOARD at 2 m, 100 Hz setpoints and LOCAL_POSITION_NED", True)):
         r = measure(args.seconds, fly)
         print(f"\n[{label}] defaults: 1000 Hz physics, 500 Hz attitude, 50 Hz LOCAL_POSITION_NED")
+        if fly:
+            print(f"  height at start of window {r['height_m']:.2f} m")
         print(f"  CPU                 {r['cpu_proc']:6.2f} % of one core (/proc), loop's own count {r['cpu']:.2f} %")
         print(f"  physics rate        {r['rate']:8.1f} Hz, resyncs {r['resyncs']:.0f}")
         print(f"  step lateness       p50 {r['lat50']:.3f} ms  p99 {r['lat99']:.3f} ms  max {r['latmax']:.3f} ms"
@@ -164,7 +180,7 @@ def main() -> int:
     while True:
         ok, r = sustains(rate, min(args.seconds, 5.0))
         print(f"  {rate:7.0f} Hz: achieved {r['rate']:8.1f} Hz, cpu {r['cpu_proc']:6.1f} %, resyncs {r['resyncs']:.0f}"
-              f" -> {'ok' if ok else 'FAIL'}")
+              f", load {os.getloadavg()[0]:.1f} -> {'ok' if ok else 'FAIL'}")
         if not ok:
             break
         best, rate = rate, rate * 2
@@ -173,9 +189,10 @@ def main() -> int:
         mid = round((lo + hi) / 2, -2)
         ok, r = sustains(mid, min(args.seconds, 5.0))
         print(f"  {mid:7.0f} Hz: achieved {r['rate']:8.1f} Hz, cpu {r['cpu_proc']:6.1f} %, resyncs {r['resyncs']:.0f}"
-              f" -> {'ok' if ok else 'FAIL'}")
+              f", load {os.getloadavg()[0]:.1f} -> {'ok' if ok else 'FAIL'}")
         lo, hi = (mid, hi) if ok else (lo, mid)
-    print(f"  largest sustained: {lo:.0f} Hz")
+    print(f"  largest sustained: {lo:.0f} Hz (a FAIL at well under 100 % CPU means the process was starved by "
+          f"other load, not CPU-bound)")
     return 0
 
 
