@@ -70,11 +70,10 @@ class RigidBodyState:
 
 
 def vec3(a, b, c) -> np.ndarray:
-    """Stack three components into (..., 3); fast path for scalars (one vehicle)."""
-    if np.ndim(a) == 0 and np.ndim(b) == 0 and np.ndim(c) == 0:
-        return np.array((a, b, c), dtype=float)
-    a, b, c = np.broadcast_arrays(a, b, c)
-    return np.stack((a, b, c), axis=-1)
+    """Stack three components of equal shape into (..., 3) (cheaper than np.stack on small arrays)."""
+    out = np.empty(np.shape(a) + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = a, b, c
+    return out
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -141,7 +140,7 @@ def step(
     eta = s.eta + dt * euler_rates(s.eta, omega)
     eta[..., 2] = (eta[..., 2] + np.pi) % (2 * np.pi) - np.pi
     on_ground = p[..., 2] <= 0.0
-    if np.any(on_ground):
+    if on_ground.any():
         g = on_ground[..., None]
         p = np.where(g, p * np.array([1.0, 1.0, 0.0]), p)
         v = np.where(g, 0.0, v)
