@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .runtime import StopFlag, die_with_parent, setup_logging
 from .scenario import ScenarioError, load_scenario
+from .scenario.loader import check_flyable
 
 log = logging.getLogger("gcs")
 
@@ -107,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         config = str(named)
     try:
         scenario = load_scenario(config, args.overrides)
+        if args.cmd in ("up", "agent"):
+            check_flyable(scenario)
         if getattr(args, "id", None) is not None:
             scenario.agent(args.id)
     except (ScenarioError, KeyError) as exc:
@@ -140,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"gcs sim: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
         run_dir = args.run_dir or default_run_dir(scenario)
-        summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, link, config)
+        summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, link, config, tuple(args.overrides))
         print(format_table(summary))
         print(f"run directory: {run_dir}")
         return 0 if summary["passed"] else 1

@@ -88,6 +88,22 @@ def vehicle_endpoints(agent_id: int, host: str, vehicle_base_port: int, gcs_base
     )
 
 
+MAX_VEHICLE_SYSTEM_ID = 254  # 255 is what QGroundControl uses
+
+
+def swarm_wire_problems(n_agents: int, vehicle_base_port: int, gcs_base_port: int) -> list[str]:
+    """Why a swarm of n cannot be flown as MAVLink processes with these ports (empty if it can)."""
+    problems = []
+    if n_agents > MAX_VEHICLE_SYSTEM_ID:
+        problems.append(f"{n_agents} agents: MAVLink system ids go up to {MAX_VEHICLE_SYSTEM_ID} (use gcs sim for larger swarms)")
+    low, high = sorted((vehicle_base_port, gcs_base_port))
+    if low + n_agents > high:
+        problems.append(f"mavlink port ranges {low}..{low + n_agents - 1} and {high}.. overlap for {n_agents} agents")
+    if high + n_agents - 1 > 65535:
+        problems.append(f"mavlink ports {high}..{high + n_agents - 1} exceed 65535")
+    return problems
+
+
 def new_codec(system_id: int, component_id: int) -> "mavlink2.MAVLink":
     """A sans-IO MAVLink 2 packer/parser (no file: bytes in, messages out)."""
     mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)

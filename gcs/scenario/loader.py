@@ -314,7 +314,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     agents = []
     for k, entry in enumerate(agents_raw):
         an = _Node(entry, f"agents[{k}]", source)
-        aid = an.integer("id", min_value=1, max_value=254)
+        aid = an.integer("id", min_value=1)
         if aid != k + 1:
             an.fail(f"agent ids must be 1..N in order; expected {k + 1}, got {aid}", "id")
         offset = an.vector("offset_m")
@@ -356,12 +356,10 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     dm = MavlinkSpec()
     mavlink = MavlinkSpec(
         host=mn.string("host", dm.host),
-        vehicle_base_port=mn.integer("vehicle_base_port", dm.vehicle_base_port, min_value=1024, max_value=65535 - len(agents)),
-        gcs_base_port=mn.integer("gcs_base_port", dm.gcs_base_port, min_value=1024, max_value=65535 - len(agents)),
+        vehicle_base_port=mn.integer("vehicle_base_port", dm.vehicle_base_port, min_value=1024, max_value=65535),
+        gcs_base_port=mn.integer("gcs_base_port", dm.gcs_base_port, min_value=1024, max_value=65535),
     )
     mn.finish()
-    if abs(mavlink.vehicle_base_port - mavlink.gcs_base_port) < len(agents):
-        top.fail("vehicle and gcs port ranges overlap", "mavlink")
 
     zn = top.node("zenoh")
     dz = ZenohSpec()
@@ -416,6 +414,15 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     )
     top.finish()
     return scenario
+
+
+def check_flyable(scenario: Scenario) -> None:
+    """Limits that apply when the swarm runs as MAVLink processes (not to `gcs sim`)."""
+    from gcs.mavlink.px4 import swarm_wire_problems
+
+    problems = swarm_wire_problems(scenario.n, scenario.mavlink.vehicle_base_port, scenario.mavlink.gcs_base_port)
+    if problems:
+        raise ScenarioError(f"{scenario.source}: mavlink: " + "; ".join(problems))
 
 
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:

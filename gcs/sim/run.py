@@ -36,11 +36,13 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
             "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms, "state_age_p99_ms": 0.0}))
 
 
-def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, link: LinkModel, config: str | None = None) -> dict:
+def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, link: LinkModel, config: str | None = None,
+            overrides: tuple[str, ...] = ()) -> dict:
     result = simulate(scenario, duration_s, link)
     write_run_dir(scenario, result, run_dir)
-    if config is not None:
+    if config is not None:  # the file as given plus the overrides, as `gcs up` records them
         (run_dir / "scenario.yaml").write_text(Path(config).read_text())
+        (run_dir / "meta.json").write_text(json.dumps({"t0_wall": SIM_EPOCH, "config": config, "overrides": list(overrides)}))
     return summarise(scenario, run_dir, SIM_EPOCH, extra={"engine": "sim", "duration_s": duration_s,
                                                          "link": {"delay_s": link.delay_s, "loss": link.loss, "seed": link.seed},
                                                          "run_dir": str(run_dir)})

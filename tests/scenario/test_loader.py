@@ -77,3 +77,16 @@ def test_not_yaml(tmp_path):
     p.write_text("a: [1, 2\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(p)
+
+
+def test_mavlink_limits_apply_only_to_flown_swarms(tmp_path):
+    from gcs.scenario.loader import check_flyable
+
+    def big(r):
+        r["agents"] = [{"id": i, "offset_m": [float(i), 0.0, 0.0]} for i in range(1, 301)]
+        r["topology"] = {"W": [[1.0 if j == i - 1 else 0.0 for j in range(300)] for i in range(300)],
+                         "B": [1.0] + [0.0] * 299}
+    s = load_scenario(write(tmp_path, big))  # fine for gcs sim
+    assert s.n == 300
+    with pytest.raises(ScenarioError, match=r"system ids go up to 254.*ranges .* overlap"):
+        check_flyable(s)
