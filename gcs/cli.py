@@ -122,10 +122,12 @@ def main(argv: list[str] | None = None) -> int:
         return run_up(scenario, config, tuple(args.overrides), args.duration, args.run_dir, stop)
     if args.cmd == "agent":
         from .agent.loop import AgentError, run_agent
+        from .mavlink.signing import SigningError
+        from .mavlink.transport import TransportError
 
         try:
             return run_agent(scenario, args.id, args.run_dir, stop, args.duration)
-        except AgentError as exc:
+        except (AgentError, SigningError, TransportError) as exc:
             log.error("%s", exc)
             return 1
         except OSError as exc:

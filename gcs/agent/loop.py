@@ -21,20 +21,24 @@ from gcs.bus.messages import AgentStatus, Estimate, LeaderState
 from gcs.bus.session import open_session, session_spec_for
 from gcs.control.formation import FormationParams, formation_tick
 from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
-from gcs.mavlink.link import UdpLink
+from gcs.mavlink.link import MavlinkLink
 from gcs.mavlink.px4 import (
     ATTITUDE_THRUST_TYPE_MASK,
     GCS_SYSTEM_ID,
     MAV_COMP_ID_MISSIONPLANNER,
+    Px4Mode,
     mavlink2,
     vehicle_endpoints,
 )
+from gcs.mavlink.signing import load_key
+from gcs.mavlink.transport import Endpoint, parse_endpoint
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
 from gcs.topology.document import TopologyDoc, TopologyError
 
 from .offboard import Command, OffboardSequencer, Phase
 from .recorder import Recorder
+from .safety import breach, hover_thrust_update
 from .vehicle_view import VehicleView
 
 log = logging.getLogger(__name__)
@@ -53,9 +57,13 @@ ATTITUDE_LOG_HZ = 50.0  # ATTITUDE_QUATERNION, recorded for the attitude figures
 UNUSED_STREAMS = (
     mavlink2.MAVLINK_MSG_ID_ATTITUDE,
     mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
     mavlink2.MAVLINK_MSG_ID_ALTITUDE,
-)  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
+)
+STATE_STREAM = {  # the position source of each swarm-frame mode
+    "origin": mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "global": mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+}
+SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 
 
 class AgentError(RuntimeError):
@@ -82,7 +90,7 @@ class LoopStats:
 
 
 class Agent:
-    def __init__(self, scenario: Scenario, agent_id: int, link: UdpLink, bus: AgentBus, run_dir: Path | None,
+    def __init__(self, scenario: Scenario, agent_id: int, link: MavlinkLink, bus: AgentBus, run_dir: Path | None,
                  clock: Callable[[], float] = time.monotonic, wall: Callable[[], float] = time.time) -> None:
         self.sc, self.id, self.link, self.bus = scenario, agent_id, link, bus
         self.spec = scenario.agent(agent_id)
@@ -92,7 +100,10 @@ class Agent:
         self.dt = 1.0 / c.rate_hz
         self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad, self.dt)
         self.offset = np.array(self.spec.offset_m)
-        self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m))
+        home = scenario.home
+        self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m), frame=c.frame,
+                                reference=(home.lat_deg, home.lon_deg, home.alt_m))
+        self.hover_estimate: float | None = None
         self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s)
         self.rec = Recorder(run_dir, agent_id)
         self.stats = LoopStats([], [])
@@ -161,7 +172,8 @@ class Agent:
                                    (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
 
     def _request_streams(self) -> None:
-        self._set_interval(mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.sc.control.telemetry_hz)
+        for frame, msg_id in STATE_STREAM.items():
+            self._set_interval(msg_id, self.sc.control.telemetry_hz if frame == self.sc.control.frame else None)
         self._set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ATTITUDE_LOG_HZ)
         for msg_id in UNUSED_STREAMS:
             self._set_interval(msg_id, None)
@@ -193,7 +205,7 @@ class Agent:
         """Block (bounded) until the vehicle's HEARTBEAT and first position arrive."""
         c = self.sc.control
         deadline = self.clock() + c.heartbeat_timeout_s
-        host, port = self.link.local
+        where = self.link.transport.description
         requested = False
         while not stop.is_set():
             now = self.clock()
@@ -202,14 +214,22 @@ class Agent:
                 self._request_streams()
                 requested = True
             if self.view.heartbeat_at is not None and self.view.p is not None:
-                log.info("vehicle %d connected on udp %s:%d (sysid %d)", self.id, host, port, self.link.target_system)
+                log.info("vehicle %d connected on %s (sysid %d)", self.id, where, self.link.target_system)
                 return
             if now > deadline:
-                what = "no HEARTBEAT" if self.view.heartbeat_at is None else "HEARTBEAT but no LOCAL_POSITION_NED"
-                raise AgentError(
-                    f"agent {self.id}: {what} from system {self.link.target_system} within {c.heartbeat_timeout_s:.0f} s "
-                    f"(listening on udp {host}:{port}, sending to {self.link.remote[0]}:{self.link.remote[1]}); "
-                    "is the vehicle running, with matching mavlink ports and system id?")
+                if self.view.heartbeat_at is None:
+                    what = "no HEARTBEAT"
+                    hint = ("is the vehicle running, sending to this endpoint, with MAV_SYS_ID "
+                            f"{self.link.target_system}?")
+                    if self.link.counters.bad_signature:
+                        hint = f"{self.link.counters.bad_signature} frames failed the signature check: do the keys match?"
+                    elif self.link.counters.foreign:
+                        hint = f"{self.link.counters.foreign} frames came from another system id: check target_system"
+                else:
+                    what = f"HEARTBEAT but no {mavlink2.mavlink_map[STATE_STREAM[c.frame]].msgname}"
+                    hint = "does the vehicle stream its position (SET_MESSAGE_INTERVAL accepted)?"
+                raise AgentError(f"agent {self.id}: {what} from system {self.link.target_system} on {where} "
+                                 f"within {c.heartbeat_timeout_s:.0f} s; {hint}")
             self._wait_io(min(now + 0.05, deadline))
         raise AgentError(f"agent {self.id}: stopped by {stop.signal_name} before the vehicle connected")
 
@@ -275,6 +295,10 @@ class Agent:
             v.p, v.v, self.p_hat, self.v_hat, self.offset, nbr_p, nbr_v, nbr_f, w, np.array(b), p0, v0,
             np.array(engaged), self.params)
         state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
+        if engaged:
+            reason = breach(self.spec.safety, v.p, v.v, v.eta)
+            if reason is not None:
+                self.seq.request_safety(now, SAFETY_MODE[self.spec.safety.action], reason)
         if self.seq.streaming:
             # Until the synchronised start a landed vehicle idles, level, at minimum thrust; one already
             # in the air (an agent that rejoins) is held by the same law with the observer frozen.
@@ -283,6 +307,8 @@ class Agent:
             eta_d = np.array([0.0, 0.0, self.sc.control.yaw_rad]) if idle else sp.eta_d
             self._send_setpoint(eta_d, thrust)
             self.stats.state_age_ms.append(state_age_ms)
+            if engaged:
+                self.hover_estimate = hover_thrust_update(self.hover_estimate, thrust, v.v, v.eta)
         self.tx_seq += 1
         t_wall = self.wall()
         if not self.seq.streaming:
@@ -370,15 +396,31 @@ class Agent:
             "dropped_messages": self.dropped,
             "stale_neighbour_events": self.stale_events,
             "mavlink": vars(self.link.counters),
+            "hover_thrust_configured": self.spec.vehicle.model.hover_thrust,
+            "hover_thrust_estimate": self.hover_estimate,
             **self.stats.summary(),
         }
 
 
+def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -> MavlinkLink:
+    """The agent's MAVLink endpoint: the scenario's connection string, or PX4 SITL's ports."""
+    spec = scenario.agent(agent_id)
+    m = scenario.mavlink
+    ep = vehicle_endpoints(agent_id, m.host, m.vehicle_base_port, m.gcs_base_port)
+    endpoint = parse_endpoint(spec.link.connection) if spec.link.connection else Endpoint("udpin", m.host, ep.gcs_port)
+    link = MavlinkLink(
+        endpoint, GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER,
+        target_system=spec.link.target_system or ep.system_id, target_component=spec.link.target_component,
+        tlog_path=run_dir / f"agent_{agent_id}.tlog" if run_dir is not None else None,
+        signing_key=load_key(m.signing) if m.signing.enabled else None)
+    if spec.link.connection is None:
+        link.transport.set_default_remote(m.host, ep.vehicle_port)  # type: ignore[attr-defined]
+    return link
+
+
 def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
               duration_s: float | None = None) -> int:
-    ep = vehicle_endpoints(agent_id, scenario.mavlink.host, scenario.mavlink.vehicle_base_port, scenario.mavlink.gcs_base_port)
-    link = UdpLink(local=(ep.host, ep.gcs_port), remote=(ep.host, ep.vehicle_port), system_id=GCS_SYSTEM_ID,
-                   component_id=MAV_COMP_ID_MISSIONPLANNER, target_system=ep.system_id)
+    link = open_vehicle_link(scenario, agent_id, run_dir)
     with link, open_session(session_spec_for(scenario.zenoh)) as session:
         bus = AgentBus(session, scenario.swarm_id, agent_id)
         agent = Agent(scenario, agent_id, link, bus, run_dir)

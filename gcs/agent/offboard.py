@@ -21,6 +21,7 @@ class Phase(Enum):
     ARMING = "arming"
     ENGAGING = "engaging"
     FLYING = "flying"
+    SAFETY = "safety"  # a safety limit was breached: the vehicle was switched to HOLD or LAND
     LANDING = "landing"
     DONE = "done"
     FAILED = "failed"
@@ -53,6 +54,7 @@ class OffboardSequencer:
     _phase_since: float | None = None
     _last_sent: float | None = None
     _attempts: int = 0
+    _safety_mode: Px4Mode = Px4Mode.HOLD
 
     def _enter(self, phase: Phase, now: float) -> None:
         log.info("phase %s -> %s", self.phase.value, phase.value)
@@ -73,6 +75,15 @@ class OffboardSequencer:
     def request_land(self, now: float) -> None:
         if self.phase not in (Phase.LANDING, Phase.DONE):
             self._enter(Phase.LANDING, now)
+
+    def request_safety(self, now: float, mode: Px4Mode, reason: str) -> None:
+        """Stop streaming and switch the vehicle to HOLD or LAND (a safety limit was breached)."""
+        if self.phase in (Phase.SAFETY, Phase.LANDING, Phase.DONE):
+            return
+        self.failure = f"safety: {reason}"
+        log.error("%s: switching the vehicle to %s", self.failure, mode.name)
+        self._safety_mode = mode
+        self._enter(Phase.SAFETY, now)
 
     def update(self, now: float, view: VehicleView) -> list[Command]:
         if self._phase_since is None:
@@ -103,6 +114,10 @@ class OffboardSequencer:
                 log.error(self.failure)
                 self._enter(Phase.FAILED, now)
             return []
+        if self.phase is Phase.SAFETY:
+            if view.mode is self._safety_mode or not view.armed:
+                return []
+            return self._retry(now, _set_mode(self._safety_mode, True), f"enter {self._safety_mode.name}")
         if self.phase is Phase.LANDING:
             if not view.armed:
                 self._enter(Phase.DONE, now)

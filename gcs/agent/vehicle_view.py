@@ -9,14 +9,19 @@ import numpy as np
 
 from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_to_euler
 from gcs.mavlink.px4 import Px4Mode, mavlink2
-from gcs.mavlink.swarm_frame import local_ned_to_world
+from gcs.mavlink.swarm_frame import global_to_world, local_ned_to_world
 
 log = logging.getLogger(__name__)
 
 
 @dataclass
 class VehicleView:
+    """frame 'origin': position from LOCAL_POSITION_NED placed at origin_enu_m; frame 'global': from
+    GLOBAL_POSITION_INT against the swarm's geodetic reference (lat0, lon0, alt0)."""
+
     origin_enu_m: np.ndarray
+    frame: str = "origin"
+    reference: tuple[float, float, float] = (0.0, 0.0, 0.0)
     heartbeat_at: float | None = None
     mode: Px4Mode | None = None
     armed: bool = False
@@ -48,10 +53,21 @@ def _heartbeat(v: VehicleView, m, now: float) -> None:
 
 def _local_position(v: VehicleView, m, now: float) -> None:
     vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-    if not all(np.isfinite(vals)):
+    if v.frame != "origin" or not all(np.isfinite(vals)):
         return
     v.p, v.v = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
-    v.state_at, v.state_boot_ms = now, m.time_boot_ms
+    _new_state(v, now, m.time_boot_ms)
+
+
+def _global_position(v: VehicleView, m, now: float) -> None:
+    if v.frame != "global":
+        return
+    v.p, v.v = global_to_world(m.lat, m.lon, m.alt, (m.vx, m.vy, m.vz), v.reference)
+    _new_state(v, now, m.time_boot_ms)
+
+
+def _new_state(v: VehicleView, now: float, time_boot_ms: int) -> None:
+    v.state_at, v.state_boot_ms = now, time_boot_ms
     v.state_count += 1
 
 
@@ -78,6 +94,7 @@ def _statustext(v: VehicleView, m, now: float) -> None:
 _HANDLERS: dict[int, Callable[[VehicleView, object, float], None]] = {
     mavlink2.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
     mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _local_position,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _global_position,
     mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _attitude_quaternion,
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _extended_sys_state,
     mavlink2.MAVLINK_MSG_ID_COMMAND_ACK: _command_ack,

@@ -1,20 +1,25 @@
-"""One UDP MAVLink 2 endpoint per vehicle, with a non-blocking reader.
+"""One MAVLink 2 endpoint per vehicle: a transport, pymavlink's sans-IO codec, and a non-blocking reader.
 
-The link packs and parses with pymavlink's sans-IO codec; the socket is the only I/O. `poll()`
-drains every datagram that is waiting and returns the parsed messages from the target system;
-malformed frames are dropped and counted, frames from other systems are counted and ignored.
+`poll()` drains everything waiting and returns the parsed messages from the target system; malformed
+or wrongly signed frames are dropped and counted, frames from other systems are counted and ignored.
+Every frame in and out can be recorded to a standard .tlog (8-byte big-endian microseconds, then the
+frame), readable by pymavlink's mavlogdump.py and MAVExplorer.
 """
 from __future__ import annotations
 
-import errno
 import logging
-import socket
+import struct
+import time
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
 
 from .px4 import mavlink2, new_codec
+from .signing import enable_signing
+from .transport import Endpoint, Transport, open_transport
 
 log = logging.getLogger(__name__)
-_MAX_DATAGRAM = 65535
+_TLOG_STAMP = struct.Struct(">Q")
 
 
 @dataclass
@@ -22,82 +27,84 @@ class LinkCounters:
     received: int = 0
     sent: int = 0
     bad_data: int = 0  # malformed, bad CRC, unknown id
+    bad_signature: int = 0  # unsigned or wrongly signed when signing is enforced
     foreign: int = 0  # from another system id
 
     @property
     def dropped(self) -> int:
-        return self.bad_data
+        return self.bad_data + self.bad_signature
 
 
 @dataclass
-class UdpLink:
-    """Bind `local`, send to `remote`; replies go to wherever the vehicle last spoke from."""
-
-    local: tuple[str, int]
-    remote: tuple[str, int]
+class MavlinkLink:
+    endpoint: Endpoint
     system_id: int
     component_id: int
     target_system: int
+    target_component: int = mavlink2.MAV_COMP_ID_AUTOPILOT1
+    tlog_path: Path | None = None
+    signing_key: bytes | None = None
     counters: LinkCounters = field(default_factory=LinkCounters)
 
     def __post_init__(self) -> None:
         self._codec = new_codec(self.system_id, self.component_id)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self._sock.bind(self.local)
-        except OSError as exc:
-            self._sock.close()
-            raise OSError(exc.errno, f"cannot bind MAVLink UDP {self.local[0]}:{self.local[1]}: {exc.strerror}") from exc
-        self._sock.setblocking(False)
+        if self.signing_key is not None:
+            enable_signing(self._codec, self.signing_key, link_id=self.system_id, enforce=True)
+        self.transport: Transport = open_transport(self.endpoint)
+        self._tlog: IO[bytes] | None = None
+        if self.tlog_path is not None:
+            self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
+            self._tlog = self.tlog_path.open("ab", buffering=1 << 16)
 
     def fileno(self) -> int:
-        return self._sock.fileno()
-
-    def send(self, msg: "mavlink2.MAVLink_message") -> None:
-        try:
-            self._sock.sendto(msg.pack(self._codec), self.remote)
-            self.counters.sent += 1
-        except OSError as exc:  # e.g. ECONNREFUSED from an earlier datagram: keep flying
-            if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN):
-                raise
-
-    def poll(self) -> list["mavlink2.MAVLink_message"]:
-        out: list[mavlink2.MAVLink_message] = []
-        while True:
-            try:
-                data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
-            except BlockingIOError:
-                return out
-            except OSError as exc:
-                if exc.errno == errno.ECONNREFUSED:
-                    continue
-                raise
-            try:
-                msgs = self._codec.parse_buffer(data) or []
-            except Exception:  # noqa: BLE001 - any parser failure is a malformed datagram
-                self.counters.bad_data += 1
-                continue
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    self.counters.bad_data += 1
-                    continue
-                if msg.get_srcSystem() != self.target_system:
-                    self.counters.foreign += 1
-                    continue
-                self.counters.received += 1
-                self.remote = addr
-                out.append(msg)
-
-    def close(self) -> None:
-        self._sock.close()
-
-    def __enter__(self) -> "UdpLink":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        return self.transport.fileno()
 
     @property
     def mav(self) -> "mavlink2.MAVLink":
         """The codec, to build messages: link.mav.heartbeat_encode(...)."""
         return self._codec
+
+    def _record(self, frame: bytes) -> None:
+        if self._tlog is not None:
+            self._tlog.write(_TLOG_STAMP.pack(int(time.time() * 1e6)) + frame)
+
+    def send(self, msg: "mavlink2.MAVLink_message") -> None:
+        frame = msg.pack(self._codec)
+        self.transport.send(frame)
+        self.counters.sent += 1
+        self._record(frame)
+
+    def poll(self) -> list["mavlink2.MAVLink_message"]:
+        out: list[mavlink2.MAVLink_message] = []
+        for data in self.transport.recv():
+            try:
+                msgs = self._codec.parse_buffer(data) or []
+            except Exception:  # noqa: BLE001 - any parser failure is a malformed frame
+                self.counters.bad_data += 1
+                continue
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    if "signature" in str(getattr(msg, "reason", "")).lower():
+                        self.counters.bad_signature += 1
+                    else:
+                        self.counters.bad_data += 1
+                    continue
+                if msg.get_srcSystem() != self.target_system:
+                    self.counters.foreign += 1
+                    continue
+                self.counters.received += 1
+                self._record(bytes(msg.get_msgbuf()))
+                out.append(msg)
+        return out
+
+    def close(self) -> None:
+        self.transport.close()
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+
+    def __enter__(self) -> "MavlinkLink":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

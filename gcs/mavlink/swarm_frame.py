@@ -7,7 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.frames import enu_to_ned, ned_to_enu
+from gcs.control.frames import enu_offset_to_geodetic, enu_to_ned, geodetic_to_enu_offset, ned_to_enu
+
+DEG_E7 = 1e7  # GLOBAL_POSITION_INT lat/lon unit
+MM_PER_M = 1000.0  # altitude unit
+CM_PER_M = 100.0  # velocity unit
 
 
 def local_ned_to_world(xyz_ned: np.ndarray, vxyz_ned: np.ndarray, origin_enu_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -18,3 +22,19 @@ def local_ned_to_world(xyz_ned: np.ndarray, vxyz_ned: np.ndarray, origin_enu_m: 
 def world_to_local_ned(p_enu: np.ndarray, v_enu: np.ndarray, origin_enu_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of local_ned_to_world: what the vehicle reports as LOCAL_POSITION_NED."""
     return enu_to_ned(np.asarray(p_enu, dtype=float) - origin_enu_m), enu_to_ned(v_enu)
+
+
+def global_to_world(lat_e7: int, lon_e7: int, alt_mm: int, vel_ned_cms: tuple[int, int, int],
+                    reference: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(p, v) in the swarm ENU frame from GLOBAL_POSITION_INT against a geodetic reference (deg, deg, m MSL)."""
+    p = geodetic_to_enu_offset(lat_e7 / DEG_E7, lon_e7 / DEG_E7, alt_mm / MM_PER_M, *reference)
+    return p, ned_to_enu(np.asarray(vel_ned_cms, dtype=float) / CM_PER_M)
+
+
+def world_to_global(p_enu: np.ndarray, v_enu: np.ndarray, reference: tuple[float, float, float]
+                    ) -> tuple[int, int, int, tuple[int, int, int]]:
+    """Inverse of global_to_world: GLOBAL_POSITION_INT (lat, lon degE7, alt mm, velocity cm/s NED)."""
+    lat, lon, alt = enu_offset_to_geodetic(p_enu, *reference)
+    vel = enu_to_ned(v_enu) * CM_PER_M
+    return (int(round(lat * DEG_E7)), int(round(lon * DEG_E7)), int(round(alt * MM_PER_M)),
+            (int(round(vel[0])), int(round(vel[1])), int(round(vel[2]))))

@@ -24,7 +24,9 @@ from .model import (
     Home,
     LeaderSpec,
     MavlinkSpec,
+    AgentLink,
     NoiseSpec,
+    SafetyLimits,
     Scenario,
     ScheduledChange,
     Topology,
@@ -185,6 +187,65 @@ def _vehicle(n: _Node, base: VehicleSpec) -> VehicleSpec:
     return spec
 
 
+def _bool(n: _Node, key: str, default: bool) -> bool:
+    val = n.raw(key, default)
+    if not isinstance(val, bool):
+        n.fail(f"expected true or false, got {val!r}", key)
+    return val
+
+
+def _agent_link(n: _Node) -> AgentLink:
+    from gcs.mavlink.transport import TransportError, parse_endpoint
+
+    conn = n.raw("connection", None)
+    if conn is not None:
+        if not isinstance(conn, str):
+            n.fail(f"expected a connection string like udpin:0.0.0.0:14540, got {conn!r}", "connection")
+        try:
+            parse_endpoint(conn)
+        except TransportError as exc:
+            n.fail(str(exc), "connection")
+    target = n.raw("target_system", None)
+    if target is not None:
+        target = n.integer("target_system", min_value=1, max_value=254)
+    link = AgentLink(connection=conn, target_system=target,
+                     target_component=n.integer("target_component", 1, min_value=0, max_value=255))
+    n.finish()
+    return link
+
+
+def _safety(n: _Node, base: SafetyLimits) -> SafetyLimits:
+    lo = n.vector("geofence_min_m", base.geofence_min_m)
+    hi = n.vector("geofence_max_m", base.geofence_max_m)
+    if any(a >= b for a, b in zip(lo, hi)):
+        n.fail(f"geofence_min_m {lo} must be below geofence_max_m {hi} on every axis", "geofence_min_m")
+    s = SafetyLimits(
+        max_tilt_deg=n.number("max_tilt_deg", base.max_tilt_deg, positive=True),
+        max_speed_mps=n.number("max_speed_mps", base.max_speed_mps, positive=True),
+        ceiling_m=n.number("ceiling_m", base.ceiling_m, positive=True),
+        geofence_min_m=lo,
+        geofence_max_m=hi,
+        action=n.string("action", base.action, ("hold", "land")),
+    )
+    n.finish()
+    return s
+
+
+def _signing(n: _Node):
+    from gcs.mavlink.signing import SigningSpec
+
+    d = SigningSpec()
+    key_file = n.raw("key_file", None)
+    if key_file is not None and not isinstance(key_file, str):
+        n.fail(f"expected a file path, got {key_file!r}", "key_file")
+    if "key" in n.data:
+        n.fail("the key itself never goes in a scenario file: use key_env or key_file", "key")
+    spec = SigningSpec(mode=n.string("mode", d.mode, ("off", "required")), key_env=n.string("key_env", d.key_env),
+                       key_file=key_file)
+    n.finish()
+    return spec
+
+
 def _trajectory(n: _Node) -> traj.Trajectory:
     kind = n.string("type", choices=("circle", "hold", "waypoints", "figure8"))
     if kind == "circle":
@@ -308,6 +369,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     leader_n.finish()
     p0_start, _, _ = leader.trajectory.sample(0.0)
 
+    base_safety = _safety(top.node("safety"), SafetyLimits())
     agents_raw = top.raw("agents")
     if not isinstance(agents_raw, list) or not agents_raw:
         top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
@@ -321,8 +383,10 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
         spawn = an.vector("spawn_m", default_spawn)
         vehicle = _vehicle(an.node("vehicle"), base_vehicle)
+        link = _agent_link(an.node("mavlink"))
+        safety = _safety(an.node("safety"), base_safety)
         an.finish()
-        agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle))
+        agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle, link=link, safety=safety))
 
     topology = topology_from_mapping(top.raw("topology"), len(agents), source)
 
@@ -349,6 +413,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         offboard_prestream_s=cn.number("offboard_prestream_s", dc.offboard_prestream_s, min_value=0),
         heartbeat_timeout_s=cn.number("heartbeat_timeout_s", dc.heartbeat_timeout_s, positive=True),
         land_timeout_s=cn.number("land_timeout_s", dc.land_timeout_s, positive=True),
+        frame=cn.string("frame", dc.frame, ("origin", "global")),
     )
     cn.finish()
 
@@ -358,6 +423,10 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         host=mn.string("host", dm.host),
         vehicle_base_port=mn.integer("vehicle_base_port", dm.vehicle_base_port, min_value=1024, max_value=65535),
         gcs_base_port=mn.integer("gcs_base_port", dm.gcs_base_port, min_value=1024, max_value=65535),
+        gcs_link=_bool(mn, "gcs_link", dm.gcs_link),
+        gcs_link_base_port=mn.integer("gcs_link_base_port", dm.gcs_link_base_port, min_value=1024, max_value=65535),
+        gcs_link_remote_port=mn.integer("gcs_link_remote_port", dm.gcs_link_remote_port, min_value=1, max_value=65535),
+        signing=_signing(mn.node("signing")),
     )
     mn.finish()
 

@@ -11,6 +11,7 @@ from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.trajectory import Trajectory
 from gcs.control.tsmc import TsmcGains
+from gcs.mavlink.signing import SigningSpec
 
 
 @dataclass(frozen=True)
@@ -49,11 +50,34 @@ class VehicleSpec:
 
 
 @dataclass(frozen=True)
+class SafetyLimits:
+    """Checked by the agent on the vehicle's measured state; a breach commands `action` and is reported."""
+
+    max_tilt_deg: float = 60.0
+    max_speed_mps: float = 10.0
+    ceiling_m: float = 50.0  # world z
+    geofence_min_m: tuple[float, float, float] = (-100.0, -100.0, -1.0)
+    geofence_max_m: tuple[float, float, float] = (100.0, 100.0, 50.0)
+    action: str = "hold"  # hold | land
+
+
+@dataclass(frozen=True)
+class AgentLink:
+    """Where the agent finds its vehicle (pymavlink connection string) and which system it is."""
+
+    connection: str | None = None  # None: the PX4 SITL convention from the mavlink ports
+    target_system: int | None = None  # None: the agent id
+    target_component: int = 1
+
+
+@dataclass(frozen=True)
 class AgentSpec:
     id: int  # 1-based agent id; MAVLink instance = id - 1
     offset_m: tuple[float, float, float]  # f_i, desired deviation from the leader (Def. 1)
     spawn_m: tuple[float, float, float]  # world ENU spawn point = origin of its LOCAL_POSITION_NED
     vehicle: VehicleSpec
+    link: AgentLink = field(default_factory=AgentLink)
+    safety: SafetyLimits = field(default_factory=SafetyLimits)
 
 
 @dataclass(frozen=True)
@@ -68,6 +92,7 @@ class ControlSpec:
     offboard_prestream_s: float = 1.0  # setpoints streamed before arming / OFFBOARD
     heartbeat_timeout_s: float = 10.0
     land_timeout_s: float = 15.0
+    frame: str = "origin"  # origin: LOCAL_POSITION_NED + spawn/origin offset; global: GLOBAL_POSITION_INT vs home
 
 
 @dataclass(frozen=True)
@@ -91,6 +116,10 @@ class MavlinkSpec:
     host: str = "127.0.0.1"
     vehicle_base_port: int = 14580  # vehicle i listens on base + i (PX4 onboard link)
     gcs_base_port: int = 14540  # vehicle i sends to base + i, where its agent listens
+    gcs_link: bool = True  # a second MAVLink instance per vehicle, for QGroundControl / MAVProxy
+    gcs_link_base_port: int = 18570  # vehicle i listens on base + i (PX4: 18570 + i)
+    gcs_link_remote_port: int = 14550  # and sends there (QGroundControl's default)
+    signing: SigningSpec = field(default_factory=SigningSpec)
 
 
 @dataclass(frozen=True)
