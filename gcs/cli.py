@@ -110,6 +110,14 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(config, args.overrides)
         if args.cmd in ("up", "agent"):
             check_flyable(scenario)
+            if scenario.mavlink.signing.enabled:
+                from .mavlink.signing import SigningError, load_key
+
+                try:
+                    load_key(scenario.mavlink.signing)
+                except SigningError as exc:
+                    print(f"gcs: {config}: mavlink.signing: {exc}", file=sys.stderr)
+                    return EXIT_BAD_INPUT
         if getattr(args, "id", None) is not None:
             scenario.agent(args.id)
     except (ScenarioError, KeyError) as exc:

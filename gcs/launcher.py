@@ -105,7 +105,9 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                 now = time.monotonic()
                 crash = [(n, c) for n, c in sup.crashed() if not n.startswith("agent-")]
                 if crash:
-                    log.error("child exited unexpectedly: %s (logs in %s)", crash, run_dir / "logs")
+                    for name, code in crash:
+                        log.error("%s exited unexpectedly (code %s); the end of its log:\n%s", name, code,
+                                  sup.log_tail(name))
                     break
                 for name, code in sup.crashed():
                     if name not in lost_agents:

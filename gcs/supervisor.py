@@ -90,6 +90,13 @@ class Supervisor:
                 proc.kill()
                 proc.wait()
 
+    def log_tail(self, name: str, lines: int = 5) -> str:
+        try:
+            text = (self.log_dir / f"{name}.log").read_text(errors="replace")
+        except OSError:
+            return "(no log)"
+        return "\n".join("    " + line for line in text.splitlines()[-lines:])
+
     def returncodes(self) -> dict[str, int | None]:
         return {name: p.returncode for name, (_, p) in self.procs.items()}
 

@@ -5,8 +5,10 @@ import argparse
 import logging
 import sys
 
+from gcs.mavlink.signing import SigningError
 from gcs.runtime import StopFlag, die_with_parent, setup_logging
 from gcs.scenario import ScenarioError, load_scenario
+from gcs.scenario.loader import check_flyable
 
 from .vehicle import run
 
@@ -30,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = StopFlag().install()
     try:
         scenario = load_scenario(args.config, args.set)
+        check_flyable(scenario)
         scenario.agent(args.id)
     except ScenarioError as exc:
         print(f"simvehicle: {exc}", file=sys.stderr)
@@ -39,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         run(scenario, args.id, stop)
-    except OSError as exc:  # e.g. the port is taken
+    except (OSError, SigningError) as exc:  # e.g. the port is taken, the signing key is missing
         log.error("cannot run vehicle %d: %s", args.id, exc)
         return 1
     if stop.signal_name:

@@ -13,6 +13,7 @@ from collections import Counter
 from typing import Callable
 
 from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints, mavlink2, new_codec
+from gcs.mavlink.signing import KEY_LEN, disable_signing, enable_signing
 
 from .params import Facts, param_list, set_param
 from .state import FlightState, SetpointRejected, parse_attitude_target
@@ -33,7 +34,12 @@ class UdpLink:
 
     def __init__(self, endpoints: VehicleEndpoints) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((endpoints.host, endpoints.vehicle_port))
+        try:
+            self.sock.bind((endpoints.host, endpoints.vehicle_port))
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(exc.errno, f"cannot bind MAVLink UDP {endpoints.host}:{endpoints.vehicle_port}: "
+                                     f"{exc.strerror} (another vehicle or PX4 instance on that port?)") from exc
         self.sock.setblocking(False)
         self.fixed: Address = (endpoints.host, endpoints.gcs_port)
         self.peer: Address | None = None
@@ -76,12 +82,18 @@ class MavlinkServer:
         facts: Facts,
         snapshot: Callable[[], Snapshot],
         now: float,
+        rates_hz: dict[int, float] | None = None,
+        link_id: int = 0,
+        on_signing_key: Callable[[bytes | None], None] | None = None,
     ) -> None:
         self.ep, self.identity, self.fsm, self.facts, self.snapshot = endpoints, identity, fsm, facts, snapshot
         self.link = UdpLink(endpoints)
         self.mav = new_codec(endpoints.system_id, endpoints.component_id)
         self.mav.file = self.link
-        self.streams = StreamScheduler(now)
+        self.link_id = link_id
+        self.streams = StreamScheduler(now, rates_hz)
+        # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
+        self._on_signing_key = on_signing_key or self.use_signing_key
         self.rejected: Counter[str] = Counter()
         self.ignored: Counter[str] = Counter()
         self._last_reject_reason = ""
@@ -99,6 +111,7 @@ class MavlinkServer:
             "PARAM_SET": self._on_param_set,
             "MISSION_REQUEST_LIST": self._on_mission_request_list,
             "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+            "SETUP_SIGNING": self._on_setup_signing,
         }
         self._commands: dict[int, Callable[[float, tuple[float, ...]], tuple[int, list[int]]]] = {
             mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
@@ -146,7 +159,8 @@ class MavlinkServer:
     def _dispatch(self, now: float, msg: mavlink2.MAVLink_message, addr: Address) -> None:
         kind = msg.get_type()
         if kind == "BAD_DATA":
-            self._reject("bad_data", f"{getattr(msg, 'reason', 'bad data')} from {addr}")
+            reason = str(getattr(msg, "reason", "bad data"))
+            self._reject("bad_signature" if "signature" in reason.lower() else "bad_data", f"{reason} from {addr}")
             return
         if kind.startswith("UNKNOWN_"):
             self._reject("unknown_msg", f"unknown message id {kind[8:]} from {addr}")
@@ -303,6 +317,34 @@ class MavlinkServer:
                                                       target_component=msg.get_srcComponent(),
                                                       type=mavlink2.MAV_MISSION_ACCEPTED,
                                                       mission_type=msg.mission_type))
+
+    def use_signing_key(self, key: bytes | None) -> None:
+        """Sign on this link and refuse unsigned or wrongly signed frames (None: signing off)."""
+        if key is None:
+            disable_signing(self.mav)
+        else:
+            enable_signing(self.mav, key, self.link_id, enforce=True)
+
+    def _on_setup_signing(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            return
+        key = bytes(msg.secret_key)
+        if len(key) != KEY_LEN:
+            self._reject("bad_field", f"SETUP_SIGNING: key of {len(key)} bytes")
+            return
+        # With a key in force, this frame was accepted only because it was signed with that key.
+        if not any(key):
+            log.warning("SETUP_SIGNING: all-zero key, signing disabled")
+            self._on_signing_key(None)
+        else:
+            log.info("SETUP_SIGNING: key provisioned, signing now required on every link")
+            self._on_signing_key(key)
+            self.mav.signing.timestamp = max(self.mav.signing.timestamp, msg.initial_timestamp)
+
+    @property
+    def signing_counts(self) -> dict[str, int]:
+        sg = self.mav.signing
+        return {"good": sg.goodsig_count, "bad": sg.badsig_count, "unsigned": sg.unsigned_count, "rejected": sg.reject_count}
 
     def _params(self) -> list[tuple[str, float]]:
         return param_list(self.fsm.behaviour, self.facts)

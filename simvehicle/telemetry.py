@@ -41,6 +41,18 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
+# The second MAVLink instance toward a ground station (PX4's "normal" mode link to 14550): low rates.
+GCS_LINK_RATES_HZ: dict[int, float] = {
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 5.0,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+    mavlink2.MAVLINK_MSG_ID_ALTITUDE: 1.0,
+    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
 MAX_RATE_HZ = 1000.0
 
 

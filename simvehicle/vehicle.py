@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -25,13 +25,14 @@ from gcs.control.frames import (
 )
 from gcs.control.inner_loop import InnerLoopParams, InnerLoopState, initial_state, inner_step
 from gcs.mavlink.px4 import Px4Mode, vehicle_endpoints
+from gcs.mavlink.signing import load_key
 from gcs.scenario.model import AgentSpec, Scenario
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
 from .params import Facts
 from .server import MavlinkServer
 from .state import Behaviour, FlightState
-from .telemetry import Identity, Snapshot
+from .telemetry import GCS_LINK_RATES_HZ, Identity, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -113,14 +114,29 @@ class SimVehicle:
         h = scenario.home
         identity = Identity(self.endpoints, *enu_offset_to_geodetic(self.spawn, h.lat_deg, h.lon_deg, h.alt_m))
         self.home = h
-        self.server = MavlinkServer(self.endpoints, identity, self.fsm,
-                                    Facts(self.endpoints.system_id, spec.model.hover_thrust), self.snapshot, now)
+        facts = Facts(self.endpoints.system_id, spec.model.hover_thrust)
+        self.server = MavlinkServer(self.endpoints, identity, self.fsm, facts, self.snapshot, now,
+                                    on_signing_key=self._use_signing_key)
+        self.servers = [self.server]
+        m = scenario.mavlink
+        if m.gcs_link:  # PX4's second MAVLink instance: listens on 18570 + i, sends to 14550
+            self.gcs_endpoints = replace(self.endpoints, vehicle_port=m.gcs_link_base_port + self.endpoints.instance,
+                                         gcs_port=m.gcs_link_remote_port)
+            self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
+                                              rates_hz=GCS_LINK_RATES_HZ, link_id=1,
+                                              on_signing_key=self._use_signing_key))
+        if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
+            self._use_signing_key(load_key(m.signing))
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
                                wake_late_s=deque(maxlen=loop.stats_window))
         self.next_step = now
         self._now = now
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
+
+    def _use_signing_key(self, key: bytes | None) -> None:
+        for server in self.servers:
+            server.use_signing_key(key)
 
     @property
     def contact(self) -> bool:
@@ -143,12 +159,14 @@ class SimVehicle:
             self.next_step += dt
             self.stats.steps += 1
         self.stats.wakes += 1
-        self.server.poll(now)
+        for server in self.servers:
+            server.poll(now)
         body = self.inner.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
         self._update_command(now)
         self._update_load(now)
-        self.server.send_due(now)
+        for server in self.servers:
+            server.send_due(now)
 
     def _update_command(self, now: float) -> None:
         autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
@@ -196,12 +214,13 @@ class SimVehicle:
             custom_mode=fsm.custom_mode,
             system_status=fsm.system_status,
             landed_state=fsm.landed_state,
-            errors_comm=self.server.rejected_total,
+            errors_comm=sum(server.rejected_total for server in self.servers),
             load_permille=self.load_permille,
         )
 
     def close(self) -> None:
-        self.server.close()
+        for server in self.servers:
+            server.close()
 
 
 def run(

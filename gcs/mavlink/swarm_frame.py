@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.frames import enu_offset_to_geodetic, enu_to_ned, geodetic_to_enu_offset, ned_to_enu
+from gcs.control.frames import enu_to_ned, geodetic_to_enu_offset, ned_to_enu
 
 DEG_E7 = 1e7  # GLOBAL_POSITION_INT lat/lon unit
 MM_PER_M = 1000.0  # altitude unit
@@ -30,11 +30,3 @@ def global_to_world(lat_e7: int, lon_e7: int, alt_mm: int, vel_ned_cms: tuple[in
     p = geodetic_to_enu_offset(lat_e7 / DEG_E7, lon_e7 / DEG_E7, alt_mm / MM_PER_M, *reference)
     return p, ned_to_enu(np.asarray(vel_ned_cms, dtype=float) / CM_PER_M)
 
-
-def world_to_global(p_enu: np.ndarray, v_enu: np.ndarray, reference: tuple[float, float, float]
-                    ) -> tuple[int, int, int, tuple[int, int, int]]:
-    """Inverse of global_to_world: GLOBAL_POSITION_INT (lat, lon degE7, alt mm, velocity cm/s NED)."""
-    lat, lon, alt = enu_offset_to_geodetic(p_enu, *reference)
-    vel = enu_to_ned(v_enu) * CM_PER_M
-    return (int(round(lat * DEG_E7)), int(round(lon * DEG_E7)), int(round(alt * MM_PER_M)),
-            (int(round(vel[0])), int(round(vel[1])), int(round(vel[2]))))

@@ -111,7 +111,7 @@ def test_killed_agent_is_detected_its_vehicle_holds_and_a_restart_rejoins(tmp_pa
     t, form, _ = _errors(load_scenario(cfg), rejoin_dir / "agent_2.csv", facts["t0_wall"])
     assert form[-200:].max() < 0.1, form[-200:].max()  # re-converged
     d = read_agent_csv(rejoin_dir / "agent_2.csv")
-    flying = d["phase"] != "landing"
+    flying = np.isin(d["phase"], ["prestream", "arming", "engaging", "flying"])
     assert np.all(d["armed"][flying] == 1)  # taken over in the air, never disarmed
     assert np.all(d["p_z"][flying] > 1.0)
     assert killed < facts["engaged_wall"]

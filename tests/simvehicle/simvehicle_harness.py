@@ -162,6 +162,8 @@ def start_vehicle(*overrides: str, agent_id: int = 1) -> VehicleProcess:
     vbase, gbase = free_port_bases()
     args = [sys.executable, "-m", "simvehicle", "--config", str(CONFIG), "--id", str(agent_id),
             "--set", f"mavlink.vehicle_base_port={vbase}", "--set", f"mavlink.gcs_base_port={gbase}"]
+    if not any(o.startswith("mavlink.gcs_link") for o in overrides):
+        args += ["--set", "mavlink.gcs_link=false"]  # the GCS port has tests of its own, on ports of their own
     for o in overrides:
         args += ["--set", o]
     log_file = tempfile.TemporaryFile("w+")  # a file, not a pipe: a chatty child can never block on it

@@ -25,7 +25,7 @@ class FakeClock:
 
 def _vehicle(*overrides: str) -> SimVehicle:
     vbase, gbase = free_port_bases()
-    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", *overrides])
+    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", "mavlink.gcs_link=false", *overrides])
     return SimVehicle(sc, sc.agent(2), now=0.0)
 
 
@@ -82,7 +82,7 @@ def test_sensor_noise_reaches_telemetry_only() -> None:
 
 def test_run_stops_on_the_flag_with_a_fake_clock() -> None:
     vbase, gbase = free_port_bases()
-    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}"])
+    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", "mavlink.gcs_link=false"])
     clock = FakeClock()
 
     class StopAfter:
