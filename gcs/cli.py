@@ -21,6 +21,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING, ERROR (default INFO)")
 
 
+def _zenoh_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--zenoh-mode", choices=("peer", "client"), default=None, help="override zenoh.mode")
+    p.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT",
+                   help="a Zenoh router or peer to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gcs", description="Swarmlink ground side: formation controllers over MAVLink and Zenoh")
     sub = parser.add_subparsers(dest="cmd", required=True)
@@ -36,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--id", type=int, required=True, help="agent id (1-based)")
     agent.add_argument("--run-dir", type=Path, default=None, help="write agent_<id>.csv/json here")
     agent.add_argument("--duration", type=float, default=None, help="land after this many seconds (default: until SIGTERM)")
+    _zenoh_flags(agent)
     _common(agent)
 
     topo = sub.add_parser("topology", help="show or change the communication graph of a running swarm")
@@ -60,7 +67,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     leader = sub.add_parser("leader", help="publish the virtual leader's trajectory")
     leader.add_argument("--config", required=True, help="scenario YAML file")
+    _zenoh_flags(leader)
     _common(leader)
+
+    router = sub.add_parser("router", help="run a Zenoh router (for swarms across machines)")
+    router.add_argument("--config", required=True, help="scenario YAML file (swarm id, agents, credentials)")
+    router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                        help="where to listen, e.g. tcp/0.0.0.0:7447 or tls/0.0.0.0:7447 (repeatable)")
+    router.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="other routers (repeatable)")
+    router.add_argument("--acl", action="store_true", help="enforce: each agent may publish only its own keys")
+    router.add_argument("--users-file", default=None, help="user:password lines that may log in (Zenoh dictionary_file)")
+    router.add_argument("--tls-cert", default=None, help="this router's TLS certificate (PEM)")
+    router.add_argument("--tls-key", default=None, help="this router's TLS private key (PEM)")
+    _common(router)
     sim = sub.add_parser("sim", help="run the scenario in one process, faster than real time (no network)")
     sim.add_argument("config", help="scenario YAML file")
     sim.add_argument("--duration", type=float, default=None, help="simulated flight time (s)")
@@ -134,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         from .mavlink.transport import TransportError
 
         try:
-            return run_agent(scenario, args.id, args.run_dir, stop, args.duration)
+            return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode,
+                             tuple(args.zenoh_connect))
         except (AgentError, SigningError, TransportError) as exc:
             log.error("%s", exc)
             return 1
@@ -162,7 +182,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd == "leader":
         from .leader import run_leader
 
-        return run_leader(scenario, stop)
+        return run_leader(scenario, stop, zenoh_mode=args.zenoh_mode, zenoh_connect=tuple(args.zenoh_connect))
+    if args.cmd == "router":
+        from .bus.router import RouterSpec, run_router
+        from .bus.security import SecurityError
+
+        try:
+            return run_router(scenario, RouterSpec(listen=tuple(args.listen) or ("tcp/127.0.0.1:7447",),
+                                                   connect=tuple(args.connect), acl=args.acl, users_file=args.users_file,
+                                                   tls_cert=args.tls_cert, tls_key=args.tls_key), stop)
+        except SecurityError as exc:
+            print(f"gcs router: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     return EXIT_BAD_INPUT
 
 

@@ -89,7 +89,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     log.info("run directory %s", run_dir)
     t0: float | None = None
     crash: list[tuple[str, int]] = []
-    with open_session(session_spec_for(scenario.zenoh, launcher=True)) as session, Supervisor(run_dir / "logs") as sup:
+    with open_session(session_spec_for(scenario.zenoh, role="launcher", launcher=True)) as session, Supervisor(run_dir / "logs") as sup:
         monitor = Monitor(session, scenario)
         topology = TopologyService(session, scenario)
         start_pub = session.declare_publisher(keys.start(scenario.swarm_id))

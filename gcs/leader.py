@@ -19,10 +19,12 @@ log = logging.getLogger(__name__)
 NOT_STARTED_T = -1.0  # leader time reported before the start
 
 
-def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=time.time) -> int:
+def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=time.time,
+               zenoh_mode: str | None = None, zenoh_connect: tuple[str, ...] = ()) -> int:
     traj = scenario.leader.trajectory
     dt = 1.0 / scenario.leader.rate_hz
-    with open_session(session_spec_for(scenario.zenoh)) as session:
+    spec = session_spec_for(scenario.zenoh, role="leader", mode=zenoh_mode, connect=zenoh_connect)
+    with open_session(spec) as session:
         pub = session.declare_publisher(keys.leader(scenario.swarm_id))
         token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
         start = LatestValue(session, keys.start(scenario.swarm_id), _decode_start)

@@ -419,9 +419,12 @@ def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -
 
 
 def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
-              duration_s: float | None = None) -> int:
+              duration_s: float | None = None, zenoh_mode: str | None = None,
+              zenoh_connect: tuple[str, ...] = ()) -> int:
     link = open_vehicle_link(scenario, agent_id, run_dir)
-    with link, open_session(session_spec_for(scenario.zenoh)) as session:
+    session_spec = session_spec_for(scenario.zenoh, role=f"agent{agent_id}", mode=zenoh_mode,
+                                    connect=zenoh_connect or scenario.agent(agent_id).zenoh_connect)
+    with link, open_session(session_spec) as session:
         bus = AgentBus(session, scenario.swarm_id, agent_id)
         agent = Agent(scenario, agent_id, link, bus, run_dir)
         agent._maybe_new_topology(bus.fetch_topology())  # a late joiner takes the current version

@@ -13,6 +13,8 @@ import zenoh
 
 from gcs.scenario.model import ZenohSpec
 
+from .security import login_settings, tls_client_settings
+
 
 @dataclass(frozen=True)
 class SessionSpec:
@@ -22,14 +24,22 @@ class SessionSpec:
     extra: tuple[tuple[str, Any], ...] = ()  # (json5 path, value) pairs, e.g. TLS or auth settings
 
 
-def session_spec_for(spec: ZenohSpec, *, launcher: bool = False, extra_connect: tuple[str, ...] = ()) -> SessionSpec:
-    """The session of a swarm process: the launcher listens on the fixed port, others dial it."""
+def session_spec_for(spec: ZenohSpec, *, role: str, launcher: bool = False, connect: tuple[str, ...] = (),
+                     mode: str | None = None) -> SessionSpec:
+    """The session of a swarm process logged in as `role`.
+
+    peer mode: the launcher listens on the fixed port and every other process dials it (gossip then
+    builds the mesh); client mode: every process, the launcher included, goes through the routers in
+    `connect` (this process's own, else the scenario's)."""
+    mode = mode or spec.mode
+    routers = connect or spec.connect
+    extra = tuple(login_settings(spec.credentials_file, role) + tls_client_settings(spec.tls_root_ca))
+    if mode == "client":
+        return SessionSpec(mode="client", listen=(), connect=routers, extra=extra)
     fixed = f"tcp/{spec.listen_host}:{spec.launcher_port}"
     if launcher:
-        return SessionSpec(mode=spec.mode if spec.mode != "client" else "peer", listen=(fixed,), connect=spec.connect)
-    if spec.mode == "client":
-        return SessionSpec(mode="client", listen=(), connect=spec.connect + extra_connect or (fixed,))
-    return SessionSpec(mode="peer", listen=(f"tcp/{spec.listen_host}:0",), connect=(fixed,) + spec.connect + extra_connect)
+        return SessionSpec(mode="peer", listen=(fixed,), connect=routers, extra=extra)
+    return SessionSpec(mode="peer", listen=(f"tcp/{spec.listen_host}:0",), connect=(fixed,) + routers, extra=extra)
 
 
 def zenoh_config(spec: SessionSpec) -> zenoh.Config:

@@ -187,6 +187,20 @@ def _vehicle(n: _Node, base: VehicleSpec) -> VehicleSpec:
     return spec
 
 
+def _endpoints(n: _Node, key: str) -> tuple[str, ...]:
+    val = n.raw(key, [])
+    if not isinstance(val, list) or not all(isinstance(c, str) and "/" in c for c in val):
+        n.fail(f"expected a list of Zenoh endpoints like tcp/10.0.0.2:7447, got {val!r}", key)
+    return tuple(val)
+
+
+def _path(n: _Node, key: str) -> str | None:
+    val = n.raw(key, None)
+    if val is not None and (not isinstance(val, str) or not val):
+        n.fail(f"expected a file path, got {val!r}", key)
+    return val
+
+
 def _bool(n: _Node, key: str, default: bool) -> bool:
     val = n.raw(key, default)
     if not isinstance(val, bool):
@@ -385,8 +399,10 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         vehicle = _vehicle(an.node("vehicle"), base_vehicle)
         link = _agent_link(an.node("mavlink"))
         safety = _safety(an.node("safety"), base_safety)
+        zconnect = _endpoints(an, "zenoh_connect")
         an.finish()
-        agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle, link=link, safety=safety))
+        agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle, link=link, safety=safety,
+                                zenoh_connect=zconnect))
 
     topology = topology_from_mapping(top.raw("topology"), len(agents), source)
 
@@ -432,15 +448,16 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
 
     zn = top.node("zenoh")
     dz = ZenohSpec()
-    connect = zn.raw("connect", list(dz.connect))
-    if not isinstance(connect, list) or not all(isinstance(c, str) for c in connect):
-        zn.fail(f"expected a list of endpoint strings, got {connect!r}", "connect")
     zenoh_spec = ZenohSpec(
         mode=zn.string("mode", dz.mode, ("peer", "client")),
         listen_host=zn.string("listen_host", dz.listen_host),
         launcher_port=zn.integer("launcher_port", dz.launcher_port, min_value=1024, max_value=65535),
-        connect=tuple(connect),
+        connect=_endpoints(zn, "connect"),
+        credentials_file=_path(zn, "credentials_file"),
+        tls_root_ca=_path(zn, "tls_root_ca"),
     )
+    if zenoh_spec.mode == "client" and not zenoh_spec.connect and not any(a.zenoh_connect for a in agents):
+        zn.fail("client mode needs router endpoints in zenoh.connect", "connect")
     zn.finish()
 
     crn = top.node("criteria")

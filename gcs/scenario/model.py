@@ -78,6 +78,7 @@ class AgentSpec:
     vehicle: VehicleSpec
     link: AgentLink = field(default_factory=AgentLink)
     safety: SafetyLimits = field(default_factory=SafetyLimits)
+    zenoh_connect: tuple[str, ...] = ()  # this agent's routers, instead of zenoh.connect
 
 
 @dataclass(frozen=True)
@@ -124,10 +125,12 @@ class MavlinkSpec:
 
 @dataclass(frozen=True)
 class ZenohSpec:
-    mode: str = "peer"
+    mode: str = "peer"  # peer: a mesh with the launcher as the first contact; client: through routers
     listen_host: str = "127.0.0.1"
-    launcher_port: int = 7447  # the launcher's fixed endpoint that every child dials
-    connect: tuple[str, ...] = ()  # extra endpoints (routers) for multi-machine swarms
+    launcher_port: int = 7447  # the launcher's fixed endpoint that every child dials (peer mode)
+    connect: tuple[str, ...] = ()  # router endpoints (client mode) or extra peers
+    credentials_file: str | None = None  # user:password lines; each process logs in as its role
+    tls_root_ca: str | None = None  # CA that signed the routers' certificates (tls/... endpoints)
 
 
 @dataclass(frozen=True)

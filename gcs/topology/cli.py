@@ -52,7 +52,7 @@ def _query(session: zenoh.Session, key: str, payload: bytes | None = None) -> di
 
 
 def show(scenario: Scenario, out: TextIO = sys.stdout) -> int:
-    with open_session(session_spec_for(scenario.zenoh)) as session:
+    with open_session(session_spec_for(scenario.zenoh, role="cli")) as session:
         st = _query(session, keys.topology_status(scenario.swarm_id))
     doc = TopologyDoc.from_json(json.dumps(st["doc"]), scenario.n)
     out.write(format_graph(doc) + "\n")
@@ -70,7 +70,7 @@ def show(scenario: Scenario, out: TextIO = sys.stdout) -> int:
 
 def propose(scenario: Scenario, edit: dict, force: bool, timeout_s: float, out: TextIO = sys.stdout) -> int:
     """Validate locally, ask the launcher to publish, then wait for every live agent's acknowledgement."""
-    with open_session(session_spec_for(scenario.zenoh)) as session:
+    with open_session(session_spec_for(scenario.zenoh, role="cli")) as session:
         current = _query(session, keys.topology_status(scenario.swarm_id))
         doc = TopologyDoc.from_json(json.dumps(current["doc"]), scenario.n)
         try:
