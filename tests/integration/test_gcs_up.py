@@ -8,18 +8,35 @@ import sys
 
 import pytest
 
-from .conftest import ROOT, processes_mentioning, scenario_copy, wait_for
+from .conftest import ROOT, processes_mentioning, scenario_copy, wait_for  # noqa: F401
 
 pytestmark = pytest.mark.integration
 
 
-def test_square4_flies_the_paper_formation(tmp_path, launch):
+FLIGHT_S = 10.0
+
+
+@pytest.fixture(scope="module")
+def square4_run(tmp_path_factory):
+    """One real flight of the paper's scenario, shared by the tests that read it."""
+    tmp_path = tmp_path_factory.mktemp("square4")
     cfg = scenario_copy(tmp_path)
     run_dir = tmp_path / "run"
-    p = launch("up", str(cfg), "--duration", "10", "--run-dir", str(run_dir), marker=str(cfg))
-    out, err = p.communicate(timeout=120)
+    p = subprocess.Popen([sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(FLIGHT_S), "--run-dir",
+                          str(run_dir)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    return cfg, run_dir, p.returncode, out, err
+
+
+def test_square4_flies_the_paper_formation(square4_run):
+    cfg, run_dir, code, out, err = square4_run
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert p.returncode == 0, (out[-3000:], err[-3000:], summary.get("failures"))
+    assert code == 0, (out[-3000:], err[-3000:], summary.get("failures"))
     assert summary["passed"]
     by_id = {a["id"]: a for a in summary["agents"]}
     assert set(by_id) == {1, 2, 3, 4}
@@ -73,3 +90,46 @@ def _log_lines(path):
         return path.read_text().splitlines()
     except OSError:
         return []
+
+
+def test_gcs_sim_agrees_with_gcs_up(square4_run, tmp_path):
+    """The same scenario offline: settle times within 0.5 s, steady error within 2 cm (issue 6)."""
+    cfg, run_dir, code, _, _ = square4_run
+    assert code == 0
+    up = {a["id"]: a for a in json.loads((run_dir / "summary.json").read_text())["agents"]}
+    sim_dir = tmp_path / "sim"
+    r = subprocess.run([sys.executable, "-m", "gcs", "sim", str(cfg), "--duration", str(FLIGHT_S), "--run-dir",
+                        str(sim_dir)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    sim = {a["id"]: a for a in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+    for i in range(1, 5):
+        assert abs(sim[i]["settle_time_0p1_s"] - up[i]["settle_time_0p1_s"]) < 0.5, (i, sim[i], up[i])
+        assert abs(sim[i]["steady_max_m"] - up[i]["steady_max_m"]) < 0.02, (i, sim[i], up[i])
+        assert abs(sim[i]["steady_rms_m"] - up[i]["steady_rms_m"]) < 0.02
+
+
+def test_tlogs_of_every_agent_link_are_readable_by_pymavlink(square4_run):
+    _, run_dir, _, _, _ = square4_run
+    from pymavlink import mavutil
+
+    for i in range(1, 5):
+        log = mavutil.mavlink_connection(str(run_dir / f"agent_{i}.tlog"))
+        kinds = set()
+        while (msg := log.recv_match()) is not None:
+            kinds.add(msg.get_type())
+        log.close()
+        assert {"HEARTBEAT", "LOCAL_POSITION_NED", "SET_ATTITUDE_TARGET", "COMMAND_ACK"} <= kinds
+
+
+def test_safety_breach_switches_to_hold_and_is_reported(tmp_path, launch):
+    cfg = scenario_copy(tmp_path, mutate=lambda r: r.update(safety={"ceiling_m": 1.5, "action": "hold"}))
+    run_dir = tmp_path / "run"
+    p = launch("up", str(cfg), "--duration", "5", "--run-dir", str(run_dir), marker=str(cfg))
+    out, _ = p.communicate(timeout=90)
+    assert p.returncode != 0
+    summary = json.loads((run_dir / "summary.json").read_text())
+    for a in summary["agents"]:
+        assert "safety: altitude" in (a["failure"] or ""), a
+    assert "HOLD" in (run_dir / "logs" / "agent-1.log").read_text()
+    csv = (run_dir / "agent_1.csv").read_text()
+    assert ",safety,HOLD," in csv  # the vehicle showed HOLD while the agent stopped streaming
