@@ -133,3 +133,20 @@ def test_safety_breach_switches_to_hold_and_is_reported(tmp_path, launch):
     assert "HOLD" in (run_dir / "logs" / "agent-1.log").read_text()
     csv = (run_dir / "agent_1.csv").read_text()
     assert ",safety,HOLD," in csv  # the vehicle showed HOLD while the agent stopped streaming
+
+
+def test_a_signed_swarm_in_the_global_frame_flies(tmp_path, launch, monkeypatch):
+    """The configuration for real PX4: MAVLink 2 signing required, positions from GLOBAL_POSITION_INT."""
+    monkeypatch.setenv("SWARMLINK_MAVLINK_KEY", "integration-test passphrase")
+    cfg = scenario_copy(tmp_path, mutate=lambda r: (r["mavlink"].update(signing={"mode": "required"}),
+                                                    r["control"].update(frame="global")))
+    run_dir = tmp_path / "run"
+    p = launch("up", str(cfg), "--duration", "6", "--run-dir", str(run_dir), marker=str(cfg))
+    out, err = p.communicate(timeout=120)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert p.returncode == 0, (out[-2000:], summary["failures"])
+    for i in range(1, 5):
+        facts = json.loads((run_dir / f"agent_{i}.json").read_text())
+        assert facts["mavlink"]["bad_signature"] == 0 and facts["mavlink"]["received"] > 500
+        assert abs(facts["hover_thrust_estimate"] - facts["hover_thrust_configured"]) < 0.05
+    assert "bad_signature" not in (run_dir / "logs" / "vehicle-1.log").read_text()
