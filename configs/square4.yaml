@@ -13,6 +13,8 @@ vehicle:                          # shared by all four (m_i, J_i, I_i of Sec. IV
   attitude_hz: 500
   attitude_gains: {alpha: 2.0, beta: 0.5, k1: 5.0, k2: 0.1, eps: 1.0e-3}
   command_filter_rad_s: 50
+  # optional, per axis (roll, pitch, yaw): command_filter_max_rate_rad_s (default PX4's 220, 220, 200 deg/s)
+  # and command_filter_max_accel_rad_s2 (default half the torque authority, max_torque / inertia: 125, 125, 30)
   offboard_loss_timeout_s: 1.0
   offboard_loss_action: hold
 

@@ -1,5 +1,5 @@
-"""The vehicle loop: physics + attitude TSMC (`gcs.control.inner_loop.inner_step`) on fixed deadlines,
-the PX4 state machine, and the MAVLink server, all driven by one injected clock.
+"""The vehicle loop: physics + attitude TSMC (`gcs.control.inner_loop.inner_step_c`, on plain floats) on fixed
+deadlines, the PX4 state machine, and the MAVLink server, all driven by one injected clock.
 
 Pacing: step deadlines advance by exactly dt (`next_t += dt`, never a variable dt). The loop wakes
 every `wake_period_s` and runs the steps that are due in a batch, then serves the socket and the
@@ -23,7 +23,8 @@ from gcs.control.frames import (
     flu_to_frd,
     quat_enu_flu_to_ned_frd,
 )
-from gcs.control.inner_loop import InnerLoopParams, InnerLoopState, initial_state, inner_step
+from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
+from gcs.control.numerics import split3
 from gcs.mavlink.px4 import Px4Mode, vehicle_endpoints
 from gcs.mavlink.signing import load_key
 from gcs.scenario.model import AgentSpec, Scenario
@@ -101,9 +102,12 @@ class SimVehicle:
                                                  spec.physics_hz, spec.attitude_hz)
         self.autopilot = AutopilotParams(spec.model, spec.hold_gains, scenario.control.limits)
         self.spawn = np.asarray(agent.spawn_m, dtype=float)
-        self.wind = np.asarray(spec.wind_n, dtype=float) if any(spec.wind_n) else None
+        self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None
         self.rng = np.random.default_rng(spec.noise.seed + agent.id)
-        self.inner: InnerLoopState = initial_state(self.spawn.copy())
+        # The physics runs on floats (the fast path of the one inner-loop law); `inner` is its array form
+        # for the autopilot and telemetry, refreshed once per wake.
+        self._inner_c = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
+        self.inner: InnerLoopState = self._inner_c.to_state()
         self.boot_s = now
         self.fsm = FlightState(Behaviour.from_spec(spec), boot_s=now)
         self.fsm.update(now, True, self.spawn, 0.0)
@@ -140,7 +144,7 @@ class SimVehicle:
 
     @property
     def contact(self) -> bool:
-        return bool(np.all(self.inner.on_ground))
+        return bool(self._inner_c.on_ground)
 
     def tick(self, now: float) -> None:
         """Run the physics steps due by `now`, serve MAVLink, update the state machine and telemetry."""
@@ -151,13 +155,16 @@ class SimVehicle:
             self.stats.resyncs += 1
             self.next_step = now
         dt = self.params.physics_dt
-        thrust = np.float64(self.command.thrust_n)
-        eta_sp = self.command.eta_sp_rad
+        thrust = float(self.command.thrust_n)
+        eta_sp = split3(self.command.eta_sp_rad)
+        state = self._inner_c
         while self.next_step <= now:
-            self.inner = inner_step(self.inner, eta_sp, thrust, self.params, self.wind)
+            state = inner_step_c(state, eta_sp, thrust, self.params, self.wind)
             self.stats.lateness_s.append(now - self.next_step)
             self.next_step += dt
             self.stats.steps += 1
+        if state is not self._inner_c:
+            self._inner_c, self.inner = state, state.to_state()
         self.stats.wakes += 1
         for server in self.servers:
             server.poll(now)

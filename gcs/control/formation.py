@@ -56,7 +56,7 @@ def formation_tick(
     u_p = position_force(p, v, p_hat, v_hat, params.model, params.position_gains)
     u_p = limit_force(u_p, params.model, params.limits)
     u_t, eta_d = attitude_reference(u_p, np.full(np.shape(u_p)[:-1], params.yaw_rad))
-    thrust = np.clip(u_t / params.model.max_thrust_n, 0.0, 1.0)
+    thrust = np.minimum(np.maximum(u_t / params.model.max_thrust_n, 0.0), 1.0)
     p_next, v_next = observer_step(
         p_hat, v_hat, offset, nbr_p_hat, nbr_v_hat, nbr_offset, w_nbrs, b, p0, v0, params.observer, params.dt
     )

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .numerics import vec3
 from .quadrotor import E3, QuadrotorParams
 from .tsmc import TsmcGains, tsmc_command
 
@@ -43,15 +44,15 @@ def position_force(
 def limit_force(u_p: np.ndarray, params: QuadrotorParams, limits: ThrustLimits) -> np.ndarray:
     """Clip u_p to the tilt cone and thrust range, vertical component first."""
     f_max = params.max_thrust_n
-    uz = np.clip(u_p[..., 2], limits.min_thrust_fraction * f_max, limits.max_thrust_fraction * f_max)
-    horiz = u_p[..., :2]
-    h_norm = np.linalg.norm(horiz, axis=-1)
+    ux, uy = u_p[..., 0], u_p[..., 1]
+    uz = np.minimum(np.maximum(u_p[..., 2], limits.min_thrust_fraction * f_max), limits.max_thrust_fraction * f_max)
+    h_norm = np.sqrt(ux * ux + uy * uy)
     h_cap = np.minimum(
         uz * np.tan(limits.max_tilt_rad),
         np.sqrt(np.maximum((limits.max_thrust_fraction * f_max) ** 2 - uz * uz, 0.0)),
     )
     scale = np.where(h_norm > h_cap, h_cap / np.maximum(h_norm, 1e-12), 1.0)
-    return np.concatenate([horiz * scale[..., None], uz[..., None]], axis=-1)
+    return vec3(ux * scale, uy * scale, uz)
 
 
 def attitude_reference(u_p: np.ndarray, yaw_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,6 +60,6 @@ def attitude_reference(u_p: np.ndarray, yaw_rad: np.ndarray) -> tuple[np.ndarray
     ux, uy, uz = u_p[..., 0], u_p[..., 1], u_p[..., 2]
     u_t = np.sqrt(ux * ux + uy * uy + uz * uz)
     sp, cp = np.sin(yaw_rad), np.cos(yaw_rad)
-    phi = np.arcsin(np.clip((ux * sp - uy * cp) / np.maximum(u_t, 1e-12), -1.0, 1.0))
+    phi = np.arcsin(np.minimum(np.maximum((ux * sp - uy * cp) / np.maximum(u_t, 1e-12), -1.0), 1.0))
     theta = np.arctan2(ux * cp + uy * sp, uz)
-    return u_t, np.stack([phi, theta, np.broadcast_to(yaw_rad, phi.shape)], axis=-1)
+    return u_t, vec3(phi, theta, yaw_rad)

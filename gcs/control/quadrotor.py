@@ -5,15 +5,23 @@
   eta' = Gamma(eta) Omega
   I Omega' = -Omega x (I Omega) + tau
 R and Gamma are functions of the attitude eta (the printed R(Omega), Gamma(Omega) is a typo).
+
+Each law is written once, over components (the `*_c` functions; floats for one vehicle, arrays for a
+batch, see `numerics`). The functions of (..., 3) arrays are adapters: split, call the law, stack.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
+from .frames import wrap_angle
+from .numerics import V3, Num, as_num, ns, split3, vec3
+
 E3 = np.array([0.0, 0.0, 1.0])
+Trig = tuple[Num, Num, Num, Num, Num, Num]  # see euler_trig
 
 
 @dataclass(frozen=True)
@@ -69,48 +77,122 @@ class RigidBodyState:
     omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-def vec3(a, b, c) -> np.ndarray:
-    """Stack three components of equal shape into (..., 3) (cheaper than np.stack on small arrays)."""
-    out = np.empty(np.shape(a) + (3,))
-    out[..., 0], out[..., 1], out[..., 2] = a, b, c
-    return out
+class RigidBodyComponents(NamedTuple):
+    """RigidBodyState by component: each entry is a float (one vehicle) or an array (a batch)."""
+
+    p: V3
+    v: V3
+    eta: V3
+    omega: V3
+
+    @classmethod
+    def from_state(cls, s: RigidBodyState) -> "RigidBodyComponents":
+        return cls(split3(s.p), split3(s.v), split3(s.eta), split3(s.omega))
+
+    def to_state(self) -> RigidBodyState:
+        return RigidBodyState(vec3(*self.p), vec3(*self.v), vec3(*self.eta), vec3(*self.omega))
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (np.cross is slow on 3-vectors)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return vec3(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+def cross_c(a: V3, b: V3) -> V3:
+    """a x b."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-def euler_rates(eta: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """eta' = Gamma(eta) Omega for ZYX Euler angles."""
-    s, c = np.sin(eta), np.cos(eta)
-    sf, cf, ct = s[..., 0], c[..., 0], c[..., 1]
-    tt = s[..., 1] / ct
-    p, q, r = omega[..., 0], omega[..., 1], omega[..., 2]
+def euler_trig(eta: V3) -> Trig:
+    """(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi): computed once, shared by the laws below."""
+    m = ns(eta[0])
+    phi, theta, psi = eta
+    return m.sin(phi), m.cos(phi), m.sin(theta), m.cos(theta), m.sin(psi), m.cos(psi)
+
+
+def euler_rates_c(t: Trig, omega: V3) -> V3:
+    """eta' = Gamma(eta) Omega for ZYX Euler angles (eq. 1); `t = euler_trig(eta)`."""
+    sf, cf, st, ct = t[0], t[1], t[2], t[3]
+    p, q, r = omega
     k = sf * q + cf * r
-    return vec3(p + k * tt, cf * q - sf * r, k / ct)
+    return p + k * (st / ct), cf * q - sf * r, k / ct
 
 
-def body_acceleration_for(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray) -> np.ndarray:
-    """Omega' that realises eta'' exactly: Omega = W(eta) eta', so Omega' = W eta'' + W' eta'."""
-    s, c = np.sin(eta), np.cos(eta)
-    sf, cf, st, ct = s[..., 0], c[..., 0], s[..., 1], c[..., 1]
-    fd, td, pd = eta_dot[..., 0], eta_dot[..., 1], eta_dot[..., 2]
-    fdd, tdd, pdd = eta_ddot[..., 0], eta_ddot[..., 1], eta_ddot[..., 2]
-    return vec3(
+def body_acceleration_for_c(t: Trig, eta_dot: V3, eta_ddot: V3) -> V3:
+    """Omega' that realises eta'' exactly: Omega = W(eta) eta', so Omega' = W eta'' + W' eta'; `t = euler_trig(eta)`."""
+    sf, cf, st, ct = t[0], t[1], t[2], t[3]
+    fd, td, pd = eta_dot
+    fdd, tdd, pdd = eta_ddot
+    return (
         fdd - st * pdd - ct * td * pd,
         cf * tdd + sf * ct * pdd - sf * fd * td + (cf * ct * fd - sf * st * td) * pd,
         -sf * tdd + cf * ct * pdd - cf * fd * td - (sf * ct * fd + cf * st * td) * pd,
     )
 
 
+def thrust_axis_c(t: Trig) -> V3:
+    """R(eta) e3, the body z axis in the world (eq. 4 divided by u_T); `t = euler_trig(eta)`."""
+    sf, cf, st, ct, sp, cp = t
+    return cf * cp * st + sf * sp, cf * sp * st - sf * cp, cf * ct
+
+
+def step_c(
+    s: RigidBodyComponents,
+    thrust_n: Num,
+    torque_nm: V3,
+    params: QuadrotorParams,
+    dt: float,
+    wind_n: V3 | None = None,
+) -> tuple[RigidBodyComponents, Num]:
+    """Advance eq. 1 by dt (semi-implicit Euler) with thrust and torque saturation and ground contact.
+
+    Returns (state, on_ground). On the ground (z <= 0 and not climbing) the vehicle rests level.
+    """
+    (px, py, pz), (vx, vy, vz), eta, (wx, wy, wz) = s
+    m = ns(px)
+    thrust = m.clip(thrust_n, 0.0, params.max_thrust_n)
+    lx, ly, lz = params.max_torque_nm
+    tx, ty, tz = m.clip(torque_nm[0], -lx, lx), m.clip(torque_nm[1], -ly, ly), m.clip(torque_nm[2], -lz, lz)
+    ix, iy, iz = params.inertia_kgm2
+    jx, jy, jz = params.drag_ns_per_m
+    trig = euler_trig(eta)
+    nx, ny, nz = thrust_axis_c(trig)
+    # eq. 1: m v' = -m g e3 + u_T R e3 - J v + f_wind
+    fx, fy, fz = thrust * nx - jx * vx, thrust * ny - jy * vy, thrust * nz - jz * vz
+    if wind_n is not None:
+        fx, fy, fz = fx + wind_n[0], fy + wind_n[1], fz + wind_n[2]
+    inv_m = 1.0 / params.mass_kg
+    vx, vy, vz = vx + dt * (fx * inv_m), vy + dt * (fy * inv_m), vz + dt * (fz * inv_m - params.gravity_mps2)
+    px, py, pz = px + dt * vx, py + dt * vy, pz + dt * vz
+    # eq. 1: I Omega' = -Omega x (I Omega) + tau
+    gx, gy, gz = cross_c((wx, wy, wz), (ix * wx, iy * wy, iz * wz))
+    wx, wy, wz = wx + dt * ((tx - gx) / ix), wy + dt * ((ty - gy) / iy), wz + dt * ((tz - gz) / iz)
+    ex, ey, ez = euler_rates_c(trig, (wx, wy, wz))
+    phi, theta, psi = eta[0] + dt * ex, eta[1] + dt * ey, wrap_angle(eta[2] + dt * ez)
+    on_ground = pz <= 0.0
+    if m.any(on_ground):
+        w = m.where
+        pz, phi, theta = w(on_ground, 0.0, pz), w(on_ground, 0.0, phi), w(on_ground, 0.0, theta)
+        vx, vy, vz = w(on_ground, 0.0, vx), w(on_ground, 0.0, vy), w(on_ground, 0.0, vz)
+        wx, wy, wz = w(on_ground, 0.0, wx), w(on_ground, 0.0, wy), w(on_ground, 0.0, wz)
+    return RigidBodyComponents((px, py, pz), (vx, vy, vz), (phi, theta, psi), (wx, wy, wz)), on_ground
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (np.cross is slow on 3-vectors)."""
+    return vec3(*cross_c(split3(a), split3(b)))
+
+
+def euler_rates(eta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """eta' = Gamma(eta) Omega for ZYX Euler angles."""
+    return vec3(*euler_rates_c(euler_trig(split3(eta)), split3(omega)))
+
+
+def body_acceleration_for(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray) -> np.ndarray:
+    """Omega' that realises eta'' exactly (see `body_acceleration_for_c`)."""
+    return vec3(*body_acceleration_for_c(euler_trig(split3(eta)), split3(eta_dot), split3(eta_ddot)))
+
+
 def thrust_axis(eta: np.ndarray) -> np.ndarray:
     """R(eta) e3, the body z axis in the world (eq. 4 divided by u_T)."""
-    s, c = np.sin(eta), np.cos(eta)
-    sf, cf, st, ct, sp, cp = s[..., 0], c[..., 0], s[..., 1], c[..., 1], s[..., 2], c[..., 2]
-    return vec3(cf * cp * st + sf * sp, cf * sp * st - sf * cp, cf * ct)
+    return vec3(*thrust_axis_c(euler_trig(split3(eta))))
 
 
 def step(
@@ -121,29 +203,7 @@ def step(
     dt: float,
     wind_n: np.ndarray | None = None,
 ) -> tuple[RigidBodyState, np.ndarray]:
-    """Advance eq. 1 by dt (semi-implicit Euler) with thrust and torque saturation and ground contact.
-
-    Returns (state, on_ground). On the ground (z <= 0 and not climbing) the vehicle rests level.
-    """
-    thrust = np.minimum(np.maximum(thrust_n, 0.0), params.max_thrust_n)
-    torque = np.minimum(np.maximum(torque_nm, -params.max_torque), params.max_torque)
-    inertia = params.inertia
-    force = thrust[..., None] * thrust_axis(s.eta) - params.drag * s.v
-    if wind_n is not None:
-        force = force + wind_n
-    accel = force * (1.0 / params.mass_kg)
-    accel[..., 2] -= params.gravity_mps2
-    omega_dot = (torque - cross(s.omega, inertia * s.omega)) / inertia
-    v = s.v + dt * accel
-    p = s.p + dt * v
-    omega = s.omega + dt * omega_dot
-    eta = s.eta + dt * euler_rates(s.eta, omega)
-    eta[..., 2] = (eta[..., 2] + np.pi) % (2 * np.pi) - np.pi
-    on_ground = p[..., 2] <= 0.0
-    if on_ground.any():
-        g = on_ground[..., None]
-        p = np.where(g, p * np.array([1.0, 1.0, 0.0]), p)
-        v = np.where(g, 0.0, v)
-        omega = np.where(g, 0.0, omega)
-        eta = np.where(g, eta * np.array([0.0, 0.0, 1.0]), eta)
-    return RigidBodyState(p, v, eta, omega), on_ground
+    """`step_c` on (..., 3) arrays. Returns (state, on_ground)."""
+    body, on_ground = step_c(RigidBodyComponents.from_state(s), as_num(thrust_n), split3(torque_nm), params, dt,
+                             None if wind_n is None else split3(wind_n))
+    return body.to_state(), np.asarray(on_ground)

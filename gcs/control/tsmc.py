@@ -6,12 +6,13 @@ derivative that is singular at e = 0; we use the smooth surface
 equal to the paper's for |e| >> eps, and its exact derivative in the feed-forward.
 Reaching law: ds/dt = -k1 s - k2 sat(s) (eq. 16 sat), which gives the second-derivative command
   e1'' = -dsigma/de1 * e2 - k1 s - k2 sat(s).
+Element-wise: errors may be floats (one axis of one vehicle) or arrays of any shape (see `numerics`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+from .numerics import Num, ns
 
 
 @dataclass(frozen=True)
@@ -33,14 +34,13 @@ class TsmcGains:
             raise ValueError(f"tsmc eps must be > 0, got {self.eps}")
 
 
-def sat(x: np.ndarray) -> np.ndarray:
+def sat(x: Num) -> Num:
     """eq. 16: sign(x) for |x| > 1, else x."""
-    return np.minimum(np.maximum(x, -1.0), 1.0)
+    return ns(x).clip(x, -1.0, 1.0)
 
 
-def surface(e1: np.ndarray, e2: np.ndarray, g: TsmcGains) -> tuple[np.ndarray, np.ndarray]:
+def surface(e1: Num, e2: Num, g: TsmcGains) -> tuple[Num, Num]:
     """Sliding variable s (eqs. 14, 22, smoothed) and dsigma/de1."""
-    e1 = np.asarray(e1, dtype=float)
     e1sq = e1 * e1
     eps2 = g.eps * g.eps
     r2 = e1sq + eps2
@@ -49,7 +49,7 @@ def surface(e1: np.ndarray, e2: np.ndarray, g: TsmcGains) -> tuple[np.ndarray, n
     return e2 + e1 * base, dsigma
 
 
-def tsmc_command(e1: np.ndarray, e2: np.ndarray, g: TsmcGains) -> np.ndarray:
+def tsmc_command(e1: Num, e2: Num, g: TsmcGains) -> Num:
     """The error acceleration e1'' that enforces ds/dt = -k1 s - k2 sat(s) (eqs. 15, 23)."""
     s, dsigma = surface(e1, e2, g)
-    return -dsigma * np.asarray(e2, dtype=float) - g.k1 * s - g.k2 * sat(s)
+    return -dsigma * e2 - g.k1 * s - g.k2 * sat(s)

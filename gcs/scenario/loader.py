@@ -137,6 +137,17 @@ def _gains(parent: _Node, key: str, default: TsmcGains) -> TsmcGains:
     return g
 
 
+def _per_axis(n: _Node, key: str, default: tuple[float, ...] | None) -> tuple[float, ...] | None:
+    """Optional (roll, pitch, yaw) limits: a list of 3 finite numbers > 0; absent, the default."""
+    if key not in n.data:
+        n.used.add(key)
+        return default
+    vals = n.vector(key)
+    if not all(v > 0 for v in vals):
+        n.fail(f"expected 3 numbers > 0 (roll, pitch, yaw), got {list(vals)}", key)
+    return vals
+
+
 def _vehicle(n: _Node, base: VehicleSpec) -> VehicleSpec:
     m = base.model
     model = _build(
@@ -172,6 +183,9 @@ def _vehicle(n: _Node, base: VehicleSpec) -> VehicleSpec:
             "command_filter_rad_s",
             CommandFilterParams,
             natural_freq_rad_s=n.number("command_filter_rad_s", base.command_filter.natural_freq_rad_s),
+            max_rate_rad_s=_per_axis(n, "command_filter_max_rate_rad_s", base.command_filter.max_rate_rad_s),
+            max_accel_rad_s2=_per_axis(n, "command_filter_max_accel_rad_s2", base.command_filter.max_accel_rad_s2),
+            accel_authority=base.command_filter.accel_authority,
         ),
         hold_gains=_gains(n, "hold_gains", base.hold_gains),
         offboard_loss_timeout_s=n.number("offboard_loss_timeout_s", base.offboard_loss_timeout_s, positive=True),

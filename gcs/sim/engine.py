@@ -1,5 +1,7 @@
 """Offline closed loop with exactly the code the processes fly: `formation_tick` at the control
-rate (zero-order hold on setpoints) over `inner_step` at the physics rate, per vehicle type.
+rate (zero-order hold on setpoints) over `inner_step_c` at the physics rate, per vehicle type.
+A vehicle type with few agents steps each on plain floats (as the simvehicle process does); many are
+stepped at once on arrays (the same law, vectorised), whichever is faster for the group size.
 
 Optional modelled links: a setpoint delay (in physics steps) and a loss probability for setpoints
 and neighbour estimates (a lost message leaves the previous value in place, as over UDP/Zenoh).
@@ -12,8 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.control.formation import FormationParams, formation_tick
-from gcs.control.inner_loop import InnerLoopParams, InnerLoopState, initial_state, inner_step
-from gcs.scenario.model import Scenario
+from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step_c
+from gcs.control.numerics import split3
+from gcs.scenario.model import Scenario, VehicleSpec
+
+# Up to this many agents of one vehicle type, a Python loop over agents on floats beats one call on
+# arrays of shape (n,) (numpy's per-call cost); measured with bench/bench_sim.py, see _Group.
+FLOAT_LOOP_MAX_AGENTS = 16
 
 
 @dataclass(frozen=True)
@@ -51,6 +58,46 @@ def neighbour_table(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return idx, wt
 
 
+class _Group:
+    """The agents `ix` of one vehicle type and their inner loops: one float state per agent, or one
+    state of (n,) arrays for the group."""
+
+    def __init__(self, ix: np.ndarray, spec: VehicleSpec, spawns: np.ndarray, yaw_rad: float) -> None:
+        self.ix = ix
+        self.params = InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter,
+                                                 spec.physics_hz, spec.attitude_hz)
+        self.max_thrust_n = spec.model.max_thrust_n
+        self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None
+        self.per_agent = len(ix) <= FLOAT_LOOP_MAX_AGENTS
+        if self.per_agent:
+            self.states = [InnerLoopComponents.from_state(initial_state(spawns[i], yaw_rad)) for i in ix]
+        else:
+            self.state = InnerLoopComponents.from_state(initial_state(spawns[ix], yaw_rad))
+        self.command(np.tile([0.0, 0.0, yaw_rad], (len(ix), 1)), np.zeros(len(ix)))
+
+    def command(self, eta_sp: np.ndarray, thrust: np.ndarray) -> None:
+        """Hold these setpoints ((n, 3) rad, (n,) normalised) until the next call."""
+        thrust_n = thrust * self.max_thrust_n
+        if self.per_agent:
+            self.inputs = [(split3(e), float(t)) for e, t in zip(eta_sp, thrust_n)]
+        else:
+            self.inputs = [(split3(eta_sp), thrust_n)]
+
+    def step(self) -> None:
+        params, wind = self.params, self.wind
+        if self.per_agent:
+            self.states = [inner_step_c(st, e, t, params, wind) for st, (e, t) in zip(self.states, self.inputs)]
+        else:
+            (e, t), = self.inputs
+            self.state = inner_step_c(self.state, e, t, params, wind)
+
+    def gather(self, attr: str) -> np.ndarray:
+        """(n, 3) of body attribute `attr` (p, v, eta, omega)."""
+        if self.per_agent:
+            return np.array([getattr(st.body, attr) for st in self.states])
+        return np.stack(getattr(self.state.body, attr), axis=-1)
+
+
 def _groups(scenario: Scenario) -> list[tuple[np.ndarray, object]]:
     """Agents sharing one vehicle spec are stepped together."""
     specs: dict[object, list[int]] = {}
@@ -75,19 +122,13 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
     rng = np.random.default_rng(link.seed)
     delay_steps = int(round(link.delay_s / physics_dt))
 
-    inner = [InnerLoopParams.from_rates(s.model, s.attitude_gains, s.command_filter, s.physics_hz, s.attitude_hz)
-             for _, s in groups]
     form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl) for _, s in groups]
-    winds = [np.array(s.wind_n) for _, s in groups]
-    max_thrust = np.zeros(n)
-    for (ix, s) in groups:
-        max_thrust[ix] = s.model.max_thrust_n
-    states: list[InnerLoopState] = [initial_state(scenario.spawns[ix], c.yaw_rad) for ix, _ in groups]
+    vehicles = [_Group(ix, s, scenario.spawns, c.yaw_rad) for ix, s in groups]
 
     def gather(attr: str) -> np.ndarray:
         out = np.zeros((n, 3))
-        for (ix, _), st in zip(groups, states):
-            out[ix] = getattr(st.body, attr)
+        for g in vehicles:
+            out[g.ix] = g.gather(attr)
         return out
 
     p_hat, v_hat = scenario.spawns.copy(), np.zeros((n, 3))
@@ -127,8 +168,10 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
                 eta_new, thr_new = pipeline.pop(0)
                 ok = ~np.isnan(thr_new)
                 eta_sp[ok], thrust_sp[ok] = eta_new[ok], thr_new[ok]
-            for gi, (ix, _) in enumerate(groups):
-                states[gi] = inner_step(states[gi], eta_sp[ix], thrust_sp[ix] * max_thrust[ix], inner[gi], winds[gi])
+                for g in vehicles:
+                    g.command(eta_sp[g.ix], thrust_sp[g.ix])
+            for g in vehicles:
+                g.step()
             step += 1
     return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust, rec_p0)
 

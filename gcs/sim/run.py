@@ -26,10 +26,10 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
             + [result.p[:, i], result.v[:, i], result.p_hat[:, i], result.v_hat[:, i], result.eta[:, i], result.eta_d[:, i]]
             + [result.thrust[:, i], np.zeros(n_t), np.full(n_t, period_ms), np.full(n_t, fresh_nbrs[i]),
                np.full(n_t, int(scenario.topology.b[i] > 0))])
+        row_format = "%.6f,flying,OFFBOARD,1,1," + ",".join(["%.6f"] * (numeric.shape[1] - 1))
         with agent_csv_path(run_dir, a.id).open("w") as fh:
             fh.write(",".join(COLUMNS) + "\n")
-            for row in numeric:
-                fh.write(f"{row[0]:.6f},flying,OFFBOARD,1,1," + ",".join(f"{x:.6f}" for x in row[1:]) + "\n")
+            fh.writelines(row_format % tuple(row) + "\n" for row in numeric.tolist())
         agent_json_path(run_dir, a.id).write_text(json.dumps({
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
             "dropped_messages": 0, "stale_neighbour_events": 0, "loop_hz": 1000.0 / period_ms,
