@@ -126,9 +126,12 @@ class SimVehicle:
         if m.gcs_link:  # PX4's second MAVLink instance: listens on 18570 + i, sends to 14550
             self.gcs_endpoints = replace(self.endpoints, vehicle_port=m.gcs_link_base_port + self.endpoints.instance,
                                          gcs_port=m.gcs_link_remote_port)
-            self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
-                                              rates_hz=GCS_LINK_RATES_HZ, link_id=1,
-                                              on_signing_key=self._use_signing_key))
+            try:
+                self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
+                                                  rates_hz=GCS_LINK_RATES_HZ, link_id=1,
+                                                  on_signing_key=self._use_signing_key))
+            except OSError as exc:  # auxiliary, as PX4's extra instances: fly on without it
+                log.warning("no GCS link: %s", exc)
         if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
             self._use_signing_key(load_key(m.signing))
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
