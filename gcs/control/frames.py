@@ -5,18 +5,26 @@ On the MAVLink wire: world NED, body FRD. Quaternions are Hamilton, ordered (w, 
 and rotate body vectors into the world frame (body->world), which is also MAVLink's
 ATTITUDE_QUATERNION / SET_ATTITUDE_TARGET convention (FRD->NED).
 Euler angles are ZYX (yaw psi, pitch theta, roll phi): R = Rz(psi) Ry(theta) Rx(phi).
+The conversions take (..., 3) / (..., 4) arrays; each is written once over components, so a single
+vector is converted on plain floats (`numerics`), a batch on arrays.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-_SQRT1_2 = np.sqrt(0.5)
+from .numerics import ns, split_last, stack_last
+
+_SQRT1_2 = math.sqrt(0.5)
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
 
 
 def enu_to_ned(v: np.ndarray) -> np.ndarray:
     """World vector ENU -> NED: (N, E, D) = (y, x, -z). Self-inverse."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+    x, y, z = split_last(v)
+    return stack_last(y, x, -z)
 
 
 ned_to_enu = enu_to_ned
@@ -24,8 +32,8 @@ ned_to_enu = enu_to_ned
 
 def flu_to_frd(w: np.ndarray) -> np.ndarray:
     """Body vector (e.g. rates) FLU -> FRD: (p, -q, -r). Self-inverse."""
-    w = np.asarray(w, dtype=float)
-    return np.stack([w[..., 0], -w[..., 1], -w[..., 2]], axis=-1)
+    p, q, r = split_last(w)
+    return stack_last(p, -q, -r)
 
 
 frd_to_flu = flu_to_frd
@@ -37,9 +45,8 @@ def quat_enu_flu_to_ned_frd(q: np.ndarray) -> np.ndarray:
     q_ned = q_T (x) q_enu (x) q_B with q_T = (0, 1/sqrt2, 1/sqrt2, 0), q_B = (0, 1, 0, 0);
     in closed form ((w+z), (x+y), (x-y), (w-z)) / sqrt2.
     """
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return _SQRT1_2 * np.stack([w + z, x + y, x - y, w - z], axis=-1)
+    w, x, y, z = split_last(q)
+    return stack_last(_SQRT1_2 * (w + z), _SQRT1_2 * (x + y), _SQRT1_2 * (x - y), _SQRT1_2 * (w - z))
 
 
 quat_ned_frd_to_enu_flu = quat_enu_flu_to_ned_frd
@@ -47,35 +54,33 @@ quat_ned_frd_to_enu_flu = quat_enu_flu_to_ned_frd
 
 def euler_to_quat(eta: np.ndarray) -> np.ndarray:
     """ZYX Euler (phi, theta, psi) -> quaternion (w, x, y, z)."""
-    eta = np.asarray(eta, dtype=float)
-    half = 0.5 * eta
-    cr, cp, cy = np.cos(half[..., 0]), np.cos(half[..., 1]), np.cos(half[..., 2])
-    sr, sp, sy = np.sin(half[..., 0]), np.sin(half[..., 1]), np.sin(half[..., 2])
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=-1,
+    phi, theta, psi = split_last(eta)
+    m = ns(phi)
+    hr, hp, hy = 0.5 * phi, 0.5 * theta, 0.5 * psi
+    cr, cp, cy = m.cos(hr), m.cos(hp), m.cos(hy)
+    sr, sp, sy = m.sin(hr), m.sin(hp), m.sin(hy)
+    return stack_last(
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
     )
 
 
 def quat_to_euler(q: np.ndarray) -> np.ndarray:
     """Quaternion (w, x, y, z) -> ZYX Euler (phi, theta, psi), each in (-pi, pi]."""
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    phi = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    theta = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.stack([phi, theta, psi], axis=-1)
+    w, x, y, z = split_last(q)
+    m = ns(w)
+    phi = m.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = m.asin(m.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    psi = m.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return stack_last(phi, theta, psi)
 
 
 def euler_enu_to_ned(eta: np.ndarray) -> np.ndarray:
     """ZYX Euler, body FLU in ENU -> body FRD in NED: (phi, -theta, pi/2 - psi). Self-inverse."""
-    eta = np.asarray(eta, dtype=float)
-    return np.stack([eta[..., 0], -eta[..., 1], wrap_angle(0.5 * np.pi - eta[..., 2])], axis=-1)
+    phi, theta, psi = split_last(eta)
+    return stack_last(phi, -theta, wrap_angle(0.5 * math.pi - psi))
 
 
 euler_ned_to_enu = euler_enu_to_ned
@@ -98,17 +103,17 @@ def rotation_matrix(eta: np.ndarray) -> np.ndarray:
 def quat_normalised(q: np.ndarray, tol: float) -> np.ndarray | None:
     """Return q scaled to unit norm if it is finite and within `tol` of unit norm, else None."""
     q = np.asarray(q, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
+    if q.shape != (4,):
         return None
-    n = float(np.linalg.norm(q))
-    if abs(n - 1.0) > tol:
+    n = math.sqrt(sum(c * c for c in q.tolist()))  # inf or nan if any component is
+    if not math.isfinite(n) or abs(n - 1.0) > tol:
         return None
     return q / n
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap angles to [-pi, pi) (floats or arrays)."""
+    return (a + _PI) % _TWO_PI - _PI
 
 
 def enu_offset_to_geodetic(
@@ -116,9 +121,9 @@ def enu_offset_to_geodetic(
 ) -> tuple[float, float, float]:
     """Small-offset ENU (m) around a geodetic reference -> (lat deg, lon deg, alt m), local tangent plane."""
     east, north, up = (float(c) for c in offset_enu_m)
-    lat = lat0_deg + np.degrees(north / _EARTH_RADIUS_M)
-    lon = lon0_deg + np.degrees(east / (_EARTH_RADIUS_M * np.cos(np.radians(lat0_deg))))
-    return float(lat), float(lon), alt0_m + up
+    lat = lat0_deg + math.degrees(north / _EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east / (_EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    return lat, lon, alt0_m + up
 
 
 def geodetic_to_enu_offset(

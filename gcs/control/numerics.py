@@ -46,13 +46,34 @@ def ns(x: Num) -> SimpleNamespace:
     return ARRAY if isinstance(x, np.ndarray) else SCALAR
 
 
+def split_last(a: np.ndarray) -> tuple[Num, ...]:
+    """(..., k) array -> k components: plain floats for a single vector, arrays of shape (...) otherwise."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        return tuple(a.tolist())
+    return tuple(a[..., i] for i in range(a.shape[-1]))
+
+
 def split3(a: np.ndarray) -> V3:
-    """(..., 3) array -> components: plain floats for a single 3-vector, arrays of shape (...) otherwise."""
+    """(..., 3) array -> components (see `split_last`)."""
     a = np.asarray(a, dtype=float)
     if a.ndim == 1:
         x, y, z = a.tolist()
         return x, y, z
     return a[..., 0], a[..., 1], a[..., 2]
+
+
+def stack_last(*c: Num) -> np.ndarray:
+    """Stack components of one shape (or floats) into (..., k)."""
+    for x in c:
+        if isinstance(x, np.ndarray):
+            break
+    else:
+        return np.array(c, dtype=float)
+    out = np.empty(np.broadcast(*c).shape + (len(c),))
+    for i, x in enumerate(c):
+        out[..., i] = x
+    return out
 
 
 def vec3(a: Num, b: Num, c: Num) -> np.ndarray:

@@ -83,13 +83,22 @@ class _Group:
         else:
             self.inputs = [(split3(eta_sp), thrust_n)]
 
-    def step(self) -> None:
+    def step(self, n_steps: int) -> None:
+        """n_steps physics steps on the held setpoints (agent by agent: they are independent meanwhile)."""
         params, wind = self.params, self.wind
         if self.per_agent:
-            self.states = [inner_step_c(st, e, t, params, wind) for st, (e, t) in zip(self.states, self.inputs)]
+            states = []
+            for st, (e, t) in zip(self.states, self.inputs):
+                for _ in range(n_steps):
+                    st = inner_step_c(st, e, t, params, wind)
+                states.append(st)
+            self.states = states
         else:
             (e, t), = self.inputs
-            self.state = inner_step_c(self.state, e, t, params, wind)
+            st = self.state
+            for _ in range(n_steps):
+                st = inner_step_c(st, e, t, params, wind)
+            self.state = st
 
     def gather(self, attr: str) -> np.ndarray:
         """(n, 3) of body attribute `attr` (p, v, eta, omega)."""
@@ -162,21 +171,26 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
         pub_p_hat[delivered], pub_v_hat[delivered] = p_hat[delivered], v_hat[delivered]
         sp_ok = rng.random(n) >= link.loss if link.loss > 0 else np.ones(n, dtype=bool)
         pipeline.append((np.where(sp_ok[:, None], new_eta, np.nan), np.where(sp_ok, new_thrust, np.nan)))
-        for _ in range(ctrl_every):
+        tick_end = step + ctrl_every
+        while step < tick_end:
             # a setpoint reaches the vehicle delay_steps after it was sent (zero-order hold otherwise)
-            if pipeline and _due(pipeline, step, k, ctrl_every, delay_steps):
+            if pipeline and step >= _due_at(pipeline, k, ctrl_every, delay_steps):
                 eta_new, thr_new = pipeline.pop(0)
                 ok = ~np.isnan(thr_new)
                 eta_sp[ok], thrust_sp[ok] = eta_new[ok], thr_new[ok]
                 for g in vehicles:
                     g.command(eta_sp[g.ix], thrust_sp[g.ix])
+            n_steps = tick_end - step  # up to the end of the tick or the next setpoint, at most one per step
+            if pipeline:
+                n_steps = max(1, min(n_steps, _due_at(pipeline, k, ctrl_every, delay_steps) - step))
             for g in vehicles:
-                g.step()
-            step += 1
+                g.step(n_steps)
+            step += n_steps
     return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust, rec_p0)
 
 
-def _due(pipeline: list, step: int, tick: int, ctrl_every: int, delay_steps: int) -> bool:
-    """The oldest queued setpoint was sent at the start of its tick; it is due delay_steps later."""
+def _due_at(pipeline: list, tick: int, ctrl_every: int, delay_steps: int) -> int:
+    """The physics step at which the oldest queued setpoint is due: it was sent at the start of its
+    tick and arrives delay_steps later."""
     sent_tick = tick - (len(pipeline) - 1)
-    return step >= sent_tick * ctrl_every + delay_steps
+    return sent_tick * ctrl_every + delay_steps

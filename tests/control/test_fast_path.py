@@ -15,6 +15,14 @@ from gcs.control.attitude import (
     command_filter_step,
     command_filter_step_c,
 )
+from gcs.control.frames import (
+    enu_to_ned,
+    euler_enu_to_ned,
+    euler_to_quat,
+    flu_to_frd,
+    quat_enu_flu_to_ned_frd,
+    quat_to_euler,
+)
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step, inner_step_c
 from gcs.control.numerics import ARRAY, SCALAR, ns
 from gcs.control.quadrotor import (
@@ -211,3 +219,14 @@ def test_array_adapters_agree_with_the_component_laws() -> None:
     np.testing.assert_allclose(s_one.body.p, s_batch.body.p[6], rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(s_one.torque, s_batch.torque[6], rtol=RTOL, atol=ATOL)
     assert s_one.tick == s_batch.tick == 4
+
+
+@pytest.mark.parametrize("fn, width", [(enu_to_ned, 3), (flu_to_frd, 3), (euler_enu_to_ned, 3), (euler_to_quat, 3),
+                                       (quat_enu_flu_to_ned_frd, 4), (quat_to_euler, 4)])
+def test_frame_conversions_of_one_vector_match_the_batch(fn, width: int) -> None:
+    rng = _rng(width)
+    x = np.column_stack(_eta(rng)) if width == 3 else euler_to_quat(np.column_stack(_eta(rng)))
+    batch = fn(x)
+    for i in range(0, N, 7):
+        np.testing.assert_allclose(fn(x[i]), batch[i], rtol=RTOL, atol=ATOL)
+    assert fn(x[0]).shape == batch[0].shape
