@@ -361,13 +361,13 @@ class MavlinkServer:
                                                   param_count=len(params), param_index=index))
 
     # --- writer ---------------------------------------------------------------------------------
-    def send_due(self, now: float) -> None:
+    def send_due(self, now: float, early_s: float = 0.0) -> None:
         """Streams whose deadline has passed, and any pending STATUSTEXT."""
         while self.fsm.outbox:
             severity, text = self.fsm.outbox.pop(0)
             log.info("STATUSTEXT: %s", text)
             self.mav.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:50]))
-        due = self.streams.due(now)
+        due = self.streams.due(now, early_s)
         if due:
             snap = self.snapshot()
             for msg_id in due:

@@ -231,10 +231,13 @@ class StreamScheduler:
         iv = self._interval.get(msg_id)
         return -1 if iv is None else round(iv * 1e6)
 
-    def due(self, now: float) -> list[int]:
+    def due(self, now: float, early_s: float = 0.0) -> list[int]:
+        """Streams due by `now + early_s`: a loop that wakes every W seconds passes W / 2, so each
+        message goes out at the wake nearest its deadline (not the next one: a 10 ms stream on a 5 ms
+        wake grid would otherwise flip between 5 and 15 ms intervals on the slightest jitter)."""
         out = []
         for msg_id, t in self._next.items():
-            if t <= now:
+            if t <= now + early_s:
                 out.append(msg_id)
                 iv = self._interval[msg_id]
                 t += iv

@@ -176,7 +176,7 @@ class SimVehicle:
         self._update_command(now)
         self._update_load(now)
         for server in self.servers:
-            server.send_due(now)
+            server.send_due(now, early_s=0.5 * self.loop.wake_period_s)
 
     def _update_command(self, now: float) -> None:
         autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle

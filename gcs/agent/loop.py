@@ -45,10 +45,13 @@ log = logging.getLogger(__name__)
 
 HEARTBEAT_PERIOD_S = 1.0
 STATUS_EVERY_TICKS = 10
-PHASE_LOCK_GAIN = 0.1  # fraction of the telemetry phase error corrected per tick
-PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps period jitter small)
-PHASE_LOCK_LAG_S = 0.001  # tick this long after the telemetry arrives
-FRESH_STATE_GRACE_S = 0.003  # at a deadline, wait at most this long for the telemetry sample due now
+# The tick is deadline scheduled (next_t += dt) and fires on the first fresh telemetry sample inside a
+# window around its deadline, or at the window's end without one. The deadline grid is phase-locked to
+# the samples' arrival, so the state a setpoint is computed from is fresh.
+TICK_WINDOW_EARLY = 0.3  # window opens this fraction of a period before the deadline
+TICK_WINDOW_LATE = 0.5  # and closes this fraction after it
+PHASE_LOCK_GAIN = 0.1  # fraction of the arrival-vs-deadline phase error corrected per tick
+PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps the period steady)
 RESYNC_AFTER_PERIODS = 5
 VEHICLE_LINK_TIMEOUT_S = 3.0
 STREAM_OFF = -1.0  # SET_MESSAGE_INTERVAL param2 that disables a stream
@@ -338,20 +341,18 @@ class Agent:
     def dropped(self) -> int:
         return self.link.counters.dropped + self.bus.dropped + self.topology_drops
 
-    def _phase_nudge(self, now: float) -> float:
-        """Deadline correction that moves the tick to just after the telemetry arrives."""
+    def _phase_nudge(self, deadline: float) -> float:
+        """Deadline correction that moves the grid onto the telemetry arrivals."""
         if self.view.state_at is None or abs(self.sc.control.telemetry_hz - self.sc.control.rate_hz) > 1e-9:
             return 0.0
-        err = (now - self.view.state_at) - PHASE_LOCK_LAG_S
-        err = (err + self.dt / 2) % self.dt - self.dt / 2
-        return float(np.clip(-PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))
+        err = (self.view.state_at - deadline + self.dt / 2) % self.dt - self.dt / 2
+        return float(np.clip(PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))
 
-    def _wait_fresh_state(self, deadline: float) -> None:
-        """If the telemetry sample due at this tick has not arrived yet, wait for it (bounded)."""
-        if self.view.state_at is None or deadline - self.view.state_at < 0.5 * self.dt:
-            return
+    def _wait_tick(self, deadline: float) -> None:
+        """Return at the first fresh state sample in the window around `deadline`, or at its end."""
+        self._wait_io(deadline - TICK_WINDOW_EARLY * self.dt)
         seen = self.view.state_count
-        until = deadline + FRESH_STATE_GRACE_S
+        until = deadline + TICK_WINDOW_LATE * self.dt
         while self.view.state_count == seen:
             timeout = until - self.clock()
             if timeout <= 0:
@@ -366,8 +367,7 @@ class Agent:
         last_tick: float | None = None
         end_at = None if duration_s is None else next_t + duration_s
         while True:
-            self._wait_io(next_t)
-            self._wait_fresh_state(next_t)
+            self._wait_tick(next_t)
             now = self.clock()
             period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
             if last_tick is not None:
@@ -379,7 +379,7 @@ class Agent:
             self.tick(now, period_ms)
             if self.seq.phase in (Phase.DONE, Phase.FAILED):
                 break
-            next_t += self.dt + self._phase_nudge(now)
+            next_t += self.dt + self._phase_nudge(next_t)
             if now - next_t > RESYNC_AFTER_PERIODS * self.dt:
                 self.stats.late_ticks += 1
                 next_t = now + self.dt
