@@ -18,7 +18,7 @@ import numpy as np
 
 from .frames import wrap_angle
 from .numerics import V3, Num, ns, split3, vec3
-from .quadrotor import QuadrotorParams, body_acceleration_for_c, cross_c, euler_rates_c, euler_trig
+from .quadrotor import QuadrotorParams, Trig, body_acceleration_for_c, cross_c, euler_rates_c, euler_trig
 from .tsmc import TsmcGains, tsmc_command
 
 # Default rate limits, like PX4's MC_ROLLRATE_MAX / MC_PITCHRATE_MAX (220 deg/s) and MC_YAWRATE_MAX (200 deg/s).
@@ -97,9 +97,11 @@ def command_filter_step_c(x: V3, x_dot: V3, target: V3, params: CommandFilterPar
 
 
 def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: V3,
-                      params: QuadrotorParams, gains: TsmcGains) -> V3:
-    """Body torque (N m, FLU) from eq. 23, corrected, on the exact rigid-body kinematics."""
-    trig = euler_trig(eta)
+                      params: QuadrotorParams, gains: TsmcGains, trig: Trig | None = None) -> V3:
+    """Body torque (N m, FLU) from eq. 23, corrected, on the exact rigid-body kinematics.
+    `trig`: euler_trig(eta), if the caller has it already."""
+    if trig is None:
+        trig = euler_trig(eta)
     fd, td, pd = eta_dot = euler_rates_c(trig, omega)
     # eqs. 21, 23: e1 = eta - eta_d, e2 = eta' - eta_d', eta''_des = eta_d'' + e1'' with s' = -k1 s - k2 sat(s)
     fdd = eta_d_ddot[0] + tsmc_command(wrap_angle(eta[0] - eta_d[0]), fd - eta_d_dot[0], gains)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .attitude import CommandFilterParams, attitude_torque_c, command_filter_step_c
 from .numerics import V3, Num, as_num, split3, vec3
-from .quadrotor import QuadrotorParams, RigidBodyComponents, RigidBodyState, step_c
+from .quadrotor import QuadrotorParams, RigidBodyComponents, RigidBodyState, euler_trig, step_c
 from .tsmc import TsmcGains
 
 
@@ -102,12 +102,13 @@ def inner_step_c(
 ) -> InnerLoopComponents:
     """One physics step; every `attitude_every` steps also the filter and attitude law (eqs. 20-23)."""
     eta_f, eta_f_dot, torque = s.eta_f, s.eta_f_dot, s.torque
+    trig = euler_trig(s.body.eta)  # shared by the attitude law and the physics
     if s.tick % params.attitude_every == 0:
         eta_f, eta_f_dot, eta_f_ddot = command_filter_step_c(eta_f, eta_f_dot, eta_sp, params.command_filter,
                                                              params.attitude_dt)
         torque = attitude_torque_c(s.body.eta, s.body.omega, eta_f, eta_f_dot, eta_f_ddot, params.model,
-                                   params.attitude_gains)
-    body, on_ground = step_c(s.body, thrust_n, torque, params.model, params.physics_dt, wind_n)
+                                   params.attitude_gains, trig)
+    body, on_ground = step_c(s.body, thrust_n, torque, params.model, params.physics_dt, wind_n, trig)
     return InnerLoopComponents(body, eta_f, eta_f_dot, torque, on_ground, s.tick + 1)
 
 

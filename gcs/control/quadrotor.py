@@ -140,10 +140,12 @@ def step_c(
     params: QuadrotorParams,
     dt: float,
     wind_n: V3 | None = None,
+    trig: Trig | None = None,
 ) -> tuple[RigidBodyComponents, Num]:
     """Advance eq. 1 by dt (semi-implicit Euler) with thrust and torque saturation and ground contact.
 
     Returns (state, on_ground). On the ground (z <= 0 and not climbing) the vehicle rests level.
+    `trig`: euler_trig(s.eta), if the caller has it already.
     """
     (px, py, pz), (vx, vy, vz), eta, (wx, wy, wz) = s
     m = ns(px)
@@ -152,7 +154,8 @@ def step_c(
     tx, ty, tz = m.clip(torque_nm[0], -lx, lx), m.clip(torque_nm[1], -ly, ly), m.clip(torque_nm[2], -lz, lz)
     ix, iy, iz = params.inertia_kgm2
     jx, jy, jz = params.drag_ns_per_m
-    trig = euler_trig(eta)
+    if trig is None:
+        trig = euler_trig(eta)
     nx, ny, nz = thrust_axis_c(trig)
     # eq. 1: m v' = -m g e3 + u_T R e3 - J v + f_wind
     fx, fy, fz = thrust * nx - jx * vx, thrust * ny - jy * vy, thrust * nz - jz * vz
