@@ -127,6 +127,15 @@ def main(argv: list[str] | None = None) -> int:
         config = str(named)
     try:
         scenario = load_scenario(config, args.overrides)
+        if args.cmd in ("up", "agent", "leader"):
+            from .bus.security import SecurityError, login_settings
+
+            for role in ("launcher", "leader", "cli") + tuple(f"agent{a.id}" for a in scenario.agents):
+                try:
+                    login_settings(scenario.zenoh.credentials_file, role)
+                except SecurityError as exc:
+                    print(f"gcs: {config}: zenoh.credentials_file: {exc}", file=sys.stderr)
+                    return EXIT_BAD_INPUT
         if args.cmd in ("up", "agent"):
             check_flyable(scenario)
             if scenario.mavlink.signing.enabled:

@@ -50,7 +50,9 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})
         with (self.log_dir / f"{spec.name}.log").open("wb") as out:
-            proc = subprocess.Popen(spec.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, env=env)
+            # A session of its own: a terminal's Ctrl-C reaches only the launcher, which lands the swarm in order.
+            proc = subprocess.Popen(spec.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                    start_new_session=True)
         self.procs[spec.name] = (spec, proc)
         log.debug("started %s (pid %d)", spec.name, proc.pid)
 

@@ -12,7 +12,7 @@ import socket
 from collections import Counter
 from typing import Callable
 
-from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints, mavlink2, new_codec
+from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints, mavlink2, new_codec, reset_parser
 from gcs.mavlink.signing import KEY_LEN, disable_signing, enable_signing
 
 from .params import Facts, param_list, set_param
@@ -25,6 +25,7 @@ INT32_MAX = 2**31 - 1
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force (§3.4)
 MAX_DATAGRAMS_PER_POLL = 512
 REJECT_LOG_PERIOD_S = 5.0
+STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
 Address = tuple[str, int]
 
 
@@ -145,16 +146,11 @@ class MavlinkServer:
                 msgs = [mavlink2.MAVLink_bad_data(bytearray(data), str(exc))]
             if self.mav.buf_len() > 0:  # a datagram carries whole frames; never splice two datagrams
                 self._reject("bad_data", f"truncated frame from {addr}")
-                self._reset_parser()
+                reset_parser(self.mav)
             for msg in msgs:
                 self._dispatch(now, msg, addr)
         self._maybe_log_rejects(now)
         return len(datagrams)
-
-    def _reset_parser(self) -> None:
-        self.mav.buf = bytearray()
-        self.mav.buf_index = 0
-        self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
 
     def _dispatch(self, now: float, msg: mavlink2.MAVLink_message, addr: Address) -> None:
         kind = msg.get_type()
@@ -361,12 +357,10 @@ class MavlinkServer:
                                                   param_count=len(params), param_index=index))
 
     # --- writer ---------------------------------------------------------------------------------
-    def send_due(self, now: float, early_s: float = 0.0) -> None:
-        """Streams whose deadline has passed, and any pending STATUSTEXT."""
-        while self.fsm.outbox:
-            severity, text = self.fsm.outbox.pop(0)
-            log.info("STATUSTEXT: %s", text)
-            self.mav.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:50]))
+    def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = ()) -> None:
+        """Streams whose deadline has passed, and the STATUSTEXTs the vehicle has to say (on every link)."""
+        for severity, text in texts:
+            self.mav.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
         due = self.streams.due(now, early_s)
         if due:
             snap = self.snapshot()

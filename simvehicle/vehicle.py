@@ -25,7 +25,7 @@ from gcs.control.frames import (
 )
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
 from gcs.control.numerics import split3
-from gcs.mavlink.px4 import Px4Mode, vehicle_endpoints
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, vehicle_endpoints
 from gcs.mavlink.signing import load_key
 from gcs.scenario.model import AgentSpec, Scenario
 
@@ -138,6 +138,7 @@ class SimVehicle:
                                wake_late_s=deque(maxlen=loop.stats_window))
         self.next_step = now
         self._now = now
+        self._snapshot_cache: Snapshot | None = None
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
 
@@ -169,14 +170,19 @@ class SimVehicle:
         if state is not self._inner_c:
             self._inner_c, self.inner = state, state.to_state()
         self.stats.wakes += 1
+        self._snapshot_cache = None  # one telemetry snapshot per wake, shared by every link
         for server in self.servers:
             server.poll(now)
         body = self.inner.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
         self._update_command(now)
         self._update_load(now)
+        texts = tuple(self.fsm.outbox)
+        self.fsm.outbox.clear()
+        for severity, text in texts:
+            log.info("STATUSTEXT: %s", text)
         for server in self.servers:
-            server.send_due(now, early_s=0.5 * self.loop.wake_period_s)
+            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts)
 
     def _update_command(self, now: float) -> None:
         autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
@@ -193,6 +199,12 @@ class SimVehicle:
             self._load_mark = (now, c1)
 
     def snapshot(self) -> Snapshot:
+        """Telemetry in wire frames, computed at most once per wake."""
+        if self._snapshot_cache is None:
+            self._snapshot_cache = self._make_snapshot()
+        return self._snapshot_cache
+
+    def _make_snapshot(self) -> Snapshot:
         """Telemetry in wire frames: local NED about the spawn point, FRD body, optional sensor noise."""
         body, noise = self.inner.body, self.spec.noise
         p, v, eta = body.p, body.v, body.eta
@@ -216,7 +228,7 @@ class SimVehicle:
             rates_frd_rad_s=flu_to_frd(body.omega),
             target_q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(cmd.eta_sp_rad)),
             target_thrust=cmd.thrust_normalised(self.model),
-            target_type_mask=fsm.setpoint.type_mask if fsm.setpoint is not None else 7,
+            target_type_mask=fsm.setpoint.type_mask if fsm.setpoint is not None else ATTITUDE_THRUST_TYPE_MASK,
             lat_deg=lat,
             lon_deg=lon,
             alt_amsl_m=alt,

@@ -10,7 +10,9 @@ from __future__ import annotations
 import logging
 import select
 import time
-from dataclasses import dataclass, replace
+from collections import deque
+from contextlib import ExitStack
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -53,7 +55,9 @@ TICK_WINDOW_LATE = 0.5  # and closes this fraction after it
 PHASE_LOCK_GAIN = 0.1  # fraction of the arrival-vs-deadline phase error corrected per tick
 PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps the period steady)
 RESYNC_AFTER_PERIODS = 5
-VEHICLE_LINK_TIMEOUT_S = 3.0
+VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
+STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming, switch the vehicle to HOLD
+STATS_WINDOW = 360_000  # loop statistics kept (an hour at 100 Hz)
 STREAM_OFF = -1.0  # SET_MESSAGE_INTERVAL param2 that disables a stream
 ATTITUDE_LOG_HZ = 50.0  # ATTITUDE_QUATERNION, recorded for the attitude figures
 # Streams this onboard link does not use are switched off: less to encode on the vehicle, less to parse here.
@@ -66,7 +70,8 @@ STATE_STREAM = {  # the position source of each swarm-frame mode
     "origin": mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     "global": mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
 }
-SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
+SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}
+SYS_STATE_HZ = 5.0  # EXTENDED_SYS_STATE: landed state, so a rejoining agent never idles a flying vehicle  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 
 
 class AgentError(RuntimeError):
@@ -75,13 +80,13 @@ class AgentError(RuntimeError):
 
 @dataclass
 class LoopStats:
-    periods_ms: list[float]
-    state_age_ms: list[float]
+    periods_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
+    state_age_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
     late_ticks: int = 0
 
     def summary(self) -> dict[str, float]:
-        per = np.array(self.periods_ms[1:] or [np.nan])
-        age = np.array(self.state_age_ms or [np.nan])
+        per = np.array(list(self.periods_ms)[1:] or [np.nan])
+        age = np.array(list(self.state_age_ms) or [np.nan])
         return {
             "loop_hz": float(1000.0 / np.nanmean(per)) if np.isfinite(np.nanmean(per)) else 0.0,
             "loop_period_p50_ms": float(np.nanpercentile(per, 50)),
@@ -104,12 +109,12 @@ class Agent:
         self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad, self.dt)
         self.offset = np.array(self.spec.offset_m)
         home = scenario.home
-        self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m), frame=c.frame,
-                                reference=(home.lat_deg, home.lon_deg, home.alt_m))
+        self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m), component_id=link.target_component,
+                                frame=c.frame, reference=(home.lat_deg, home.lon_deg, home.alt_m))
         self.hover_estimate: float | None = None
         self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s)
         self.rec = Recorder(run_dir, agent_id)
-        self.stats = LoopStats([], [])
+        self.stats = LoopStats()
         self.p_hat = np.zeros(3)
         self.v_hat = np.zeros(3)
         self.tx_seq = 0
@@ -143,7 +148,7 @@ class Agent:
             return
         try:
             doc = TopologyDoc.from_json(payload, self.sc.n)
-        except TopologyError as exc:
+        except (TopologyError, TypeError, ValueError) as exc:
             self.topology_drops += 1
             log.warning("dropped topology document: %s", exc)
             return
@@ -164,7 +169,7 @@ class Agent:
     def _send_command(self, cmd: Command) -> None:
         p = cmd.params
         self.link.send(self.link.mav.command_long_encode(
-            target_system=self.link.target_system, target_component=mavlink2.MAV_COMP_ID_AUTOPILOT1,
+            target_system=self.link.target_system, target_component=self.link.target_component,
             command=cmd.command, confirmation=0,
             param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6]))
 
@@ -178,6 +183,7 @@ class Agent:
         for frame, msg_id in STATE_STREAM.items():
             self._set_interval(msg_id, self.sc.control.telemetry_hz if frame == self.sc.control.frame else None)
         self._set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ATTITUDE_LOG_HZ)
+        self._set_interval(mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, SYS_STATE_HZ)
         for msg_id in UNUSED_STREAMS:
             self._set_interval(msg_id, None)
 
@@ -185,7 +191,7 @@ class Agent:
         q = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d))  # the one ENU/FLU -> NED/FRD conversion
         self.link.send(self.link.mav.set_attitude_target_encode(
             time_boot_ms=self._time_boot_ms(), target_system=self.link.target_system,
-            target_component=mavlink2.MAV_COMP_ID_AUTOPILOT1, type_mask=ATTITUDE_THRUST_TYPE_MASK,
+            target_component=self.link.target_component, type_mask=ATTITUDE_THRUST_TYPE_MASK,
             q=[float(x) for x in q], body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
             thrust=float(thrust)))
 
@@ -216,6 +222,11 @@ class Agent:
             if self.view.heartbeat_at is not None and not requested:
                 self._request_streams()
                 requested = True
+            if self.view.heartbeat_at is not None and self.view.autopilot != mavlink2.MAV_AUTOPILOT_PX4:
+                raise AgentError(
+                    f"agent {self.id}: system {self.link.target_system} on {where} is not a PX4 autopilot "
+                    f"(HEARTBEAT autopilot {self.view.autopilot}, expected {mavlink2.MAV_AUTOPILOT_PX4}); its "
+                    "offboard semantics differ (e.g. ArduPilot reads thrust as climb rate)")
             if self.view.heartbeat_at is not None and self.view.p is not None:
                 log.info("vehicle %d connected on %s (sysid %d)", self.id, where, self.link.target_system)
                 return
@@ -298,14 +309,17 @@ class Agent:
             v.p, v.v, self.p_hat, self.v_hat, self.offset, nbr_p, nbr_v, nbr_f, w, np.array(b), p0, v0,
             np.array(engaged), self.params)
         state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
-        if engaged:
+        if self.seq.engaged and v.state_at is not None and now - v.state_at > STATE_TIMEOUT_S:
+            # flying blind on frozen state is worse than nothing: stop, and let the vehicle hold
+            self.seq.request_safety(now, Px4Mode.HOLD, f"no position telemetry for {now - v.state_at:.1f} s")
+        elif engaged:
             reason = breach(self.spec.safety, v.p, v.v, v.eta)
             if reason is not None:
                 self.seq.request_safety(now, SAFETY_MODE[self.spec.safety.action], reason)
         if self.seq.streaming:
             # Until the synchronised start a landed vehicle idles, level, at minimum thrust; one already
             # in the air (an agent that rejoins) is held by the same law with the observer frozen.
-            idle = not engaged and v.landed_state != mavlink2.MAV_LANDED_STATE_IN_AIR
+            idle = not engaged and v.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
             thrust = self.sc.control.limits.min_thrust_fraction if idle else float(sp.thrust)
             eta_d = np.array([0.0, 0.0, self.sc.control.yaw_rad]) if idle else sp.eta_d
             self._send_setpoint(eta_d, thrust)
@@ -326,7 +340,7 @@ class Agent:
 
     def _publish_status(self, t_wall: float) -> None:
         v = self.view
-        recent = self.stats.periods_ms[-100:]
+        recent = list(self.stats.periods_ms)[-100:]
         self.bus.publish_status(AgentStatus(
             agent_id=self.id, seq=self.tx_seq, t=t_wall, phase=self.seq.phase.value,
             mode=v.mode.name if v.mode else "?", armed=v.armed,
@@ -421,16 +435,15 @@ def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -
 def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
               duration_s: float | None = None, zenoh_mode: str | None = None,
               zenoh_connect: tuple[str, ...] = ()) -> int:
-    link = open_vehicle_link(scenario, agent_id, run_dir)
     session_spec = session_spec_for(scenario.zenoh, role=f"agent{agent_id}", mode=zenoh_mode,
                                     connect=zenoh_connect or scenario.agent(agent_id).zenoh_connect)
-    with link, open_session(session_spec) as session:
+    with ExitStack() as stack:
+        link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
+        session = stack.enter_context(open_session(session_spec))
         bus = AgentBus(session, scenario.swarm_id, agent_id)
+        stack.callback(bus.close)
         agent = Agent(scenario, agent_id, link, bus, run_dir)
+        stack.callback(agent.rec.close)
+        stack.callback(lambda: agent.rec.facts(agent.facts()))
         agent._maybe_new_topology(bus.fetch_topology())  # a late joiner takes the current version
-        try:
-            return agent.run(stop, duration_s)
-        finally:
-            agent.rec.facts(agent.facts())
-            agent.rec.close()
-            bus.close()
+        return agent.run(stop, duration_s)

@@ -20,9 +20,11 @@ class VehicleView:
     GLOBAL_POSITION_INT against the swarm's geodetic reference (lat0, lon0, alt0)."""
 
     origin_enu_m: np.ndarray
+    component_id: int = mavlink2.MAV_COMP_ID_AUTOPILOT1
     frame: str = "origin"
     reference: tuple[float, float, float] = (0.0, 0.0, 0.0)
     heartbeat_at: float | None = None
+    autopilot: int | None = None
     mode: Px4Mode | None = None
     armed: bool = False
     system_status: int = 0
@@ -34,7 +36,6 @@ class VehicleView:
     state_count: int = 0
     eta: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # world ENU / body FLU
     acks: dict[int, tuple[int, float]] = field(default_factory=dict)  # command -> (result, time)
-    statustext: list[str] = field(default_factory=list)
 
     def handle(self, msg: "mavlink2.MAVLink_message", now: float) -> None:
         handler = _HANDLERS.get(msg.get_msgId())
@@ -43,9 +44,10 @@ class VehicleView:
 
 
 def _heartbeat(v: VehicleView, m, now: float) -> None:
-    if m.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1:
+    if m.get_srcComponent() != v.component_id:
         return
     v.heartbeat_at = now
+    v.autopilot = m.autopilot
     v.armed = bool(m.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
     v.mode = Px4Mode.from_custom_mode(m.custom_mode) if m.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
     v.system_status = m.system_status
@@ -87,7 +89,6 @@ def _command_ack(v: VehicleView, m, now: float) -> None:
 
 def _statustext(v: VehicleView, m, now: float) -> None:
     text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-    v.statustext.append(text)
     log.info("vehicle says: %s", text.rstrip("\x00"))
 
 

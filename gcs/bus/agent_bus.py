@@ -42,7 +42,7 @@ class LatestValue:
         if sample is not None:
             try:
                 value = self._decode(sample.payload.to_bytes())
-            except MessageError as exc:
+            except (MessageError, ValueError, TypeError, OverflowError, RecursionError) as exc:  # bad input: drop
                 self.dropped += 1
                 log.warning("dropped malformed sample on %s: %s", self.key, exc)
             else:  # try_recv only returns samples not seen before

@@ -15,22 +15,32 @@ class MessageError(ValueError):
 
 def _vec(d: dict, key: str) -> np.ndarray:
     v = d.get(key)
-    if not isinstance(v, list) or len(v) != 3 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v):
-        raise MessageError(f"field {key!r}: expected 3 finite numbers, got {v!r}")
+    if not isinstance(v, list) or len(v) != 3 or not all(_finite(x) for x in v):
+        raise MessageError(f"field {key!r}: expected 3 finite numbers, got {str(v)[:80]}")
     return np.array(v, dtype=float)
+
+
+def _finite(x: object) -> bool:
+    """A finite float-sized number (a 400-digit integer is not)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
 
 
 def _num(d: dict, key: str) -> float:
     v = d.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise MessageError(f"field {key!r}: expected a finite number, got {v!r}")
+    if not _finite(v):
+        raise MessageError(f"field {key!r}: expected a finite number, got {str(v)[:80]}")
     return float(v)
 
 
 def _load(payload: bytes) -> dict:
     try:
         d = json.loads(payload)
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise MessageError(f"not JSON: {exc}") from exc
     if not isinstance(d, dict):
         raise MessageError("expected a JSON object")

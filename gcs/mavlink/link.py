@@ -14,12 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from .px4 import mavlink2, new_codec
+from .px4 import mavlink2, new_codec, reset_parser
 from .signing import enable_signing
 from .transport import Endpoint, Transport, open_transport
 
 log = logging.getLogger(__name__)
 _TLOG_STAMP = struct.Struct(">Q")
+TLOG_BUFFER_BYTES = 1 << 16
 
 
 @dataclass
@@ -50,11 +51,16 @@ class MavlinkLink:
         self._codec = new_codec(self.system_id, self.component_id)
         if self.signing_key is not None:
             enable_signing(self._codec, self.signing_key, link_id=self.system_id, enforce=True)
-        self.transport: Transport = open_transport(self.endpoint)
         self._tlog: IO[bytes] | None = None
         if self.tlog_path is not None:
             self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
-            self._tlog = self.tlog_path.open("ab", buffering=1 << 16)
+            self._tlog = self.tlog_path.open("ab", buffering=TLOG_BUFFER_BYTES)
+        try:
+            self.transport: Transport = open_transport(self.endpoint)
+        except Exception:
+            if self._tlog is not None:
+                self._tlog.close()
+            raise
 
     def fileno(self) -> int:
         return self.transport.fileno()
@@ -76,12 +82,16 @@ class MavlinkLink:
 
     def poll(self) -> list["mavlink2.MAVLink_message"]:
         out: list[mavlink2.MAVLink_message] = []
-        for data in self.transport.recv():
+        for data, source in self.transport.recv():
             try:
                 msgs = self._codec.parse_buffer(data) or []
             except Exception:  # noqa: BLE001 - any parser failure is a malformed frame
                 self.counters.bad_data += 1
                 continue
+            if self.transport.datagram and self._codec.buf_len() > 0:
+                self.counters.bad_data += 1  # a truncated frame: never splice it onto the next datagram
+                reset_parser(self._codec)
+            valid = False
             for msg in msgs:
                 if msg.get_type() == "BAD_DATA":
                     if "signature" in str(getattr(msg, "reason", "")).lower():
@@ -95,6 +105,9 @@ class MavlinkLink:
                 self.counters.received += 1
                 self._record(bytes(msg.get_msgbuf()))
                 out.append(msg)
+                valid = True
+            if valid:  # only a valid frame from our vehicle may move where we send
+                self.transport.reply_to(source)
         return out
 
     def close(self) -> None:

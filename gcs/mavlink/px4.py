@@ -104,6 +104,14 @@ def swarm_wire_problems(n_agents: int, vehicle_base_port: int, gcs_base_port: in
     return problems
 
 
+def reset_parser(mav: "mavlink2.MAVLink") -> None:
+    """Drop a partial frame: a datagram carries whole frames, so leftovers are garbage, never spliced
+    onto the next datagram (where they would swallow a valid frame)."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+
+
 def new_codec(system_id: int, component_id: int) -> "mavlink2.MAVLink":
     """A sans-IO MAVLink 2 packer/parser (no file: bytes in, messages out)."""
     mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)

@@ -20,6 +20,9 @@ from typing import Protocol
 
 _MAX_DATAGRAM = 65535
 DEFAULT_SERIAL_BAUD = 57600
+SERIAL_READ_BYTES = 4096
+TCP_CONNECT_TIMEOUT_S = 5.0
+TCP_SEND_TIMEOUT_S = 0.05
 
 
 class TransportError(ValueError):
@@ -29,9 +32,13 @@ class TransportError(ValueError):
 class Transport(Protocol):
     description: str
 
+    errors: int  # send/receive failures, counted (the link keeps going)
+    datagram: bool  # whole frames per read (UDP), or a byte stream (TCP, serial)
+
     def fileno(self) -> int: ...
     def send(self, data: bytes) -> None: ...
-    def recv(self) -> list[bytes]: ...
+    def recv(self) -> list[tuple[bytes, object]]: ...  # (data, source)
+    def reply_to(self, source: object) -> None: ...  # a valid frame came from source: answer there
     def close(self) -> None: ...
 
 
@@ -70,8 +77,12 @@ def parse_endpoint(text: str) -> Endpoint:
 
 
 class UdpTransport:
+    datagram = True
+
     def __init__(self, ep: Endpoint) -> None:
         self.description = str(ep)
+        self.errors = 0
+        self._listening = ep.kind == "udpin"
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._remote: tuple[str, int] | None = None
         try:
@@ -98,31 +109,40 @@ class UdpTransport:
             return
         try:
             self._sock.sendto(data, self._remote)
-        except OSError as exc:
-            if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN, errno.ENETUNREACH):
-                raise
+        except OSError:  # unreachable, refused, no buffer space: count it and keep flying
+            self.errors += 1
 
-    def recv(self) -> list[bytes]:
-        out = []
+    def recv(self) -> list[tuple[bytes, object]]:
+        out: list[tuple[bytes, object]] = []
         while True:
             try:
                 data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
             except BlockingIOError:
                 return out
             except OSError as exc:
-                if exc.errno == errno.ECONNREFUSED:
+                if exc.errno in (errno.ECONNREFUSED, errno.EINTR):
                     continue
-                raise
-            self._remote = addr  # reply to the peer's source address, as PX4 and MAVSDK do
-            out.append(data)
+                self.errors += 1
+                return out
+            out.append((data, addr))
+
+    def reply_to(self, source: object) -> None:
+        """udpin answers the address valid frames came from (as PX4 and MAVSDK do); udpout keeps its target."""
+        if self._listening and isinstance(source, tuple):
+            self._remote = source
 
     def close(self) -> None:
         self._sock.close()
 
 
 class TcpTransport:
-    def __init__(self, ep: Endpoint, timeout_s: float = 5.0) -> None:
+    datagram = False
+
+    def __init__(self, ep: Endpoint, timeout_s: float = TCP_CONNECT_TIMEOUT_S) -> None:
         self.description = str(ep)
+        self.errors = 0
+        self.closed = False
+        self._idle_r, self._idle_w = socket.socketpair()  # selected on after the peer hung up: never readable
         try:
             self._sock = socket.create_connection((ep.host, ep.port), timeout=timeout_s)
         except OSError as exc:
@@ -131,36 +151,54 @@ class TcpTransport:
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
     def fileno(self) -> int:
-        return self._sock.fileno()
+        return self._idle_r.fileno() if self.closed else self._sock.fileno()
 
     def send(self, data: bytes) -> None:
+        if self.closed:
+            self.errors += 1
+            return
+        self._sock.setblocking(True)  # a frame is written whole or not at all
+        self._sock.settimeout(TCP_SEND_TIMEOUT_S)
         try:
             self._sock.sendall(data)
-        except (BlockingIOError, BrokenPipeError, ConnectionResetError):
-            pass
+        except OSError:
+            self.errors += 1
+        finally:
+            self._sock.setblocking(False)
 
-    def recv(self) -> list[bytes]:
-        out = []
-        while True:
+    def recv(self) -> list[tuple[bytes, object]]:
+        out: list[tuple[bytes, object]] = []
+        while not self.closed:
             try:
                 data = self._sock.recv(_MAX_DATAGRAM)
             except BlockingIOError:
                 return out
-            except ConnectionResetError:
+            except OSError:
+                data = b""
+            if not data:  # the peer hung up: stop reading; the agent's telemetry watchdog takes over
+                self.closed = True
+                self.errors += 1
                 return out
-            if not data:
-                return out
-            out.append(data)
+            out.append((data, None))
+        return out
+
+    def reply_to(self, source: object) -> None:
+        pass
 
     def close(self) -> None:
         self._sock.close()
+        self._idle_r.close()
+        self._idle_w.close()
 
 
 class SerialTransport:
     """A POSIX serial device in raw mode (termios), non-blocking."""
 
+    datagram = False
+
     def __init__(self, ep: Endpoint) -> None:
         self.description = str(ep)
+        self.errors = 0
         speed = getattr(termios, f"B{ep.baud}", None)
         if speed is None:
             raise TransportError(f"{ep}: unsupported baud rate {ep.baud}")
@@ -181,21 +219,31 @@ class SerialTransport:
         return self._fd
 
     def send(self, data: bytes) -> None:
+        view = memoryview(data)
         try:
-            os.write(self._fd, data)
+            while view:  # a serial port may take a frame in pieces
+                view = view[os.write(self._fd, view):]
         except BlockingIOError:
-            pass
+            self.errors += 1  # the port's buffer is full: this frame is dropped
+        except OSError:  # unplugged (EIO): counted; the telemetry watchdog takes over
+            self.errors += 1
 
-    def recv(self) -> list[bytes]:
-        out = []
+    def recv(self) -> list[tuple[bytes, object]]:
+        out: list[tuple[bytes, object]] = []
         while True:
             try:
-                data = os.read(self._fd, 4096)
+                data = os.read(self._fd, SERIAL_READ_BYTES)
             except BlockingIOError:
+                return out
+            except OSError:
+                self.errors += 1
                 return out
             if not data:
                 return out
-            out.append(data)
+            out.append((data, None))
+
+    def reply_to(self, source: object) -> None:
+        pass
 
     def close(self) -> None:
         os.close(self._fd)

@@ -313,7 +313,7 @@ def _matrix(n: _Node, key: str, rows: int, cols: int | None) -> np.ndarray:
     val = n.raw(key)
     try:
         arr = np.array(val, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         n.fail(f"expected numbers, got {val!r}", key)
     shape = (rows, cols) if cols is not None else (rows,)
     if arr.shape != shape:
@@ -353,7 +353,7 @@ def _schedule(top: _Node, topology: Topology, n_agents: int) -> tuple[ScheduledC
         edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
         try:
             doc = build(apply_edit(doc, edit), n_agents, version=doc.version + 1, force=force)
-        except TopologyError as exc:
+        except (TopologyError, TypeError, ValueError) as exc:
             en.fail(str(exc))
         out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))
         last_t = at_s

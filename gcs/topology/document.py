@@ -53,8 +53,8 @@ class TopologyDoc:
     def from_json(cls, payload: bytes | str, n_agents: int) -> "TopologyDoc":
         try:
             d = json.loads(payload)
-        except ValueError as exc:
-            raise TopologyError(f"topology document is not JSON: {exc}") from exc
+        except (ValueError, RecursionError) as exc:
+            raise TopologyError(f"topology document is not JSON: {str(exc)[:120]}") from exc
         if not isinstance(d, dict):
             raise TopologyError("topology document must be a JSON object")
         version = d.get("version", 0)
@@ -93,8 +93,8 @@ def build(d: dict, n_agents: int, *, version: int, force: bool) -> TopologyDoc:
     try:
         w = np.array(d.get("W"), dtype=float)
         b = np.array(d.get("B"), dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TopologyError(f"W and B must be numbers: {exc}") from exc
+    except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+        raise TopologyError(f"W and B must be numbers: {str(exc)[:120]}") from exc
     if w.shape != (n_agents, n_agents):
         raise TopologyError(f"W: expected shape ({n_agents}, {n_agents}) for {n_agents} agents, got {w.shape}")
     if b.shape != (n_agents,):
@@ -132,8 +132,13 @@ def apply_edit(doc: TopologyDoc, edit: dict) -> dict:
     try:
         w = np.array(edit.get("W", doc.w), dtype=float)
         b = np.array(edit.get("B", doc.b), dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TopologyError(f"W and B must be numbers: {exc}") from exc
+    except (TypeError, ValueError, OverflowError, RecursionError) as exc:
+        raise TopologyError(f"W and B must be numbers: {str(exc)[:120]}") from exc
+    if w.shape != (n, n) or b.shape != (n,):
+        raise TopologyError(f"W must be {n}x{n} and B {n} values, got shapes {w.shape} and {b.shape}")
+    for key in ("cut", "link"):
+        if not isinstance(edit.get(key, []), list):
+            raise TopologyError(f"{key}: expected a list of [receiver, sender, ...] entries, got {edit[key]!r}")
     if "leader" in edit:
         ids = edit["leader"] if isinstance(edit["leader"], list) else [edit["leader"]]
         b = np.zeros(n)

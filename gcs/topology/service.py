@@ -144,8 +144,8 @@ class TopologyService:
                 change = self.publish_edit(req["edit"], bool(req.get("force", False)))
                 reply = {"ok": True, "version": change.version, "published_wall": change.published_wall,
                          "forced": self.doc.forced, "cut_off": self.doc.cut_off()}
-            except (TopologyError, ValueError) as exc:
-                reply = {"ok": False, "error": str(exc)}
+            except (TopologyError, ValueError, TypeError, OverflowError, RecursionError) as exc:  # never crash here
+                reply = {"ok": False, "error": str(exc)[:500]}
             query.reply(keys.topology_propose(self.sc.swarm_id), json.dumps(reply).encode())
 
     def report(self) -> list[dict]:

@@ -43,10 +43,12 @@ def test_udpin_replies_to_whoever_spoke_and_udpout_sends_to_its_target():
     try:
         client.send(_mavlink_frame())
         time.sleep(0.05)
-        assert server.recv() == [_mavlink_frame()]
+        [(data, source)] = server.recv()
+        assert data == _mavlink_frame()
+        server.reply_to(source)
         server.send(b"back")
         time.sleep(0.05)
-        assert client.recv() == [b"back"]
+        assert [d for d, _ in client.recv()] == [b"back"]
     finally:
         server.close()
         client.close()
@@ -64,7 +66,7 @@ def test_tcp_transport_and_a_refused_connection():
         assert conn.recv(100) == _mavlink_frame()
         conn.sendall(b"xyz")
         time.sleep(0.05)
-        assert b"".join(t.recv()) == b"xyz"
+        assert b"".join(d for d, _ in t.recv()) == b"xyz"
     finally:
         t.close()
         conn.close()
@@ -79,7 +81,7 @@ def test_serial_transport_on_a_pseudo_terminal():
     try:
         os.write(master, _mavlink_frame())
         time.sleep(0.05)
-        assert b"".join(t.recv()) == _mavlink_frame()
+        assert b"".join(d for d, _ in t.recv()) == _mavlink_frame()
         t.send(b"ok")
         time.sleep(0.05)
         assert os.read(master, 10) == b"ok"
@@ -113,3 +115,51 @@ def test_global_frame_mode_recovers_world_position_from_global_position_int():
     np.testing.assert_allclose(view.p, p, atol=0.015)  # degE7 resolution is ~1.1 cm
     np.testing.assert_allclose(view.v, v, atol=0.01)
     assert view.state_count == 1
+
+
+def test_a_stray_datagram_does_not_redirect_the_setpoints():
+    from gcs.mavlink.link import MavlinkLink
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    link = MavlinkLink(parse_endpoint(f"udpin:127.0.0.1:{port}"), 245, 190, target_system=1)
+    vehicle, stranger = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    for sock in (vehicle, stranger):
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.5)
+    try:
+        vehicle.sendto(_mavlink_frame(), ("127.0.0.1", port))  # a valid HEARTBEAT from system 1
+        time.sleep(0.05)
+        assert [m.get_type() for m in link.poll()] == ["HEARTBEAT"]
+        other = new_codec(7, 1)
+        stranger.sendto(b"\xfdjunk", ("127.0.0.1", port))
+        stranger.sendto(bytes(other.heartbeat_encode(2, 12, 1, 0, 3).pack(other)), ("127.0.0.1", port))
+        time.sleep(0.05)
+        assert link.poll() == []
+        assert link.counters.bad_data >= 1 and link.counters.foreign == 1
+        link.send(link.mav.heartbeat_encode(6, 8, 0, 0, 4))
+        assert vehicle.recvfrom(100)  # still addressed to the vehicle
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(100)
+    finally:
+        link.close()
+        vehicle.close()
+        stranger.close()
+
+
+def test_a_tcp_peer_that_hangs_up_is_counted_not_spun_on():
+    lsock = socket.socket()
+    lsock.bind(("127.0.0.1", 0))
+    lsock.listen(1)
+    t = TcpTransport(parse_endpoint(f"tcp:127.0.0.1:{lsock.getsockname()[1]}"))
+    conn, _ = lsock.accept()
+    conn.close()
+    lsock.close()
+    time.sleep(0.05)
+    assert t.recv() == [] and t.closed and t.errors == 1
+    import select
+    assert select.select([t], [], [], 0.05)[0] == []  # no busy loop on a dead socket
+    t.send(b"x")
+    assert t.errors == 2
+    t.close()

@@ -72,8 +72,11 @@ def test_telemetry_is_local_ned_about_the_spawn_point() -> None:
 def test_sensor_noise_reaches_telemetry_only() -> None:
     v = _vehicle("vehicle.noise.position_m=0.01")
     try:
-        v.tick(0.0)
-        samples = np.array([v.snapshot().p_ned_m for _ in range(200)])
+        samples = []
+        for k in range(200):  # one snapshot per wake, fresh noise each wake
+            v.tick(k * v.loop.wake_period_s)
+            samples.append(v.snapshot().p_ned_m)
+        samples = np.array(samples)
         assert 0.005 < samples.std() < 0.02
         np.testing.assert_allclose(v.inner.body.p, v.agent.spawn_m)  # the truth is untouched
     finally:
