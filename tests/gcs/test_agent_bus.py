@@ -68,10 +68,15 @@ def test_malformed_estimate_is_dropped_and_counted():
         bus = AgentBus(s_agent, "t", 1)
         bus.set_neighbours({2}, hears_leader=False)
         try:
+            bad = [b'{"id": 2, "p_hat": "nope"}', b'{"id": 2, "seq": 1, "t": 1, "p_hat": [1e999, 0, 0]}',
+                   b'{"id": ' + b"9" * 400 + b'}', b"[" * 100_000, b"\xff\xfe", b"null"]
+
             def poke():
-                s_pub.put(keys.estimate("t", 2), b'{"id": 2, "p_hat": "nope"}')
-                bus.neighbour_estimates(time.monotonic())
-                return bus.dropped > 0
+                for payload in bad:
+                    s_pub.put(keys.estimate("t", 2), payload)
+                    time.sleep(0.01)
+                    bus.neighbour_estimates(time.monotonic())
+                return bus.dropped >= len(bad)
 
             assert _wait(poke)
             assert bus.neighbour_estimates(time.monotonic())[2] is None

@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -57,9 +59,11 @@ def test_ctrl_c_mid_flight_lands_and_leaves_no_process(tmp_path, launch):
     p = launch("up", str(cfg), "--duration", "60", "--run-dir", str(run_dir), marker=str(cfg))
     assert wait_for(lambda: (run_dir / "logs").exists() and len(processes_mentioning(str(cfg))) >= 10, 20)
     assert wait_for(lambda: any("flying" in line for line in _log_lines(run_dir / "logs" / "agent-2.log")), 30)
-    p.send_signal(signal.SIGINT)
+    os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground process group
     out, err = p.communicate(timeout=60)
     assert p.returncode != 0  # interrupted runs do not pass
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert all(a["final_phase"] == "done" for a in summary["agents"]), summary["agents"]  # landed, disarmed
     assert wait_for(lambda: processes_mentioning(str(cfg)) == [], 5), processes_mentioning(str(cfg))
     assert (run_dir / "summary.json").exists()
     assert "landing" in _log_lines(run_dir / "logs" / "agent-1.log")[-20:].__str__()
@@ -150,3 +154,32 @@ def test_a_signed_swarm_in_the_global_frame_flies(tmp_path, launch, monkeypatch)
         assert facts["mavlink"]["bad_signature"] == 0 and facts["mavlink"]["received"] > 500
         assert abs(facts["hover_thrust_estimate"] - facts["hover_thrust_configured"]) < 0.05
     assert "bad_signature" not in (run_dir / "logs" / "vehicle-1.log").read_text()
+
+
+def test_an_agent_whose_telemetry_freezes_stops_streaming_and_holds(tmp_path, launch):
+    """A vehicle link that goes silent (the process is frozen, not gone): the agent must not keep flying
+    on frozen state. It stops streaming and commands HOLD; the vehicle fails over on its own."""
+    cfg = scenario_copy(tmp_path)
+    run_dir = tmp_path / "run"
+    p = launch("up", str(cfg), "--duration", "8", "--run-dir", str(run_dir), marker=str(cfg))
+    logs = run_dir / "logs"
+    assert wait_for(lambda: "formation control engaged" in "".join(_log_lines(logs / "agent-2.log")), 30)
+    (pid,) = [q for q in processes_mentioning(str(cfg)) if "simvehicle" in _cmd(q) and "--id 2" in _cmd(q)]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        assert wait_for(lambda: "no position telemetry" in "".join(_log_lines(logs / "agent-2.log")), 3)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    out, _ = p.communicate(timeout=90)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    by_id = {a["id"]: a for a in summary["agents"]}
+    assert "no position telemetry" in by_id[2]["failure"]
+    assert by_id[1]["final_phase"] == "done" and by_id[2]["final_phase"] == "done"  # all landed in the end
+    assert processes_mentioning(str(cfg)) == []
+
+
+def _cmd(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
