@@ -9,8 +9,8 @@ import logging
 import time
 
 from gcs.bus import keys
-from gcs.bus.agent_bus import LatestValue, _decode_start
-from gcs.bus.messages import LeaderState
+from gcs.bus.agent_bus import LatestValue
+from gcs.bus.messages import LeaderState, decode_start
 from gcs.bus.session import open_session, session_spec_for
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
@@ -27,7 +27,7 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=ti
     with open_session(spec) as session:
         pub = session.declare_publisher(keys.leader(scenario.swarm_id))
         token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
-        start = LatestValue(session, keys.start(scenario.swarm_id), _decode_start)
+        start = LatestValue(session, keys.start(scenario.swarm_id), decode_start)
         try:
             seq, next_t, t0 = 0, clock(), None
             log.info("leader publishing at %.0f Hz on %s", scenario.leader.rate_hz, keys.leader(scenario.swarm_id))

@@ -12,7 +12,15 @@ import socket
 from collections import Counter
 from typing import Callable
 
-from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints, mavlink2, new_codec, reset_parser
+from gcs.mavlink.px4 import (
+    ARM_FORCE_MAGIC,
+    COMMAND_INT_ONLY_SENTINEL,
+    Px4Mode,
+    VehicleEndpoints,
+    mavlink2,
+    new_codec,
+    reset_parser,
+)
 from gcs.mavlink.signing import KEY_LEN, disable_signing, enable_signing
 
 from .params import Facts, param_list, set_param
@@ -21,8 +29,6 @@ from .telemetry import ENCODERS, Identity, Snapshot, StreamScheduler
 
 log = logging.getLogger(__name__)
 
-INT32_MAX = 2**31 - 1
-FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force (§3.4)
 MAX_DATAGRAMS_PER_POLL = 512
 REJECT_LOG_PERIOD_S = 5.0
 STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
@@ -202,7 +208,7 @@ class MavlinkServer:
 
     def _on_command_long(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        denied = msg.param5 == INT32_MAX and msg.param6 == INT32_MAX  # PX4: COMMAND_INT-only sentinel
+        denied = msg.param5 == COMMAND_INT_ONLY_SENTINEL and msg.param6 == COMMAND_INT_ONLY_SENTINEL  # PX4: COMMAND_INT-only sentinel
         self._command(now, msg, params, denied)
 
     def _on_command_int(self, now: float, msg: mavlink2.MAVLink_message) -> None:
@@ -235,7 +241,7 @@ class MavlinkServer:
         arm = _finite_int(p[0])
         if arm not in (0, 1):
             return mavlink2.MAV_RESULT_DENIED, []
-        return self.fsm.request_arm(now, bool(arm), force=_finite_int(p[1]) == FORCE_MAGIC), []
+        return self.fsm.request_arm(now, bool(arm), force=_finite_int(p[1]) == ARM_FORCE_MAGIC), []
 
     def _cmd_set_mode(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
         if not _finite_int(p[0], 0) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -336,11 +342,6 @@ class MavlinkServer:
             log.info("SETUP_SIGNING: key provisioned, signing now required on every link")
             self._on_signing_key(key)
             self.mav.signing.timestamp = max(self.mav.signing.timestamp, msg.initial_timestamp)
-
-    @property
-    def signing_counts(self) -> dict[str, int]:
-        sg = self.mav.signing
-        return {"good": sg.goodsig_count, "bad": sg.badsig_count, "unsigned": sg.unsigned_count, "rejected": sg.reject_count}
 
     def _params(self) -> list[tuple[str, float]]:
         return param_list(self.fsm.behaviour, self.facts)

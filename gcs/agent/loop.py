@@ -28,6 +28,7 @@ from gcs.mavlink.px4 import (
     ATTITUDE_THRUST_TYPE_MASK,
     GCS_SYSTEM_ID,
     MAV_COMP_ID_MISSIONPLANNER,
+    MESSAGE_INTERVAL_DISABLE_US,
     Px4Mode,
     mavlink2,
     vehicle_endpoints,
@@ -55,10 +56,11 @@ TICK_WINDOW_LATE = 0.5  # and closes this fraction after it
 PHASE_LOCK_GAIN = 0.1  # fraction of the arrival-vs-deadline phase error corrected per tick
 PHASE_LOCK_MAX_S = 0.0005  # largest per-tick deadline nudge (keeps the period steady)
 RESYNC_AFTER_PERIODS = 5
+US_PER_S = 1e6
+RATE_MATCH_TOL_HZ = 1e-9
 VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming, switch the vehicle to HOLD
 STATS_WINDOW = 360_000  # loop statistics kept (an hour at 100 Hz)
-STREAM_OFF = -1.0  # SET_MESSAGE_INTERVAL param2 that disables a stream
 ATTITUDE_LOG_HZ = 50.0  # ATTITUDE_QUATERNION, recorded for the attitude figures
 # Streams this onboard link does not use are switched off: less to encode on the vehicle, less to parse here.
 UNUSED_STREAMS = (
@@ -175,7 +177,7 @@ class Agent:
 
     def _set_interval(self, msg_id: int, rate_hz: float | None) -> None:
         """Ask for a stream at rate_hz, or switch it off with None."""
-        interval_us = STREAM_OFF if rate_hz is None else 1e6 / rate_hz
+        interval_us = MESSAGE_INTERVAL_DISABLE_US if rate_hz is None else US_PER_S / rate_hz
         self._send_command(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
                                    (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
 
@@ -357,7 +359,7 @@ class Agent:
 
     def _phase_nudge(self, deadline: float) -> float:
         """Deadline correction that moves the grid onto the telemetry arrivals."""
-        if self.view.state_at is None or abs(self.sc.control.telemetry_hz - self.sc.control.rate_hz) > 1e-9:
+        if self.view.state_at is None or abs(self.sc.control.telemetry_hz - self.sc.control.rate_hz) > RATE_MATCH_TOL_HZ:
             return 0.0
         err = (self.view.state_at - deadline + self.dt / 2) % self.dt - self.dt / 2
         return float(np.clip(PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))

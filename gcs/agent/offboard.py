@@ -34,9 +34,7 @@ class Command:
 
 
 def _set_mode(mode: Px4Mode, armed: bool) -> Command:
-    main, sub = mode.value
-    base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    return Command(mavlink2.MAV_CMD_DO_SET_MODE, (float(base), float(main), float(sub), 0.0, 0.0, 0.0, 0.0))
+    return Command(mavlink2.MAV_CMD_DO_SET_MODE, mode.set_mode_params(armed) + (0.0, 0.0, 0.0, 0.0))
 
 
 ARM = Command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
@@ -49,7 +47,6 @@ class OffboardSequencer:
     retry_s: float = 0.5
     max_attempts: int = 10
     phase: Phase = Phase.PRESTREAM
-    engaged_at: float | None = None
     failure: str | None = None
     _phase_since: float | None = None
     _last_sent: float | None = None
@@ -101,7 +98,6 @@ class OffboardSequencer:
             return self._retry(now, ARM, "arm")
         if self.phase is Phase.ENGAGING:
             if view.mode is Px4Mode.OFFBOARD and view.armed:
-                self.engaged_at = now
                 self._enter(Phase.FLYING, now)
                 return []
             if not view.armed:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import zenoh
 
 from . import keys
-from .messages import AgentStatus, Estimate, LeaderState, MessageError
+from .messages import AgentStatus, Estimate, LeaderState, MessageError, decode_start
 
 log = logging.getLogger(__name__)
 
@@ -61,26 +61,24 @@ class AgentBus:
         self._token = session.liveliness().declare_token(keys.alive(swarm_id, "agent", agent_id))
         self._nbrs: dict[int, LatestValue] = {}
         self._leader: LatestValue | None = None
-        self._start = LatestValue(session, keys.start(swarm_id), _decode_start)
+        self._start = LatestValue(session, keys.start(swarm_id), decode_start)
         self._topology = LatestValue(session, keys.topology(swarm_id), _raw_payload)  # subscribe before get
         self._pub_ack = session.declare_publisher(keys.topology_ack(swarm_id, agent_id))
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
         self._alive_sub = session.liveliness().declare_subscriber(
-            f"{keys.root(swarm_id)}/alive/agent/*", self._on_alive, history=True)
-        self.neighbour_ids: tuple[int, ...] = ()
-        self.hears_leader = False
+            keys.alive_of_kind(swarm_id, "agent"), self._on_alive, history=True)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
-        ident = str(sample.key_expr).rsplit("/", 1)[-1]
-        if not ident.isdigit():
+        parsed = keys.parse_alive(str(sample.key_expr))
+        if parsed is None:
             return
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
-                self.lost_agents.discard(int(ident))
+                self.lost_agents.discard(parsed[1])
             else:
-                self.lost_agents.add(int(ident))
+                self.lost_agents.add(parsed[1])
 
     def is_lost(self, agent_id: int) -> bool:
         with self._lock:
@@ -121,8 +119,6 @@ class AgentBus:
         elif not hears_leader and self._leader is not None:
             self._leader.close()
             self._leader = None
-        self.neighbour_ids = tuple(sorted(neighbour_ids))
-        self.hears_leader = hears_leader
 
     def neighbour_estimates(self, now: float) -> dict[int, Fresh | None]:
         return {j: sub.poll(now) for j, sub in self._nbrs.items()}
@@ -163,18 +159,3 @@ class AgentBus:
 
 def _raw_payload(payload: bytes) -> bytes:
     return payload
-
-
-def _decode_start(payload: bytes) -> float:
-    from .messages import decode_json
-
-    d = decode_json(payload)
-    t0 = d.get("t0")
-    if isinstance(t0, bool) or not isinstance(t0, (int, float)):
-        raise MessageError(f"start: expected t0 as a number, got {t0!r}")
-    return float(t0)
-
-
-def wall_time() -> float:
-    """Wall-clock time for cross-process timestamps (loops use monotonic time)."""
-    return time.time()

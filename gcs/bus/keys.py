@@ -57,12 +57,14 @@ def alive(swarm_id: str, kind: str, agent_id: int | str) -> str:
     return f"{root(swarm_id)}/alive/{kind}/{agent_id}"
 
 
-def agent_id_of(key: str) -> int | None:
-    """The agent id in .../agent/<id>/... or .../alive/<kind>/<id>, else None."""
+def alive_of_kind(swarm_id: str, kind: str) -> str:
+    """All liveliness tokens of one kind ('agent', 'vehicle', 'leader')."""
+    return f"{root(swarm_id)}/alive/{kind}/*"
+
+
+def parse_alive(key: str) -> tuple[str, int] | None:
+    """(kind, id) of a liveliness key .../alive/<kind>/<id>, else None."""
     parts = key.split("/")
-    for marker in ("agent", "alive"):
-        if marker in parts:
-            idx = parts.index(marker) + (1 if marker == "agent" else 2)
-            if idx < len(parts) and parts[idx].isdigit():
-                return int(parts[idx])
-    return None
+    if len(parts) < 2 or parts[-2] not in ("agent", "vehicle", "leader") or not parts[-1].isdigit():
+        return None
+    return parts[-2], int(parts[-1])

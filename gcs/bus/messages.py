@@ -136,3 +136,12 @@ def encode_json(d: dict[str, Any]) -> bytes:
 
 def decode_json(payload: bytes) -> dict[str, Any]:
     return _load(payload)
+
+
+def decode_start(payload: bytes) -> float:
+    """The synchronised start: {"t0": wall time}."""
+    d = _load(payload)
+    t0 = d.get("t0")
+    if not _finite(t0):
+        raise MessageError(f"start: expected t0 as a number, got {str(t0)[:80]}")
+    return float(t0)

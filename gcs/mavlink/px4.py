@@ -24,6 +24,12 @@ ATTITUDE_THRUST_TYPE_MASK = (
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET, absent from pymavlink's bundled common.xml
 
 
+PX4_MAIN_MODE_AUTO = 4  # the main mode whose sub mode selects HOLD, LAND, ...
+MESSAGE_INTERVAL_DISABLE_US = -1.0  # MAV_CMD_SET_MESSAGE_INTERVAL param2 that switches a stream off
+ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces (PX4 Commander)
+COMMAND_INT_ONLY_SENTINEL = 2**31 - 1  # COMMAND_LONG param5 = param6 = INT32_MAX: PX4 denies it
+
+
 class Px4Mode(Enum):
     """PX4 flight modes as (main_mode, sub_mode); custom_mode = main << 16 | sub << 24."""
 
@@ -46,21 +52,22 @@ class Px4Mode(Enum):
 
     @classmethod
     def from_custom_mode(cls, custom_mode: int) -> "Px4Mode | None":
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        for mode in cls:
-            m_main, m_sub = mode.value
-            if m_main == main and (m_sub == sub or main != 4):
-                return mode
-        return None
+        return cls.from_set_mode((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
 
     @classmethod
     def from_set_mode(cls, main: int, sub: int) -> "Px4Mode | None":
         """DO_SET_MODE param2 / param3 -> mode (sub only matters for AUTO)."""
         for mode in cls:
             m_main, m_sub = mode.value
-            if m_main == main and (m_sub == sub or main != 4):
+            if m_main == main and (m_sub == sub or main != PX4_MAIN_MODE_AUTO):
                 return mode
         return None
+
+    def set_mode_params(self, armed: bool) -> tuple[float, float, float]:
+        """DO_SET_MODE param1..3: base mode (custom + armed flag), main mode, sub mode (as MAVSDK sends)."""
+        main, sub = self.value
+        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        return float(base), float(main), float(sub)
 
 
 @dataclass(frozen=True)

@@ -536,5 +536,6 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{source}: not valid YAML: {exc}") from exc
-    raw = apply_overrides(raw if isinstance(raw, dict) else raw, overrides, source) if overrides else raw
+    if overrides:
+        raw = apply_overrides(raw, overrides, source)
     return parse_scenario(raw, source)

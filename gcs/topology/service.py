@@ -40,17 +40,17 @@ class Membership:
         self._sub = session.liveliness().declare_subscriber(keys.alive_all(swarm_id), self._on, history=True)
 
     def _on(self, sample: zenoh.Sample) -> None:
-        parts = str(sample.key_expr).split("/")
-        kind, ident = parts[-2], parts[-1]
-        if kind not in self.alive or not ident.isdigit():
+        parsed = keys.parse_alive(str(sample.key_expr))
+        if parsed is None:
             return
+        kind, ident = parsed
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
-                self.alive[kind].add(int(ident))
-                self.lost[kind].pop(int(ident), None)
+                self.alive[kind].add(ident)
+                self.lost[kind].pop(ident, None)
             else:
-                self.alive[kind].discard(int(ident))
-                self.lost[kind][int(ident)] = time.time()
+                self.alive[kind].discard(ident)
+                self.lost[kind][ident] = time.time()
                 log.warning("%s %s lost (liveliness token gone)", kind, ident)
 
     def snapshot(self) -> tuple[dict[str, set[int]], dict[str, dict[int, float]]]:

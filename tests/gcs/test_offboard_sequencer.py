@@ -30,7 +30,7 @@ def test_full_sequence_with_retries():
     assert int(cmd.params[0]) & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
     v.mode = Px4Mode.OFFBOARD
     seq.update(1.8, v)
-    assert seq.engaged and seq.engaged_at == 1.8
+    assert seq.engaged
     seq.request_land(5.0)
     (cmd,) = seq.update(5.0, v)
     assert cmd.params[1:3] == (4.0, 6.0)
