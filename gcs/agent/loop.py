@@ -201,9 +201,10 @@ class Agent:
         for msg in self.link.poll():
             self.view.handle(msg, now)
 
-    def _wait_io(self, until: float) -> None:
-        """Process incoming MAVLink until the deadline (the only place the loop sleeps)."""
-        while True:
+    def _wait_io(self, until: float, new_state_after: int | None = None) -> None:
+        """Process incoming MAVLink until the deadline (the only place the loop sleeps), or, with
+        `new_state_after`, until a position sample newer than that count has arrived."""
+        while new_state_after is None or self.view.state_count == new_state_after:
             timeout = until - self.clock()
             if timeout <= 0:
                 return
@@ -367,15 +368,7 @@ class Agent:
     def _wait_tick(self, deadline: float) -> None:
         """Return at the first fresh state sample in the window around `deadline`, or at its end."""
         self._wait_io(deadline - TICK_WINDOW_EARLY * self.dt)
-        seen = self.view.state_count
-        until = deadline + TICK_WINDOW_LATE * self.dt
-        while self.view.state_count == seen:
-            timeout = until - self.clock()
-            if timeout <= 0:
-                return
-            ready, _, _ = select.select([self.link], [], [], timeout)
-            if ready:
-                self._drain(self.clock())
+        self._wait_io(deadline + TICK_WINDOW_LATE * self.dt, new_state_after=self.view.state_count)
 
     def run(self, stop: StopFlag, duration_s: float | None = None) -> int:
         self.connect(stop)
