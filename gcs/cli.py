@@ -194,10 +194,11 @@ def main(argv: list[str] | None = None) -> int:
         return run_leader(scenario, stop, zenoh_mode=args.zenoh_mode, zenoh_connect=tuple(args.zenoh_connect))
     if args.cmd == "router":
         from .bus.router import RouterSpec, run_router
+        from .scenario.model import ZENOH_DEFAULT_PORT
         from .bus.security import SecurityError
 
         try:
-            return run_router(scenario, RouterSpec(listen=tuple(args.listen) or ("tcp/127.0.0.1:7447",),
+            return run_router(scenario, RouterSpec(listen=tuple(args.listen) or (f"tcp/127.0.0.1:{ZENOH_DEFAULT_PORT}",),
                                                    connect=tuple(args.connect), acl=args.acl, users_file=args.users_file,
                                                    tls_cert=args.tls_cert, tls_key=args.tls_key), stop)
         except SecurityError as exc:

@@ -137,6 +137,8 @@ class Agent:
         """Switch graph at a tick boundary: re-declare subscriptions, take new gains, acknowledge."""
         self.topo = doc
         self.neighbours = doc.in_neighbours(self.id)  # {neighbour id: w_ij}
+        self.stale_reported &= set(self.neighbours)  # former neighbours are no longer reported
+        self.lost_reported &= set(self.neighbours)
         self.b_i = float(doc.b[self.index])
         self.params = replace(self.params, observer=doc.observer_gains.get(self.id, self.sc.control.observer))
         self.bus.set_neighbours(set(self.neighbours), self.b_i > 0)

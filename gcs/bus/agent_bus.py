@@ -16,6 +16,7 @@ from . import keys
 from .messages import AgentStatus, Estimate, LeaderState, MessageError, decode_start
 
 log = logging.getLogger(__name__)
+TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
 
 
 @dataclass
@@ -84,7 +85,7 @@ class AgentBus:
         with self._lock:
             return agent_id in self.lost_agents
 
-    def fetch_topology(self, timeout_s: float = 1.0) -> bytes | None:
+    def fetch_topology(self, timeout_s: float = TOPOLOGY_QUERY_TIMEOUT_S) -> bytes | None:
         """The current topology document from whoever serves it (the launcher), or None."""
         for reply in self._s.get(keys.topology(self._sid), timeout=timeout_s):
             if reply.ok is not None:

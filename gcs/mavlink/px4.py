@@ -70,6 +70,14 @@ class Px4Mode(Enum):
         return float(base), float(main), float(sub)
 
 
+# PX4 SITL's port conventions (px4-rc.mavlink): instance i's onboard link listens on 14580 + i and
+# sends to 14540 + i; its GCS link listens on 18570 + i and sends to QGroundControl on 14550.
+PX4_ONBOARD_VEHICLE_BASE_PORT = 14580
+PX4_ONBOARD_GCS_BASE_PORT = 14540
+PX4_GCS_LINK_BASE_PORT = 18570
+QGC_PORT = 14550
+
+
 @dataclass(frozen=True)
 class VehicleEndpoints:
     """One vehicle's MAVLink identity and ports (PX4 SITL onboard link convention)."""

@@ -11,7 +11,15 @@ from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.trajectory import Trajectory
 from gcs.control.tsmc import TsmcGains
+from gcs.mavlink.px4 import (
+    PX4_GCS_LINK_BASE_PORT,
+    PX4_ONBOARD_GCS_BASE_PORT,
+    PX4_ONBOARD_VEHICLE_BASE_PORT,
+    QGC_PORT,
+)
 from gcs.mavlink.signing import SigningSpec
+
+ZENOH_DEFAULT_PORT = 7447  # Zenoh's conventional port
 
 
 @dataclass(frozen=True)
@@ -115,11 +123,11 @@ class Topology:
 @dataclass(frozen=True)
 class MavlinkSpec:
     host: str = "127.0.0.1"
-    vehicle_base_port: int = 14580  # vehicle i listens on base + i (PX4 onboard link)
-    gcs_base_port: int = 14540  # vehicle i sends to base + i, where its agent listens
+    vehicle_base_port: int = PX4_ONBOARD_VEHICLE_BASE_PORT  # vehicle i listens on base + i (PX4 onboard link)
+    gcs_base_port: int = PX4_ONBOARD_GCS_BASE_PORT  # vehicle i sends to base + i, where its agent listens
     gcs_link: bool = True  # a second MAVLink instance per vehicle, for QGroundControl / MAVProxy
-    gcs_link_base_port: int = 18570  # vehicle i listens on base + i (PX4: 18570 + i)
-    gcs_link_remote_port: int = 14550  # and sends there (QGroundControl's default)
+    gcs_link_base_port: int = PX4_GCS_LINK_BASE_PORT  # vehicle i listens on base + i
+    gcs_link_remote_port: int = QGC_PORT  # and sends there (QGroundControl's default)
     signing: SigningSpec = field(default_factory=SigningSpec)
 
 
@@ -127,7 +135,7 @@ class MavlinkSpec:
 class ZenohSpec:
     mode: str = "peer"  # peer: a mesh with the launcher as the first contact; client: through routers
     listen_host: str = "127.0.0.1"
-    launcher_port: int = 7447  # the launcher's fixed endpoint that every child dials (peer mode)
+    launcher_port: int = ZENOH_DEFAULT_PORT  # the launcher's fixed endpoint that every child dials (peer mode)
     connect: tuple[str, ...] = ()  # router endpoints (client mode) or extra peers
     credentials_file: str | None = None  # user:password lines; each process logs in as its role
     tls_root_ca: str | None = None  # CA that signed the routers' certificates (tls/... endpoints)
