@@ -145,6 +145,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             if stop.is_set():
                 log.info("%s: landing the swarm", stop.signal_name)
             land_wait = scenario.control.land_timeout_s + SHUTDOWN_MARGIN_S
+            topology.membership.shutting_down = True
             sup.signal_role("agent")
             if not sup.wait_role("agent", land_wait):
                 log.error("agents still running %.0f s after the landing request", land_wait)

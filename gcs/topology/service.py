@@ -37,6 +37,7 @@ class Membership:
         self._lock = threading.Lock()
         self.alive: dict[str, set[int]] = {"agent": set(), "vehicle": set(), "leader": set()}
         self.lost: dict[str, dict[int, float]] = {"agent": {}, "vehicle": {}, "leader": {}}
+        self.shutting_down = False  # set by the launcher: from then on a token that goes is expected
         self._sub = session.liveliness().declare_subscriber(keys.alive_all(swarm_id), self._on, history=True)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -51,7 +52,8 @@ class Membership:
             else:
                 self.alive[kind].discard(ident)
                 self.lost[kind][ident] = time.time()
-                log.warning("%s %s lost (liveliness token gone)", kind, ident)
+                log.log(logging.INFO if self.shutting_down else logging.WARNING,
+                        "%s %s %s (liveliness token gone)", kind, ident, "left" if self.shutting_down else "lost")
 
     def snapshot(self) -> tuple[dict[str, set[int]], dict[str, dict[int, float]]]:
         with self._lock:
