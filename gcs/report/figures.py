@@ -104,16 +104,20 @@ def tracking_errors_figure(run: RunData, style: FigureStyle = FigureStyle()) -> 
         for c in range(3):
             axes[0][c].plot(a.t_s[ix], ep[:, c], color=_colour(k), lw=style.line_width, label=f"agent {a.id}")
             axes[1][c].plot(a.t_s[ix], ee[:, c], color=_colour(k), lw=style.line_width, label=f"agent {a.id}")
-    for c in range(3):
-        axes[0][c].set_ylabel(f"$e_{{{POSITION_LABELS[c]}}}$ (m)")
-        axes[1][c].set_ylabel(f"$e_{{{ATTITUDE_LABELS[c]}}}$ (rad)")
-        axes[1][c].set_xlabel(_time_label(run))
-        for r in range(2):
-            axes[r][c].grid(True, alpha=0.3)
+    _label_position_attitude_grid(axes, run, "e_{{{}}}")
     _legend(fig, axes[0][0], run, style)
     fig.suptitle(f"{run.name}: formation tracking errors $p_i - f_i - p_0(t)$ and $\\eta_i - \\eta_d$ (cf. Fig. 2)")
     return fig
 
+
+def _label_position_attitude_grid(axes, run: RunData, symbol: str) -> None:
+    """Label a 2x3 grid: position components (m) on top, attitude components (rad) below."""
+    for c in range(3):
+        axes[0][c].set_ylabel(f"${symbol.format(POSITION_LABELS[c])}$ (m)")
+        axes[1][c].set_ylabel(f"${symbol.format(ATTITUDE_LABELS[c])}$ (rad)")
+        axes[1][c].set_xlabel(_time_label(run))
+        for r in range(2):
+            axes[r][c].grid(True, alpha=0.3)
 
 def responses_figure(run: RunData, style: FigureStyle = FigureStyle()) -> "Figure":
     """Fig. 3: x, y, z and phi, theta, psi per agent over the whole record; dashed, while engaged: f_i + p0(t)
@@ -129,12 +133,7 @@ def responses_figure(run: RunData, style: FigureStyle = FigureStyle()) -> "Figur
             axes[0][c].plot(a.t_s[ix], ref[:, c], color=_colour(k), lw=style.line_width, ls="--", alpha=0.6)
             axes[1][c].plot(a.t_s[ix], a.eta[ix, c], color=_colour(k), lw=style.line_width, label=f"agent {a.id}")
             axes[1][c].plot(a.t_s[ix], a.eta_d[ix, c], color=_colour(k), lw=style.line_width, ls="--", alpha=0.6)
-    for c in range(3):
-        axes[0][c].set_ylabel(f"${POSITION_LABELS[c]}$ (m)")
-        axes[1][c].set_ylabel(f"${ATTITUDE_LABELS[c]}$ (rad)")
-        axes[1][c].set_xlabel(_time_label(run))
-        for r in range(2):
-            axes[r][c].grid(True, alpha=0.3)
+    _label_position_attitude_grid(axes, run, "{}")
     _legend(fig, axes[0][0], run, style)
     fig.suptitle(f"{run.name}: position and attitude responses; dashed: $f_i + p_0(t)$ and $\\eta_d$ (cf. Fig. 3)")
     return fig
