@@ -24,7 +24,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gcs.agent.recorder import read_agent_csv  # noqa: E402
+from gcs.control.formation import formation_error  # noqa: E402
+from gcs.report.records import read_table  # noqa: E402
 from gcs.scenario import load_scenario  # noqa: E402
 
 CONFIG = "configs/square4.yaml"
@@ -96,11 +97,10 @@ def main() -> None:
         t0 = summary["t0_wall"]
         worst = 0.0
         for i in (1, 3, 4):
-            d = read_agent_csv(run_dir / f"agent_{i}.csv")
-            sel = (d["engaged"] > 0.5) & (d["t_wall"] >= move_t[0] - 0.5) & (d["t_wall"] <= move_t[-1] + 1.0)
-            p = np.stack([d[f"p_{c}"] for c in "xyz"], axis=-1)[sel]
-            p0 = np.array([sc.leader.trajectory.sample(t - t0)[0] for t in d["t_wall"][sel]])
-            worst = max(worst, float(np.linalg.norm(p - sc.agent(i).offset_m - p0, axis=1).max()))
+            d = read_table(run_dir / f"agent_{i}.csv")
+            sel = d.engaged & (d.t_state >= move_t[0] - 0.5) & (d.t_state <= move_t[-1] + 1.0)
+            p0 = np.array([sc.leader.trajectory.sample(t - t0)[0] for t in d.t_state[sel]])
+            worst = max(worst, float(formation_error(d.p[sel], np.array(sc.agent(i).offset_m), p0).max()))
         print(f"  formation error max during {len(move_t)} leader-link moves: {100 * worst:.1f} cm (target < 10 cm)")
         lost = [log_time(line) for line in (run_dir / "logs" / "agent-1.log").read_text().splitlines()
                 if "neighbour 2 lost" in line]

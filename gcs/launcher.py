@@ -12,14 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from .bus import keys
-from .bus.agent_bus import LatestValue
-from .bus.messages import AgentStatus, encode_json
+from .bus.latest import Latest
+from .bus.messages import MAX_JSON_BYTES, AgentStatus, StartSignal, TopologyStatus
 from .bus.session import open_session, session_spec_for
+from .control.formation import formation_error
 from .report.summary import format_table, summarise
 from .runtime import StopFlag
 from .scenario.model import Scenario
+from .scenario.topology import TopologyError
 from .supervisor import Supervisor, swarm_commands
-from .topology.document import TopologyError
 from .topology.service import TopologyService
 
 log = logging.getLogger(__name__)
@@ -36,47 +37,53 @@ def default_run_dir(scenario: Scenario) -> Path:
 
 
 class Monitor:
-    """Latest status of every agent, read from the bus (the launcher is an observer, not in the graph)."""
+    """Latest status of every agent, read from the bus (the launcher is an observer, not in the graph).
+    Status samples are validated on arrival; a bad one is counted and shown, never raised."""
 
     def __init__(self, session, scenario: Scenario) -> None:
         self.sc = scenario
-        self.subs = {a.id: LatestValue(session, keys.status(scenario.swarm_id, a.id), AgentStatus.decode)
+        self.subs = {a.id: Latest(session, keys.status(scenario.swarm_id, a.id), AgentStatus.decode, MAX_JSON_BYTES)
                      for a in scenario.agents}
 
-    def latest(self, now: float) -> dict[int, AgentStatus | None]:
-        out = {}
+    def latest(self) -> dict[int, AgentStatus | None]:
+        out: dict[int, AgentStatus | None] = {}
         for i, sub in self.subs.items():
-            f = sub.poll(now)
-            out[i] = f.value if f is not None else None  # type: ignore[assignment]
+            f = sub.latest()
+            out[i] = f.value if f is not None else None
         return out
 
+    @property
+    def dropped(self) -> int:
+        return sum(s.dropped for s in self.subs.values())
+
     def table(self, statuses: dict[int, AgentStatus | None], t0: float | None, now_wall: float,
-              topo: dict | None = None) -> str:
+              topo: TopologyStatus | None = None) -> str:
         t_rel = now_wall - t0 if t0 is not None else -1.0
         head = f"t={t_rel:6.1f}s  " if t0 is not None else "waiting for OFFBOARD  "
         rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} {'hz':>6} {'topo':>4}"]
-        lost = set(topo["lost"]["agent"]) if topo else set()
+        lost = set(topo.lost["agent"]) if topo else set()
+        pad = " " * len(head)
         for i, st in statuses.items():
             if i in lost:
-                rows.append(" " * len(head) + f"{i:>3} {'LOST':>9} (agent process gone; its vehicle fails over on its own)")
+                rows.append(pad + f"{i:>3} {'LOST':>9} (agent process gone; its vehicle fails over on its own)")
                 continue
-            if st is None or len(st.p) != 3:
-                rows.append(" " * len(head) + f"{i:>3} {'(no status yet)':>30}")
+            if st is None or len(st.p) != 3 or len(st.p_hat) != 3:
+                rows.append(pad + f"{i:>3} {'(no status yet)':>30}")
                 continue
             f = np.array(self.sc.agent(i).offset_m)
             p0 = self.sc.leader.trajectory.sample(st.t - t0 if t0 is not None else -1.0)[0]  # at the status time
-            form = np.linalg.norm(np.array(st.p) - f - p0)
-            obs = np.linalg.norm(np.array(st.p_hat) - f - p0)
+            form, obs = formation_error(st.p, f, p0), formation_error(st.p_hat, f, p0)
             stale = f" stale:{st.stale_neighbours}" if st.stale_neighbours else ""
-            rows.append(" " * len(head) + f"{i:>3} {st.phase:>9} {st.mode:>9} {('yes' if st.armed else 'no'):>3} "
+            rows.append(pad + f"{i:>3} {st.phase[:9]:>9} {st.mode[:9]:>9} {('yes' if st.armed else 'no'):>3} "
                         f"{st.p[0]:7.2f} {st.p[1]:7.2f} {st.p[2]:6.2f} {form:7.3f} {obs:7.3f} {st.loop_hz:6.1f} "
                         f"{'v' + str(st.topology_version):>4}{stale}")
+        if self.dropped:
+            rows.append(f"{self.dropped} malformed status sample(s) dropped")
         if topo:
-            version = topo["doc"]["version"]
-            if topo["doc"]["forced"]:
-                rows.append(f"WARNING: topology v{version} was forced: agents {topo['cut_off']} cannot reach the leader")
-            elif topo["cut_off_alive"]:
-                rows.append(f"WARNING: agents {topo['cut_off_alive']} have no path to the leader through live agents")
+            if topo.doc.forced:
+                rows.append(f"WARNING: topology v{topo.doc.version} was forced: agents {topo.cut_off} cannot reach the leader")
+            elif topo.cut_off_alive:
+                rows.append(f"WARNING: agents {topo.cut_off_alive} have no path to the leader through live agents")
         return "\n".join(rows)
 
 
@@ -97,7 +104,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
         lost_agents: set[str] = set()
         next_start_pub = 0.0
         try:
-            for child in swarm_commands(config, overrides, scenario.n, run_dir):
+            for child in swarm_commands(config, overrides, scenario.ids, run_dir):
                 sup.start(child)
             launched = time.monotonic()
             next_status = launched
@@ -115,11 +122,11 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                         log.error("%s exited with code %s; its vehicle fails over on its own. Rejoin with: "
                                   "gcs agent --config %s --id %s", name, code, config, name.split("-")[1])
                 topology.poll()
-                statuses = monitor.latest(now)
+                statuses = monitor.latest()
                 if t0 is None:
                     if all(s is not None and s.phase == "flying" for s in statuses.values()):
                         t0 = time.time()
-                        start_pub.put(encode_json({"t0": t0}))
+                        start_pub.put(StartSignal(t0).encode())
                         log.info("every agent is in OFFBOARD: synchronised start")
                     elif now - launched > START_TIMEOUT_S:
                         log.error("not every agent reached OFFBOARD within %.0f s", START_TIMEOUT_S)
@@ -130,7 +137,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                         break
                     if now >= next_start_pub:  # late joiners (and lost samples) still learn t0
                         next_start_pub = now + START_REPUBLISH_S
-                        start_pub.put(encode_json({"t0": t0}))
+                        start_pub.put(StartSignal(t0).encode())
                     while schedule and flight >= schedule[0].at_s:
                         change = schedule.pop(0)
                         try:
@@ -150,7 +157,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             if not sup.wait_role("agent", land_wait):
                 log.error("agents still running %.0f s after the landing request", land_wait)
             agent_codes = {n: c for n, c in sup.returncodes().items() if n.startswith("agent")}
-            topology_report = {"changes": topology.report(), "final": topology.status()}
+            topology_report = {"changes": topology.report(), "final": json.loads(topology.status().encode())}
         finally:
             sup.stop_all()
             start_pub.undeclare()

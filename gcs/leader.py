@@ -6,39 +6,39 @@ by the launcher once every agent is in OFFBOARD) it follows the scenario traject
 from __future__ import annotations
 
 import logging
-import time
 
 from gcs.bus import keys
-from gcs.bus.agent_bus import LatestValue
-from gcs.bus.messages import LeaderState, decode_start
+from gcs.bus.agent_bus import START_MAX_BYTES
+from gcs.bus.latest import Latest
+from gcs.bus.messages import LeaderState, StartSignal
 from gcs.bus.session import open_session, session_spec_for
-from gcs.runtime import StopFlag
+from gcs.runtime import Clock, StopFlag, SystemClock
 from gcs.scenario.model import Scenario
 
 log = logging.getLogger(__name__)
 NOT_STARTED_T = -1.0  # leader time reported before the start
 
 
-def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=time.time,
-               zenoh_mode: str | None = None, zenoh_connect: tuple[str, ...] = ()) -> int:
+def run_leader(scenario: Scenario, stop: StopFlag, clock: Clock | None = None, zenoh_mode: str | None = None,
+               zenoh_connect: tuple[str, ...] = ()) -> int:
+    clock = clock or SystemClock()
     traj = scenario.leader.trajectory
     dt = 1.0 / scenario.leader.rate_hz
     spec = session_spec_for(scenario.zenoh, role="leader", mode=zenoh_mode, connect=zenoh_connect)
     with open_session(spec) as session:
         pub = session.declare_publisher(keys.leader(scenario.swarm_id))
         token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
-        start = LatestValue(session, keys.start(scenario.swarm_id), decode_start)
+        start: Latest[StartSignal] = Latest(session, keys.start(scenario.swarm_id), StartSignal.decode, START_MAX_BYTES)
         try:
-            seq, next_t, t0 = 0, clock(), None
+            seq, next_t, t0 = 0, clock.now(), None
             log.info("leader publishing at %.0f Hz on %s", scenario.leader.rate_hz, keys.leader(scenario.swarm_id))
             while not stop.is_set():
-                now = clock()
-                if t0 is None:
-                    f = start.poll(now)
-                    if f is not None:
-                        t0 = float(f.value)  # type: ignore[arg-type]
-                        log.info("synchronised start received")
-                t_wall = wall()
+                now = clock.now()
+                started = start.latest()
+                if t0 is None and started is not None:
+                    t0 = started.value.t0
+                    log.info("synchronised start received")
+                t_wall = clock.wall()
                 t_rel = t_wall - t0 if t0 is not None else NOT_STARTED_T
                 p, v, u = traj.sample(t_rel)
                 seq += 1
@@ -46,7 +46,7 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock=time.monotonic, wall=ti
                 next_t += dt
                 if next_t < now:
                     next_t = now + dt
-                stop.wait(max(0.0, next_t - clock()))
+                stop.wait(max(0.0, next_t - clock.now()))
         finally:
             start.close()
             token.undeclare()

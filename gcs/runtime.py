@@ -1,4 +1,5 @@
-"""Process plumbing shared by every Swarmlink process: logging, signals, and dying with the parent."""
+"""Process plumbing shared by every Swarmlink process: the clock contract, logging, signals, and dying
+with the parent."""
 from __future__ import annotations
 
 import ctypes
@@ -7,9 +8,40 @@ import os
 import signal
 import sys
 import threading
+import time
+from typing import Protocol
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
+
+
+class Clock(Protocol):
+    """The one clock contract of the loops (agent, vehicle, leader): injected, so tests drive them."""
+
+    def now(self) -> float:
+        """Monotonic seconds (any origin)."""
+        ...
+
+    def wall(self) -> float:
+        """Wall-clock seconds since the Unix epoch (the swarm's shared time base)."""
+        ...
+
+    def sleep_until(self, t: float) -> None:
+        """Return at monotonic time t (at once if it has passed)."""
+        ...
+
+
+class SystemClock:
+    def now(self) -> float:
+        return time.monotonic()
+
+    def wall(self) -> float:
+        return time.time()
+
+    def sleep_until(self, t: float) -> None:
+        delay = t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
 
 
 def setup_logging(level: str = "INFO", name: str = "") -> None:

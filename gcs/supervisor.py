@@ -27,16 +27,16 @@ class ChildSpec:
     argv: tuple[str, ...]
 
 
-def swarm_commands(config: str, overrides: tuple[str, ...], n_agents: int, run_dir: Path) -> list[ChildSpec]:
+def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path) -> list[ChildSpec]:
     """The command lines of a whole swarm (pure)."""
     sets = tuple(x for o in overrides for x in ("--set", o))
     py = sys.executable
     out = [ChildSpec(f"vehicle-{i}", "vehicle", (py, "-m", "simvehicle", "--config", config, "--id", str(i)) + sets)
-           for i in range(1, n_agents + 1)]
+           for i in ids]
     out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
     out += [ChildSpec(f"agent-{i}", "agent", (py, "-m", "gcs", "agent", "--config", config, "--id", str(i),
                                               "--run-dir", str(run_dir)) + sets)
-            for i in range(1, n_agents + 1)]
+            for i in ids]
     return out
 
 

@@ -5,10 +5,9 @@ import argparse
 import logging
 import sys
 
-from gcs.mavlink.signing import SigningError
+from gcs.errors import SwarmlinkError
 from gcs.runtime import StopFlag, die_with_parent, setup_logging
-from gcs.scenario import ScenarioError, load_scenario
-from gcs.scenario.loader import check_flyable
+from gcs.scenario.preflight import preflight
 
 from .vehicle import run
 
@@ -31,20 +30,11 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging(args.log_level, name=f"simvehicle[{args.id}]")
     stop = StopFlag().install()
     try:
-        scenario = load_scenario(args.config, args.set)
-        check_flyable(scenario)
-        scenario.agent(args.id)
-    except ScenarioError as exc:
-        print(f"simvehicle: {exc}", file=sys.stderr)
-        return 2
-    except KeyError as exc:
-        print(f"simvehicle: {exc.args[0]}", file=sys.stderr)
-        return 2
-    try:
+        scenario = preflight(args.config, args.set, agent_id=args.id)
         run(scenario, args.id, stop)
-    except (OSError, SigningError) as exc:  # e.g. the port is taken, the signing key is missing
-        log.error("cannot run vehicle %d: %s", args.id, exc)
-        return 1
+    except SwarmlinkError as exc:  # a bad scenario, a taken port, a missing signing key
+        print(f"simvehicle: {exc}", file=sys.stderr)
+        return exc.exit_code
     if stop.signal_name:
         log.info("stopped by %s", stop.signal_name)
     return 0

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from gcs.mavlink.px4 import Px4Mode
+from gcs.mavlink.px4 import Px4Mode, mavlink2
 
 from .state import Behaviour
 
@@ -35,7 +35,7 @@ def param_list(b: Behaviour, facts: Facts) -> list[tuple[str, float]]:
     action = COM_OBL_RC_ACT_LAND if b.offboard_loss_action == Px4Mode.LAND else COM_OBL_RC_ACT_HOLD
     values = [
         ("MAV_SYS_ID", float(facts.system_id)),
-        ("MAV_TYPE", 2.0),  # MAV_TYPE_QUADROTOR
+        ("MAV_TYPE", float(mavlink2.MAV_TYPE_QUADROTOR)),
         ("MPC_THR_HOVER", facts.hover_thrust),
         ("COM_OBL_RC_ACT", float(action)),
         ("NAV_DLL_ACT", 0.0),  # GCS loss is reported only

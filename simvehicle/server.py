@@ -1,5 +1,6 @@
-"""The vehicle's MAVLink 2 edge: one UDP socket, a sans-IO codec, a reader that drains and dispatches
-by message type through a table, PX4 command semantics (§2.3, §3.4), and the telemetry streams.
+"""The vehicle's MAVLink 2 edge: a transport it is given, the shared sans-IO codec, a reader that drains
+and dispatches by message type through a table, PX4 command semantics (§2.3, §3.4), and the telemetry
+streams.
 
 Bad input (malformed datagrams, bad CRC, unknown ids, invalid setpoints) is counted, logged at most
 every few seconds, reported as SYS_STATUS.errors_comm, and never applied.
@@ -8,20 +9,19 @@ from __future__ import annotations
 
 import logging
 import math
-import socket
 from collections import Counter
 from typing import Callable
 
+from gcs.mavlink.codec import MavCodec
+from gcs.mavlink.endpoint import Transport
 from gcs.mavlink.px4 import (
     ARM_FORCE_MAGIC,
     COMMAND_INT_ONLY_SENTINEL,
     Px4Mode,
     VehicleEndpoints,
     mavlink2,
-    new_codec,
-    reset_parser,
 )
-from gcs.mavlink.signing import KEY_LEN, disable_signing, enable_signing
+from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
 from .params import Facts, param_list, set_param
 from .state import FlightState, SetpointRejected, parse_attitude_target
@@ -29,51 +29,8 @@ from .telemetry import ENCODERS, Identity, Snapshot, StreamScheduler
 
 log = logging.getLogger(__name__)
 
-MAX_DATAGRAMS_PER_POLL = 512
 REJECT_LOG_PERIOD_S = 5.0
 STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
-Address = tuple[str, int]
-
-
-class UdpLink:
-    """Bound to the vehicle port; sends to the controller's fixed port from boot, and also to whoever
-    last sent a valid message (a pymavlink client on an ephemeral port). Receives on the same socket."""
-
-    def __init__(self, endpoints: VehicleEndpoints) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind((endpoints.host, endpoints.vehicle_port))
-        except OSError as exc:
-            self.sock.close()
-            raise OSError(exc.errno, f"cannot bind MAVLink UDP {endpoints.host}:{endpoints.vehicle_port}: "
-                                     f"{exc.strerror} (another vehicle or PX4 instance on that port?)") from exc
-        self.sock.setblocking(False)
-        self.fixed: Address = (endpoints.host, endpoints.gcs_port)
-        self.peer: Address | None = None
-        self.send_errors = 0
-
-    def write(self, buf: bytes) -> None:
-        """File-like sink for the pymavlink codec."""
-        for dest in (self.fixed,) if self.peer in (None, self.fixed) else (self.fixed, self.peer):
-            try:
-                self.sock.sendto(buf, dest)
-            except OSError:
-                self.send_errors += 1
-
-    def receive(self) -> list[tuple[bytes, Address]]:
-        out: list[tuple[bytes, Address]] = []
-        while len(out) < MAX_DATAGRAMS_PER_POLL:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # e.g. ICMP port unreachable reported on the socket
-                continue
-            out.append((data, addr[:2]))
-        return out
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 def _finite_int(x: float, default: int = -1) -> int:
@@ -89,14 +46,17 @@ class MavlinkServer:
         facts: Facts,
         snapshot: Callable[[], Snapshot],
         now: float,
+        transport: Transport,
+        replay: ReplayGuard,
         rates_hz: dict[int, float] | None = None,
         link_id: int = 0,
         on_signing_key: Callable[[bytes | None], None] | None = None,
     ) -> None:
         self.ep, self.identity, self.fsm, self.facts, self.snapshot = endpoints, identity, fsm, facts, snapshot
-        self.link = UdpLink(endpoints)
-        self.mav = new_codec(endpoints.system_id, endpoints.component_id)
-        self.mav.file = self.link
+        self.transport = transport
+        self.codec = MavCodec(endpoints.system_id, endpoints.component_id, stream=not transport.datagram)
+        self.mav = self.codec.mav  # message builders
+        self.replay = replay  # one replay guard per vehicle, shared by all its links
         self.link_id = link_id
         self.streams = StreamScheduler(now, rates_hz)
         # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
@@ -140,34 +100,27 @@ class MavlinkServer:
 
     # --- reader ---------------------------------------------------------------------------------
     def poll(self, now: float) -> int:
-        """Drain the socket, dispatch every valid message; returns the number of datagrams read."""
-        datagrams = self.link.receive()
-        for data, addr in datagrams:
+        """Drain the transport, dispatch every valid message; returns the number of reads."""
+        reads = self.transport.recv()
+        for data, addr in reads:
+            decoded = self.codec.decode(data)
+            for reason, count in decoded.dropped.items():
+                self.rejected[reason.value] += count
+                self._last_reject_reason = f"{reason.value} from {addr}"
             if not data:
                 self._reject("bad_data", f"empty datagram from {addr}")
-                continue
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception as exc:  # pymavlink raises on some malformed input even when robust
-                msgs = [mavlink2.MAVLink_bad_data(bytearray(data), str(exc))]
-            if self.mav.buf_len() > 0:  # a datagram carries whole frames; never splice two datagrams
-                self._reject("bad_data", f"truncated frame from {addr}")
-                reset_parser(self.mav)
-            for msg in msgs:
-                self._dispatch(now, msg, addr)
+            if decoded.messages:
+                self.transport.reply_to(addr)  # PX4 answers whoever sent the last valid frame
+            for msg in decoded.messages:
+                self._dispatch(now, msg)
         self._maybe_log_rejects(now)
-        return len(datagrams)
+        return len(reads)
 
-    def _dispatch(self, now: float, msg: mavlink2.MAVLink_message, addr: Address) -> None:
+    def send(self, msg: "mavlink2.MAVLink_message") -> None:
+        self.transport.send(self.codec.encode(msg))
+
+    def _dispatch(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         kind = msg.get_type()
-        if kind == "BAD_DATA":
-            reason = str(getattr(msg, "reason", "bad data"))
-            self._reject("bad_signature" if "signature" in reason.lower() else "bad_data", f"{reason} from {addr}")
-            return
-        if kind.startswith("UNKNOWN_"):
-            self._reject("unknown_msg", f"unknown message id {kind[8:]} from {addr}")
-            return
-        self.link.peer = addr
         handler = self._handlers.get(kind)
         if handler is None:
             self.ignored[kind] += 1
@@ -229,7 +182,7 @@ class MavlinkServer:
             result = mavlink2.MAV_RESULT_UNSUPPORTED
         else:
             result, followups = handler(now, params)
-        self.mav.send(self.mav.command_ack_encode(command=cmd, result=result, progress=0, result_param2=0,
+        self.send(self.mav.command_ack_encode(command=cmd, result=result, progress=0, result_param2=0,
                                                   target_system=msg.get_srcSystem(),
                                                   target_component=msg.get_srcComponent()))
         log.info("command %d %s -> %s", cmd, _name(mavlink2.enums["MAV_CMD"], cmd),
@@ -254,7 +207,7 @@ class MavlinkServer:
 
     def _cmd_get_message_interval(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
         msg_id = _finite_int(p[0])
-        self.mav.send(self.mav.message_interval_encode(message_id=msg_id & 0xFFFF,
+        self.send(self.mav.message_interval_encode(message_id=msg_id & 0xFFFF,
                                                        interval_us=self.streams.interval_us(msg_id)))
         return mavlink2.MAV_RESULT_ACCEPTED, []
 
@@ -270,13 +223,13 @@ class MavlinkServer:
 
     def _on_ping(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if msg.target_system == 0:  # a request; PX4 echoes it back addressed to the sender
-            self.mav.send(self.mav.ping_encode(time_usec=msg.time_usec, seq=msg.seq,
+            self.send(self.mav.ping_encode(time_usec=msg.time_usec, seq=msg.seq,
                                                target_system=msg.get_srcSystem(),
                                                target_component=msg.get_srcComponent()))
 
     def _on_timesync(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if msg.tc1 == 0:
-            self.mav.send(self.mav.timesync_encode(tc1=self.snapshot_time_ns(now), ts1=msg.ts1))
+            self.send(self.mav.timesync_encode(tc1=self.snapshot_time_ns(now), ts1=msg.ts1))
 
     def snapshot_time_ns(self, now: float) -> int:
         return int((now - self.fsm.boot_s) * 1e9)
@@ -309,23 +262,20 @@ class MavlinkServer:
 
     def _on_mission_request_list(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
-            self.mav.send(self.mav.mission_count_encode(target_system=msg.get_srcSystem(),
+            self.send(self.mav.mission_count_encode(target_system=msg.get_srcSystem(),
                                                         target_component=msg.get_srcComponent(), count=0,
                                                         mission_type=msg.mission_type))
 
     def _on_mission_clear_all(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
-            self.mav.send(self.mav.mission_ack_encode(target_system=msg.get_srcSystem(),
+            self.send(self.mav.mission_ack_encode(target_system=msg.get_srcSystem(),
                                                       target_component=msg.get_srcComponent(),
                                                       type=mavlink2.MAV_MISSION_ACCEPTED,
                                                       mission_type=msg.mission_type))
 
     def use_signing_key(self, key: bytes | None) -> None:
         """Sign on this link and refuse unsigned or wrongly signed frames (None: signing off)."""
-        if key is None:
-            disable_signing(self.mav)
-        else:
-            enable_signing(self.mav, key, self.link_id, enforce=True)
+        self.codec.set_signing(None if key is None else Signing(key, self.link_id, self.replay))
 
     def _on_setup_signing(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
@@ -340,8 +290,8 @@ class MavlinkServer:
             self._on_signing_key(None)
         else:
             log.info("SETUP_SIGNING: key provisioned, signing now required on every link")
+            self.replay.timestamp = max(self.replay.timestamp, msg.initial_timestamp)
             self._on_signing_key(key)
-            self.mav.signing.timestamp = max(self.mav.signing.timestamp, msg.initial_timestamp)
 
     def _params(self) -> list[tuple[str, float]]:
         return param_list(self.fsm.behaviour, self.facts)
@@ -353,7 +303,7 @@ class MavlinkServer:
     def _send_param(self, index: int) -> None:
         params = self._params()
         name, value = params[index]
-        self.mav.send(self.mav.param_value_encode(param_id=name.encode(), param_value=value,
+        self.send(self.mav.param_value_encode(param_id=name.encode(), param_value=value,
                                                   param_type=mavlink2.MAV_PARAM_TYPE_REAL32,
                                                   param_count=len(params), param_index=index))
 
@@ -361,21 +311,21 @@ class MavlinkServer:
     def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = ()) -> None:
         """Streams whose deadline has passed, and the STATUSTEXTs the vehicle has to say (on every link)."""
         for severity, text in texts:
-            self.mav.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
+            self.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
         due = self.streams.due(now, early_s)
         if due:
             snap = self.snapshot()
             for msg_id in due:
-                self.mav.send(ENCODERS[msg_id](self.mav, snap, self.identity))
+                self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
 
     def next_due(self) -> float:
         return self.streams.next_due()
 
     def _send_now(self, msg_id: int) -> None:
-        self.mav.send(ENCODERS[msg_id](self.mav, self.snapshot(), self.identity))
+        self.send(ENCODERS[msg_id](self.mav, self.snapshot(), self.identity))
 
     def close(self) -> None:
-        self.link.close()
+        self.transport.close()
 
 
 def _name(enum: dict, value: int) -> str:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_normalised, quat_to_euler
+from gcs.errors import SwarmlinkError
 from gcs.mavlink.px4 import THRUST_BODY_SET, Px4Mode, mavlink2
 from gcs.scenario.model import VehicleSpec
 
@@ -58,7 +59,7 @@ class Behaviour:
         )
 
 
-class SetpointRejected(ValueError):
+class SetpointRejected(SwarmlinkError, ValueError):
     """A SET_ATTITUDE_TARGET that must not be applied; the message says why."""
 
 

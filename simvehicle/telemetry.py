@@ -8,7 +8,7 @@ from typing import Callable
 
 import numpy as np
 
-from gcs.mavlink.px4 import VehicleEndpoints, mavlink2
+from gcs.mavlink.px4 import PX4_CAPABILITIES, VehicleEndpoints, mavlink2
 
 # SYS_STATUS sensor bits gyro|accel|mag|abs-pressure|GPS|PREARM_CHECK (§2.4): MAVSDK shows the vehicle healthy.
 SENSOR_BITS = (
@@ -19,9 +19,6 @@ SENSOR_BITS = (
     | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
     | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 )
-# PX4's capability set (§2.3): MISSION_FLOAT, PARAM_FLOAT, MISSION_INT, COMMAND_INT, FTP, SET_ATTITUDE_TARGET,
-# SET_POSITION_TARGET_LOCAL_NED, SET_ACTUATOR_TARGET, MAVLINK2, MISSION_FENCE, MISSION_RALLY.
-PX4_CAPABILITIES = 58607
 FLIGHT_SW_VERSION = (1, 14, 0)  # reported as PX4 v1.14.0, official; the behaviour this sim follows
 BATTERY_CELLS = 4
 BATTERY_CELL_MV = 4050  # constant: the sim has no battery model

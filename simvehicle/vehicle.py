@@ -11,7 +11,7 @@ import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -25,8 +25,11 @@ from gcs.control.frames import (
 )
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
 from gcs.control.numerics import split3
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, vehicle_endpoints
-from gcs.mavlink.signing import load_key
+from gcs.mavlink.endpoint import EndpointError, Transport
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, VehicleEndpoints, vehicle_endpoints
+from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
+from gcs.mavlink.udp import PeerPolicy, UdpTransport
+from gcs.runtime import Clock, SystemClock
 from gcs.scenario.model import AgentSpec, Scenario
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
@@ -38,17 +41,13 @@ from .telemetry import GCS_LINK_RATES_HZ, Identity, Snapshot
 log = logging.getLogger(__name__)
 
 
-class Clock(Protocol):
-    def now(self) -> float: ...
-    def sleep(self, seconds: float) -> None: ...
+def udp_transport(ep: VehicleEndpoints) -> Transport:
+    """PX4's link: bound to the vehicle port, sending to the fixed remote port and to whoever last spoke."""
+    return UdpTransport((ep.host, ep.vehicle_port), (ep.host, ep.gcs_port), PeerPolicy.ALSO,
+                        f"udp:{ep.host}:{ep.vehicle_port}->{ep.gcs_port}")
 
 
-class MonotonicClock:
-    def now(self) -> float:
-        return time.monotonic()
-
-    def sleep(self, seconds: float) -> None:
-        time.sleep(seconds)
+TransportFactory = Callable[[VehicleEndpoints], Transport]
 
 
 class Stop(Protocol):
@@ -94,7 +93,8 @@ class LoopStats:
 class SimVehicle:
     """One PX4-like vehicle. Owns its socket; `tick(now)` does one wake's worth of work."""
 
-    def __init__(self, scenario: Scenario, agent: AgentSpec, now: float, loop: LoopConfig = LoopConfig()) -> None:
+    def __init__(self, scenario: Scenario, agent: AgentSpec, now: float, loop: LoopConfig = LoopConfig(),
+                 transports: TransportFactory = udp_transport, wall: float | None = None) -> None:
         spec = agent.vehicle
         self.agent, self.spec, self.loop = agent, spec, loop
         self.model = spec.model
@@ -119,19 +119,22 @@ class SimVehicle:
         identity = Identity(self.endpoints, *enu_offset_to_geodetic(self.spawn, h.lat_deg, h.lon_deg, h.alt_m))
         self.home = h
         facts = Facts(self.endpoints.system_id, spec.model.hover_thrust)
+        self.replay = ReplayGuard(timestamp=signing_timestamp(time.time() if wall is None else wall))
         self.server = MavlinkServer(self.endpoints, identity, self.fsm, facts, self.snapshot, now,
-                                    on_signing_key=self._use_signing_key)
+                                    transports(self.endpoints), self.replay, on_signing_key=self._use_signing_key)
         self.servers = [self.server]
         m = scenario.mavlink
         if m.gcs_link:  # PX4's second MAVLink instance: listens on 18570 + i, sends to 14550
             self.gcs_endpoints = replace(self.endpoints, vehicle_port=m.gcs_link_base_port + self.endpoints.instance,
                                          gcs_port=m.gcs_link_remote_port)
             try:
-                self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
-                                                  rates_hz=GCS_LINK_RATES_HZ, link_id=1,
-                                                  on_signing_key=self._use_signing_key))
-            except OSError as exc:  # auxiliary, as PX4's extra instances: fly on without it
+                gcs_transport = transports(self.gcs_endpoints)
+            except EndpointError as exc:  # auxiliary, as PX4's extra instances: fly on without it
                 log.warning("no GCS link: %s", exc)
+            else:
+                self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
+                                                  gcs_transport, self.replay, rates_hz=GCS_LINK_RATES_HZ, link_id=1,
+                                                  on_signing_key=self._use_signing_key))
         if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
             self._use_signing_key(load_key(m.signing))
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
@@ -251,12 +254,13 @@ def run(
     stop: Stop,
     clock: Clock | None = None,
     loop: LoopConfig = LoopConfig(),
+    transports: TransportFactory = udp_transport,
 ) -> LoopStats:
     """Run agent `agent_id`'s vehicle until `stop` is set; returns the loop statistics."""
-    clock = clock or MonotonicClock()
+    clock = clock or SystemClock()
     agent = scenario.agent(agent_id)
     start = clock.now()
-    vehicle = SimVehicle(scenario, agent, start, loop)
+    vehicle = SimVehicle(scenario, agent, start, loop, transports, wall=clock.wall())
     ep = vehicle.endpoints
     log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",
              agent_id, ep.system_id, ep.component_id, ep.host, ep.vehicle_port, ep.host, ep.gcs_port,
@@ -271,7 +275,7 @@ def run(
             wake += loop.wake_period_s
             if wake < now:  # overran a wake: keep the grid, skip the missed wakes
                 wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
-            clock.sleep(max(0.0, wake - clock.now()))
+            clock.sleep_until(wake)
     finally:
         vehicle.stats.wall_s = clock.now() - start
         vehicle.stats.cpu_s = time.process_time() - cpu0

@@ -17,9 +17,9 @@ def breach(limits: SafetyLimits, p: np.ndarray, v: np.ndarray, eta: np.ndarray) 
     if np.any(p < lo) or np.any(p > hi):
         return f"position {np.round(p, 2).tolist()} outside the geofence {list(lo)}..{list(hi)}"
     if np.all(np.isfinite(eta[:2])):
-        tilt = float(np.degrees(np.arccos(np.clip(np.cos(eta[0]) * np.cos(eta[1]), -1.0, 1.0))))
-        if tilt > limits.max_tilt_deg:
-            return f"tilt {tilt:.0f} deg above {limits.max_tilt_deg:.0f} deg"
+        tilt = float(np.arccos(np.clip(np.cos(eta[0]) * np.cos(eta[1]), -1.0, 1.0)))
+        if tilt > limits.max_tilt_rad:
+            return f"tilt {np.degrees(tilt):.0f} deg above {np.degrees(limits.max_tilt_rad):.0f} deg"
     return None
 
 

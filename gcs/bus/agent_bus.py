@@ -4,54 +4,21 @@ nothing it does not use, and `set_neighbours` re-declares subscriptions when the
 """
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
-from dataclasses import dataclass
 
 import zenoh
 
 from . import keys
-from .messages import AgentStatus, Estimate, LeaderState, MessageError, decode_start
+from .latest import Fresh, Latest
+from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
+from gcs.scenario.topology import MAX_DOCUMENT_BYTES
 
 log = logging.getLogger(__name__)
 TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
-
-
-@dataclass
-class Fresh:
-    """A latest value and the local monotonic time it was first seen."""
-
-    value: object
-    seen_at: float
-    seq: int
-
-
-class LatestValue:
-    """One RingChannel(1) subscription: never blocks the session, keeps only the newest sample."""
-
-    def __init__(self, session: zenoh.Session, key: str, decode) -> None:
-        self.key = key
-        self._decode = decode
-        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
-        self.latest: Fresh | None = None
-        self.dropped = 0
-
-    def poll(self, now: float) -> Fresh | None:
-        sample = self._sub.try_recv()
-        if sample is not None:
-            try:
-                value = self._decode(sample.payload.to_bytes())
-            except (MessageError, ValueError, TypeError, OverflowError, RecursionError) as exc:  # bad input: drop
-                self.dropped += 1
-                log.warning("dropped malformed sample on %s: %s", self.key, exc)
-            else:  # try_recv only returns samples not seen before
-                self.latest = Fresh(value, now, getattr(value, "seq", 0))
-        return self.latest
-
-    def close(self) -> None:
-        self._sub.undeclare()
+CONTROL_PAYLOAD_MAX_BYTES = 256  # estimates and leader samples are ~100 bytes
+START_MAX_BYTES = 256
 
 
 class AgentBus:
@@ -59,12 +26,12 @@ class AgentBus:
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
         self._pub_est = session.declare_publisher(keys.estimate(swarm_id, agent_id))
         self._pub_status = session.declare_publisher(keys.status(swarm_id, agent_id))
-        self._token = session.liveliness().declare_token(keys.alive(swarm_id, "agent", agent_id))
-        self._nbrs: dict[int, LatestValue] = {}
-        self._leader: LatestValue | None = None
-        self._start = LatestValue(session, keys.start(swarm_id), decode_start)
-        self._topology = LatestValue(session, keys.topology(swarm_id), _raw_payload)  # subscribe before get
         self._pub_ack = session.declare_publisher(keys.topology_ack(swarm_id, agent_id))
+        self._token = session.liveliness().declare_token(keys.alive(swarm_id, "agent", agent_id))
+        self._nbrs: dict[int, Latest[Estimate]] = {}
+        self._leader: Latest[LeaderState] | None = None
+        self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES)
+        self._topology: Latest[bytes] = Latest(session, keys.topology(swarm_id), bytes, MAX_DOCUMENT_BYTES)
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
@@ -81,25 +48,24 @@ class AgentBus:
             else:
                 self.lost_agents.add(parsed[1])
 
-    def is_lost(self, agent_id: int) -> bool:
+    def lost(self) -> set[int]:
         with self._lock:
-            return agent_id in self.lost_agents
+            return set(self.lost_agents)
 
     def fetch_topology(self, timeout_s: float = TOPOLOGY_QUERY_TIMEOUT_S) -> bytes | None:
         """The current topology document from whoever serves it (the launcher), or None."""
         for reply in self._s.get(keys.topology(self._sid), timeout=timeout_s):
-            if reply.ok is not None:
+            if reply.ok is not None and len(reply.ok.payload) <= MAX_DOCUMENT_BYTES:
                 return reply.ok.payload.to_bytes()
         return None
 
-    def topology_update(self, now: float) -> bytes | None:
+    def topology_update(self) -> bytes | None:
         """The newest published topology document, once per new sample."""
-        before = self._topology.latest
-        f = self._topology.poll(now)
-        return f.value if f is not None and f is not before else None  # type: ignore[return-value]
+        f = self._topology.take_new()
+        return f.value if f is not None else None
 
     def publish_ack(self, version: int) -> None:
-        self._pub_ack.put(json.dumps({"id": self.agent_id, "version": version, "t": time.time()}).encode())
+        self._pub_ack.put(TopologyAck(version, time.time()).encode())
 
     def set_vehicle_alive(self, alive: bool) -> None:
         """Hold the vehicle-link liveliness token while the vehicle's heartbeat is fresh."""
@@ -114,26 +80,28 @@ class AgentBus:
         for j in set(self._nbrs) - neighbour_ids:
             self._nbrs.pop(j).close()
         for j in sorted(neighbour_ids - set(self._nbrs)):
-            self._nbrs[j] = LatestValue(self._s, keys.estimate(self._sid, j), Estimate.decode)
+            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), Estimate.decode, CONTROL_PAYLOAD_MAX_BYTES)
         if hears_leader and self._leader is None:
-            self._leader = LatestValue(self._s, keys.leader(self._sid), LeaderState.decode)
+            self._leader = Latest(self._s, keys.leader(self._sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES)
         elif not hears_leader and self._leader is not None:
             self._leader.close()
             self._leader = None
 
-    def neighbour_estimates(self, now: float) -> dict[int, Fresh | None]:
-        return {j: sub.poll(now) for j, sub in self._nbrs.items()}
+    def neighbour_estimates(self) -> dict[int, Fresh[Estimate] | None]:
+        return {j: sub.latest() for j, sub in self._nbrs.items()}
 
-    def leader_state(self, now: float) -> Fresh | None:
-        return self._leader.poll(now) if self._leader is not None else None
+    def leader_state(self) -> Fresh[LeaderState] | None:
+        return self._leader.latest() if self._leader is not None else None
 
-    def start_time(self, now: float) -> float | None:
-        f = self._start.poll(now)
-        return f.value if f is not None else None  # type: ignore[return-value]
+    def start_time(self) -> float | None:
+        f = self._start.latest()
+        return f.value.t0 if f is not None else None
 
     @property
     def dropped(self) -> int:
-        subs = list(self._nbrs.values()) + ([self._leader] if self._leader else []) + [self._start]
+        subs: list[Latest] = [*self._nbrs.values(), self._start, self._topology]
+        if self._leader is not None:
+            subs.append(self._leader)
         return sum(s.dropped for s in subs)
 
     def publish_estimate(self, est: Estimate) -> None:
@@ -156,7 +124,3 @@ class AgentBus:
         self._token.undeclare()
         self._pub_est.undeclare()
         self._pub_status.undeclare()
-
-
-def _raw_payload(payload: bytes) -> bytes:
-    return payload

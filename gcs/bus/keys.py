@@ -68,3 +68,13 @@ def parse_alive(key: str) -> tuple[str, int] | None:
     if len(parts) < 2 or parts[-2] not in ("agent", "vehicle", "leader") or not parts[-1].isdigit():
         return None
     return parts[-2], int(parts[-1])
+
+
+def agent_of(key: str) -> int | None:
+    """The sending agent's id of a key .../agent/<id>/...: the only place a sender id comes from."""
+    parts = key.split("/")
+    try:
+        k = parts.index("agent")
+    except ValueError:
+        return None
+    return int(parts[k + 1]) if k + 1 < len(parts) and parts[k + 1].isdigit() else None

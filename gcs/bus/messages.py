@@ -1,79 +1,76 @@
-"""Bus payloads: small JSON documents, validated on decode (a bad one raises MessageError)."""
+"""Typed bus payloads, decoded and validated once at the edge (a bad one raises MessageError).
+
+Control path (estimates, leader samples): fixed little-endian binary layouts with a kind byte and a
+layout version, exact sizes, finite values. Monitoring and control-plane messages (status, topology
+acknowledgements, proposals, start): small JSON documents with typed fields. The sender's id is never
+in a payload: it comes from the key (see `keys`).
+"""
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+import struct
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from gcs.errors import SwarmlinkError
+from gcs.scenario.topology import MAX_DOCUMENT_BYTES, TopologyDoc
 
-class MessageError(ValueError):
+LAYOUT_VERSION = 1
+MAX_JSON_BYTES = 64 * 1024  # status, acks, proposals, start
+MAX_ABS_VALUE = 1e6  # no position (m), speed or acceleration on the bus is near this; larger is garbage
+
+
+class MessageError(SwarmlinkError, ValueError):
     """A payload that does not decode; the receiver drops and counts it."""
 
 
-def _vec(d: dict, key: str) -> np.ndarray:
-    v = d.get(key)
-    if not isinstance(v, list) or len(v) != 3 or not all(_finite(x) for x in v):
-        raise MessageError(f"field {key!r}: expected 3 finite numbers, got {str(v)[:80]}")
-    return np.array(v, dtype=float)
+def _check_finite(values: tuple[float, ...], what: str) -> None:
+    for x in values:
+        if not (math.isfinite(x) and abs(x) < MAX_ABS_VALUE):
+            raise MessageError(f"{what}: value {x!r} is not a finite number below {MAX_ABS_VALUE:g}")
 
 
-def _finite(x: object) -> bool:
-    """A finite float-sized number (a 400-digit integer is not)."""
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        return False
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:
-        return False
-
-
-def _num(d: dict, key: str) -> float:
-    v = d.get(key)
-    if not _finite(v):
-        raise MessageError(f"field {key!r}: expected a finite number, got {str(v)[:80]}")
-    return float(v)
-
-
-def _load(payload: bytes) -> dict:
-    try:
-        d = json.loads(payload)
-    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-        raise MessageError(f"not JSON: {exc}") from exc
-    if not isinstance(d, dict):
-        raise MessageError("expected a JSON object")
-    return d
+def _unpack(layout: struct.Struct, kind: bytes, payload: bytes, what: str) -> tuple:
+    if len(payload) != layout.size:
+        raise MessageError(f"{what}: expected {layout.size} bytes, got {len(payload)}")
+    values = layout.unpack(payload)
+    if values[0] != kind[0]:
+        raise MessageError(f"{what}: not a {what} payload (kind byte {values[0]})")
+    if values[1] != LAYOUT_VERSION:
+        raise MessageError(f"{what}: layout version {values[1]}, this build reads {LAYOUT_VERSION}")
+    return values
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """phat_i, vhat_i (world ENU) and f_i of agent i; seq increases per message, t is wall time (s)."""
+    """Agent i's observer output: phat_i, vhat_i, ahat_i (world ENU) and its slot f_i; seq increases per
+    message, t is the sender's wall time (s)."""
 
-    agent_id: int
     seq: int
     t: float
     p_hat: np.ndarray
     v_hat: np.ndarray
     offset: np.ndarray
+    a_hat: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    KIND = b"E"
+    LAYOUT = struct.Struct("<BBxxId12d")  # kind, version, seq, t, p_hat, v_hat, a_hat, f
 
     def encode(self) -> bytes:
-        return json.dumps(
-            {
-                "id": self.agent_id,
-                "seq": self.seq,
-                "t": self.t,
-                "p_hat": self.p_hat.tolist(),
-                "v_hat": self.v_hat.tolist(),
-                "f": self.offset.tolist(),
-            }
-        ).encode()
+        return self.LAYOUT.pack(self.KIND[0], LAYOUT_VERSION, self.seq & 0xFFFFFFFF, self.t,
+                                *self.p_hat, *self.v_hat, *self.a_hat, *self.offset)
 
     @classmethod
     def decode(cls, payload: bytes) -> "Estimate":
-        d = _load(payload)
-        return cls(int(_num(d, "id")), int(_num(d, "seq")), _num(d, "t"), _vec(d, "p_hat"), _vec(d, "v_hat"), _vec(d, "f"))
+        v = _unpack(cls.LAYOUT, cls.KIND, payload, "estimate")
+        _check_finite(v[4:], "estimate")
+        if not math.isfinite(v[3]):
+            raise MessageError("estimate: time is not finite")
+        a = np.array(v[4:16])
+        return cls(v[2], v[3], a[0:3], a[3:6], a[9:12], a[6:9])
 
 
 @dataclass(frozen=True)
@@ -87,24 +84,116 @@ class LeaderState:
     v: np.ndarray
     u: np.ndarray
 
+    KIND = b"L"
+    LAYOUT = struct.Struct("<BBxxIdd9d")  # kind, version, seq, t, t_rel, p, v, u
+
     def encode(self) -> bytes:
-        return json.dumps(
-            {"seq": self.seq, "t": self.t, "t_rel": self.t_rel, "p": self.p.tolist(), "v": self.v.tolist(), "u": self.u.tolist()}
-        ).encode()
+        return self.LAYOUT.pack(self.KIND[0], LAYOUT_VERSION, self.seq & 0xFFFFFFFF, self.t, self.t_rel,
+                                *self.p, *self.v, *self.u)
 
     @classmethod
     def decode(cls, payload: bytes) -> "LeaderState":
-        d = _load(payload)
-        return cls(int(_num(d, "seq")), _num(d, "t"), _num(d, "t_rel"), _vec(d, "p"), _vec(d, "v"), _vec(d, "u"))
+        v = _unpack(cls.LAYOUT, cls.KIND, payload, "leader state")
+        _check_finite(v[5:], "leader state")
+        if not (math.isfinite(v[3]) and math.isfinite(v[4])):
+            raise MessageError("leader state: time is not finite")
+        a = np.array(v[5:14])
+        return cls(v[2], v[3], v[4], a[0:3], a[3:6], a[6:9])
+
+
+def load_json(payload: bytes, what: str) -> dict[str, Any]:
+    """A size-checked JSON object."""
+    if len(payload) > MAX_JSON_BYTES:
+        raise MessageError(f"{what}: {len(payload)} bytes exceeds {MAX_JSON_BYTES}")
+    try:
+        d = json.loads(payload)
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise MessageError(f"{what}: not JSON: {str(exc)[:80]}") from exc
+    if not isinstance(d, dict):
+        raise MessageError(f"{what}: expected a JSON object")
+    return d
+
+
+def _typed(cls: type, d: dict[str, Any], what: str) -> dict[str, Any]:
+    """d's fields checked against the dataclass's annotations (str, int, float, bool, lists of numbers)."""
+    out: dict[str, Any] = {}
+    for f in fields(cls):
+        if f.name not in d:
+            if f.default is not MISSING or f.default_factory is not MISSING:
+                continue
+            raise MessageError(f"{what}: field {f.name!r} is missing")
+        out[f.name] = _check_field(d[f.name], str(f.type), f"{what}.{f.name}")
+    unknown = set(d) - {f.name for f in fields(cls)}
+    if unknown:
+        raise MessageError(f"{what}: unknown field(s) {sorted(unknown)[:5]}")
+    return out
+
+
+def _number(x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise MessageError(f"{what}: expected a number, got {str(x)[:40]}")
+    try:
+        value = float(x)
+    except OverflowError:
+        raise MessageError(f"{what}: number out of range") from None
+    if not math.isfinite(value):
+        raise MessageError(f"{what}: not finite")
+    return value
+
+
+def _check_field(x: Any, type_name: str, what: str) -> Any:
+    optional = "None" in type_name
+    if x is None:
+        if optional:
+            return None
+        raise MessageError(f"{what}: null is not allowed")
+    base = type_name.replace(" | None", "")
+    if base == "str":
+        if not isinstance(x, str) or len(x) > 1000:
+            raise MessageError(f"{what}: expected a short string")
+        return x
+    if base == "bool":
+        if not isinstance(x, bool):
+            raise MessageError(f"{what}: expected true or false")
+        return x
+    if base == "int":
+        if isinstance(x, bool) or not isinstance(x, int) or abs(x) > 2**53:
+            raise MessageError(f"{what}: expected an integer")
+        return x
+    if base == "float":
+        return _number(x, what)
+    if base in ("list[float]", "list[int]"):
+        if not isinstance(x, list) or len(x) > 10_000:
+            raise MessageError(f"{what}: expected a list of numbers")
+        if base == "list[int]":
+            return [_check_field(v, "int", what) for v in x]
+        return [_number(v, what) for v in x]
+    if base == "dict[str, int]":
+        if not isinstance(x, dict) or len(x) > 10_000:
+            raise MessageError(f"{what}: expected a mapping of counts")
+        return {str(k)[:40]: _check_field(v, "int", what) for k, v in x.items()}
+    raise MessageError(f"{what}: unsupported field type {type_name}")
+
+
+class JsonMessage:
+    """A dataclass carried as one JSON object, its fields validated on decode."""
+
+    WHAT = "message"
+
+    def encode(self) -> bytes:
+        return json.dumps(asdict(self)).encode()  # type: ignore[call-overload]
+
+    @classmethod
+    def decode(cls, payload: bytes):  # type: ignore[no-untyped-def]
+        return cls(**_typed(cls, load_json(payload, cls.WHAT), cls.WHAT))
 
 
 @dataclass(frozen=True)
-class AgentStatus:
-    """What an agent tells monitors, about 10 times a second."""
+class AgentStatus(JsonMessage):
+    """What an agent tells monitors, about 10 times a second (its id is in the key)."""
 
-    agent_id: int
     seq: int
-    t: float
+    t: float  # wall time of the state below
     phase: str
     mode: str
     armed: bool
@@ -117,31 +206,101 @@ class AgentStatus:
     stale_neighbours: list[int] = field(default_factory=list)
     dropped: int = 0
     topology_version: int = 0
+    warnings: dict[str, int] = field(default_factory=dict)  # rate-limited warnings, counted by kind
+
+    WHAT = "status"
+
+
+@dataclass(frozen=True)
+class TopologyAck(JsonMessage):
+    """An agent runs this topology version (its id is in the key)."""
+
+    version: int
+    t: float
+
+    WHAT = "topology ack"
+
+
+@dataclass(frozen=True)
+class StartSignal(JsonMessage):
+    """The synchronised start: the leader's t = 0, in wall time."""
+
+    t0: float
+
+    WHAT = "start"
+
+
+@dataclass(frozen=True)
+class TopologyStatus:
+    """The launcher's answer on topology/status: the document, who runs which version, who is alive."""
+
+    doc: TopologyDoc
+    applied: dict[int, int]  # agent id -> version it acknowledged
+    apply_latency_ms: dict[int, float]  # agent id -> publication-to-acknowledgement of the current version
+    alive: dict[str, list[int]]  # kind (agent, vehicle, leader) -> ids holding a liveliness token
+    lost: dict[str, list[int]]  # kind -> ids whose token went away
+    cut_off: list[int]  # ids the leader cannot reach in the document
+    cut_off_alive: list[int]  # the same counting only live agents as relays
+    rejected: int = 0  # proposals and acknowledgements refused so far
 
     def encode(self) -> bytes:
-        return json.dumps(asdict(self)).encode()
+        return json.dumps({
+            "doc": self.doc.as_dict(), "applied": {str(k): v for k, v in self.applied.items()},
+            "apply_latency_ms": {str(k): v for k, v in self.apply_latency_ms.items()},
+            "alive": self.alive, "lost": self.lost, "cut_off": self.cut_off, "cut_off_alive": self.cut_off_alive,
+            "rejected": self.rejected}).encode()
 
     @classmethod
-    def decode(cls, payload: bytes) -> "AgentStatus":
-        d = _load(payload)
+    def decode(cls, payload: bytes, ids: tuple[int, ...]) -> "TopologyStatus":
+        d = _load_document(payload)
         try:
-            return cls(**d)
-        except TypeError as exc:
-            raise MessageError(f"bad status fields: {exc}") from exc
+            doc = TopologyDoc.from_json(json.dumps(d["doc"]), ids)
+            ints = lambda m: {int(k): int(v) for k, v in m.items()}  # noqa: E731
+            return cls(doc, ints(d["applied"]), {int(k): float(v) for k, v in d["apply_latency_ms"].items()},
+                       {k: [int(x) for x in v] for k, v in d["alive"].items()},
+                       {k: [int(x) for x in v] for k, v in d["lost"].items()},
+                       [int(x) for x in d["cut_off"]], [int(x) for x in d["cut_off_alive"]], int(d.get("rejected", 0)))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise MessageError(f"topology status: {str(exc)[:120]}") from exc
 
 
-def encode_json(d: dict[str, Any]) -> bytes:
-    return json.dumps(d).encode()
+def _load_document(payload: bytes) -> dict[str, Any]:
+    if len(payload) > MAX_DOCUMENT_BYTES + MAX_JSON_BYTES:
+        raise MessageError(f"topology status: {len(payload)} bytes is too large")
+    try:
+        d = json.loads(payload)
+    except (ValueError, RecursionError) as exc:
+        raise MessageError(f"topology status: not JSON: {str(exc)[:80]}") from exc
+    if not isinstance(d, dict):
+        raise MessageError("topology status: expected a JSON object")
+    return d
 
 
-def decode_json(payload: bytes) -> dict[str, Any]:
-    return _load(payload)
+@dataclass(frozen=True)
+class Proposal:
+    """A topology edit asked of the launcher (see gcs.scenario.topology.apply_edit)."""
+
+    edit: dict[str, Any]
+    force: bool = False
+
+    def encode(self) -> bytes:
+        return json.dumps({"edit": self.edit, "force": self.force}).encode()
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "Proposal":
+        d = load_json(payload, "proposal")
+        if not isinstance(d.get("edit"), dict) or not isinstance(d.get("force", False), bool) or set(d) - {"edit", "force"}:
+            raise MessageError('proposal: expected {"edit": {...}, "force": true|false}')
+        return cls(d["edit"], d.get("force", False))
 
 
-def decode_start(payload: bytes) -> float:
-    """The synchronised start: {"t0": wall time}."""
-    d = _load(payload)
-    t0 = d.get("t0")
-    if not _finite(t0):
-        raise MessageError(f"start: expected t0 as a number, got {str(t0)[:80]}")
-    return float(t0)
+@dataclass(frozen=True)
+class ProposalReply(JsonMessage):
+    ok: bool
+    version: int = 0
+    published_wall: float = 0.0
+    forced: bool = False
+    cut_off: list[int] = field(default_factory=list)
+    error: str = ""
+
+    WHAT = "proposal reply"

@@ -9,37 +9,21 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from gcs.errors import InputError
+from gcs.scenario.credentials import password_of
+
 from . import keys
 
 
-class SecurityError(ValueError):
+class SecurityError(InputError):
     pass
 
 
-def read_credentials(path: str) -> dict[str, str]:
-    try:
-        lines = Path(path).expanduser().read_text().splitlines()
-    except OSError as exc:
-        raise SecurityError(f"zenoh credentials file {path}: {exc.strerror}") from exc
-    out = {}
-    for n, line in enumerate(lines, 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        user, sep, password = line.partition(":")
-        if not sep or not user or not password:
-            raise SecurityError(f"zenoh credentials file {path}, line {n}: expected user:password")
-        out[user] = password
-    return out
-
-
 def login_settings(credentials_file: str | None, user: str) -> list[tuple[str, Any]]:
-    if credentials_file is None:
+    password = password_of(credentials_file, user)
+    if password is None:
         return []
-    creds = read_credentials(credentials_file)
-    if user not in creds:
-        raise SecurityError(f"zenoh credentials file {credentials_file} has no entry for user {user!r}")
-    return [("transport/auth/usrpwd/user", user), ("transport/auth/usrpwd/password", creds[user])]
+    return [("transport/auth/usrpwd/user", user), ("transport/auth/usrpwd/password", password)]
 
 
 def tls_client_settings(root_ca: str | None) -> list[tuple[str, Any]]:

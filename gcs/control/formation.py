@@ -63,3 +63,8 @@ def formation_tick(
     p_next = np.where(engaged, p_next, p)
     v_next = np.where(engaged, v_next, 0.0)
     return p_next, v_next, Setpoint(eta_d=eta_d, thrust=thrust, force_n=u_p)
+
+
+def formation_error(p: np.ndarray, offset: np.ndarray, p0: np.ndarray) -> np.ndarray:
+    """||p_i - f_i - p0|| over the last axis (Def. 1, eq. 7); with p_hat for p, the observer error."""
+    return np.linalg.norm(np.asarray(p, dtype=float) - offset - p0, axis=-1)

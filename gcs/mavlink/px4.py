@@ -4,12 +4,10 @@ Pure: no sockets. Sources: PX4 `px4_custom_mode.h`, `px4-rc.mavlink` (see docs/p
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from enum import Enum
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402  (MAVLink 2 dialect, no mavutil)
+from pymavlink.dialects.v20 import common as mavlink2  # the MAVLink 2 dialect module itself: no mavutil
 
 MAV_COMP_ID_AUTOPILOT1 = mavlink2.MAV_COMP_ID_AUTOPILOT1
 MAV_COMP_ID_MISSIONPLANNER = mavlink2.MAV_COMP_ID_MISSIONPLANNER
@@ -22,6 +20,21 @@ ATTITUDE_THRUST_TYPE_MASK = (
     | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
 )
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET, absent from pymavlink's bundled common.xml
+
+# PX4's AUTOPILOT_VERSION capabilities (Mavlink::send_autopilot_capabilities): 58607.
+PX4_CAPABILITIES = (
+    mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_FTP
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_RESERVED3  # formerly SET_ACTUATOR_TARGET, still set by PX4
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
 
 
 PX4_MAIN_MODE_AUTO = 4  # the main mode whose sub mode selects HOLD, LAND, ...
@@ -117,18 +130,3 @@ def swarm_wire_problems(n_agents: int, vehicle_base_port: int, gcs_base_port: in
     if high + n_agents - 1 > 65535:
         problems.append(f"mavlink ports {high}..{high + n_agents - 1} exceed 65535")
     return problems
-
-
-def reset_parser(mav: "mavlink2.MAVLink") -> None:
-    """Drop a partial frame: a datagram carries whole frames, so leftovers are garbage, never spliced
-    onto the next datagram (where they would swallow a valid frame)."""
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-
-
-def new_codec(system_id: int, component_id: int) -> "mavlink2.MAVLink":
-    """A sans-IO MAVLink 2 packer/parser (no file: bytes in, messages out)."""
-    mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-    mav.robust_parsing = True
-    return mav

@@ -8,15 +8,19 @@ from __future__ import annotations
 
 import hashlib
 import os
-import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from gcs.errors import InputError
 
 from .px4 import mavlink2
 
 KEY_LEN = 32
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01 00:00:00 UTC
 TIMESTAMP_UNITS_PER_S = 100_000  # 10 us
+SIGNATURE_LEN = 6
+NEW_STREAM_MAX_AGE = 60 * TIMESTAMP_UNITS_PER_S  # a stream first seen may be at most a minute behind us
+MAX_STREAMS = 1024  # streams remembered per system (a flood of new stream ids cannot grow it without bound)
 # Frames PX4 accepts unsigned even when signing is enforced (mavlink_sign_control.cpp), plus HEARTBEAT
 # so that a ground station still sees the vehicle and the vehicle still sees a GCS.
 UNSIGNED_ALLOWED = frozenset({
@@ -27,7 +31,7 @@ UNSIGNED_ALLOWED = frozenset({
 })
 
 
-class SigningError(ValueError):
+class SigningError(InputError):
     """The signing key cannot be loaded; the message says from where and why."""
 
 
@@ -74,19 +78,51 @@ def signing_timestamp(now_wall_s: float) -> int:
     return int((now_wall_s - SIGNING_EPOCH_S) * TIMESTAMP_UNITS_PER_S)
 
 
-def enable_signing(mav: "mavlink2.MAVLink", key: bytes, link_id: int, *, enforce: bool) -> None:
-    """Sign every outgoing frame; with `enforce`, accept unsigned frames only for UNSIGNED_ALLOWED."""
-    if len(key) != KEY_LEN:
-        raise SigningError(f"signing key must be {KEY_LEN} bytes, got {len(key)}")
-    mav.signing.secret_key = key
-    mav.signing.link_id = link_id & 0xFF
-    mav.signing.sign_outgoing = True
-    mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
-    mav.signing.allow_unsigned_callback = (
-        (lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED) if enforce else (lambda _mav, _msg_id: True))
+def signature(key: bytes, frame_without_signature: bytes | bytearray) -> bytes:
+    """The 48-bit signature: the first 6 bytes of SHA-256(key + header + payload + CRC + link_id + timestamp)."""
+    return hashlib.sha256(key + bytes(frame_without_signature)).digest()[:SIGNATURE_LEN]
 
 
-def disable_signing(mav: "mavlink2.MAVLink") -> None:
-    mav.signing.secret_key = None
-    mav.signing.sign_outgoing = False
-    mav.signing.allow_unsigned_callback = None
+StreamKey = tuple[int, int, int]  # (link_id, sysid, compid)
+
+
+@dataclass
+class ReplayGuard:
+    """Replay protection of one MAVLink system (all its links share one): the last timestamp of each
+    signed stream and the local timestamp. Updated only by frames whose signature has been verified."""
+
+    timestamp: int = 0  # local: max(own clock, every accepted frame), the next outgoing stamp
+    streams: dict[StreamKey, int] = field(default_factory=dict)
+
+    def accept(self, stream: StreamKey, stamp: int) -> bool:
+        last = self.streams.get(stream)
+        if last is not None and stamp <= last:
+            return False  # old or repeated: a replay
+        if last is None and stamp + NEW_STREAM_MAX_AGE < self.timestamp:
+            return False  # a new stream more than a minute behind us
+        if len(self.streams) >= MAX_STREAMS and stream not in self.streams:
+            self.streams.pop(next(iter(self.streams)))
+        self.streams[stream] = stamp
+        self.timestamp = max(self.timestamp, stamp)
+        return True
+
+
+@dataclass
+class Signing:
+    """Signing in force on one codec: the key, this link's id, and the system's shared replay guard."""
+
+    key: bytes
+    link_id: int
+    guard: ReplayGuard
+    enforce: bool = True  # refuse unsigned frames except UNSIGNED_ALLOWED
+
+    def __post_init__(self) -> None:
+        if len(self.key) != KEY_LEN:
+            raise SigningError(f"signing key must be {KEY_LEN} bytes, got {len(self.key)}")
+        self.link_id &= 0xFF
+
+
+def new_signing(key: bytes, link_id: int, now_wall_s: float, guard: ReplayGuard | None = None) -> Signing:
+    guard = guard or ReplayGuard()
+    guard.timestamp = max(guard.timestamp, signing_timestamp(now_wall_s))
+    return Signing(key, link_id, guard)

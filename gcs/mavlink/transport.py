@@ -1,138 +1,22 @@
-"""Byte transports for MAVLink endpoints named in pymavlink's conventions.
+"""The ground side's stream transports (TCP, serial) and the one place an endpoint becomes a transport.
 
-  udpin:HOST:PORT     bind and listen; reply to whoever spoke last (PX4's onboard link to us)
-  udpout:HOST:PORT    send to HOST:PORT from an ephemeral port (what PX4 expects from a GCS)
-  tcp:HOST:PORT       connect as a TCP client (PX4 SITL's tcp server, mavlink-router)
-  /dev/ttyX[,BAUD]    a serial device (a flight controller on USB or a telemetry radio), default 57600
-
-Every transport is non-blocking, exposes fileno() for select(), and never raises on a peer that
-went away: the loop keeps flying.
+UDP lives in `udp` (shared with the simulated vehicle). Every transport is non-blocking, exposes
+fileno() for select(), and never raises on a peer that went away: the loop keeps flying.
 """
 from __future__ import annotations
 
-import errno
 import os
 import socket
 import termios
 import tty
-from dataclasses import dataclass
-from typing import Protocol
 
-_MAX_DATAGRAM = 65535
-DEFAULT_SERIAL_BAUD = 57600
+from .endpoint import Address, Endpoint, EndpointError, Transport
+from .udp import UdpTransport
+
+READ_BYTES = 65535
 SERIAL_READ_BYTES = 4096
 TCP_CONNECT_TIMEOUT_S = 5.0
 TCP_SEND_TIMEOUT_S = 0.05
-
-
-class TransportError(ValueError):
-    """A connection string that cannot be opened, with what to check."""
-
-
-class Transport(Protocol):
-    description: str
-
-    errors: int  # send/receive failures, counted (the link keeps going)
-    datagram: bool  # whole frames per read (UDP), or a byte stream (TCP, serial)
-
-    def fileno(self) -> int: ...
-    def send(self, data: bytes) -> None: ...
-    def recv(self) -> list[tuple[bytes, object]]: ...  # (data, source)
-    def reply_to(self, source: object) -> None: ...  # a valid frame came from source: answer there
-    def close(self) -> None: ...
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    kind: str  # udpin | udpout | tcp | serial
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = DEFAULT_SERIAL_BAUD
-
-    def __str__(self) -> str:
-        return f"{self.device},{self.baud}" if self.kind == "serial" else f"{self.kind}:{self.host}:{self.port}"
-
-
-def parse_endpoint(text: str) -> Endpoint:
-    """Parse a pymavlink-style connection string (see the module docstring)."""
-    text = text.strip()
-    if text.startswith("/") or text.startswith("COM"):
-        device, _, baud = text.partition(",")
-        try:
-            return Endpoint("serial", device=device, baud=int(baud) if baud else DEFAULT_SERIAL_BAUD)
-        except ValueError:
-            raise TransportError(f"{text!r}: baud rate must be an integer, e.g. /dev/ttyACM0,921600") from None
-    kind, sep, rest = text.partition(":")
-    host, sep2, port = rest.rpartition(":")
-    if kind not in ("udpin", "udpout", "udp", "tcp") or not sep or not sep2 or not host:
-        raise TransportError(f"{text!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/DEVICE[,BAUD]")
-    try:
-        port_n = int(port)
-    except ValueError:
-        raise TransportError(f"{text!r}: port must be an integer") from None
-    if not 0 < port_n < 65536:
-        raise TransportError(f"{text!r}: port must be in 1..65535")
-    return Endpoint("udpin" if kind == "udp" else kind, host=host, port=port_n)
-
-
-class UdpTransport:
-    datagram = True
-
-    def __init__(self, ep: Endpoint) -> None:
-        self.description = str(ep)
-        self.errors = 0
-        self._listening = ep.kind == "udpin"
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._remote: tuple[str, int] | None = None
-        try:
-            if ep.kind == "udpin":
-                self._sock.bind((ep.host, ep.port))
-            else:
-                self._sock.bind(("0.0.0.0" if ep.host not in ("127.0.0.1", "localhost") else ep.host, 0))
-                self._remote = (ep.host, ep.port)
-        except OSError as exc:
-            self._sock.close()
-            raise TransportError(f"{ep}: cannot bind UDP: {exc.strerror} (is another process using the port?)") from exc
-        self._sock.setblocking(False)
-
-    def set_default_remote(self, host: str, port: int) -> None:
-        """For udpin: where to send before anyone has spoken (PX4 SITL's fixed remote port)."""
-        if self._remote is None:
-            self._remote = (host, port)
-
-    def fileno(self) -> int:
-        return self._sock.fileno()
-
-    def send(self, data: bytes) -> None:
-        if self._remote is None:
-            return
-        try:
-            self._sock.sendto(data, self._remote)
-        except OSError:  # unreachable, refused, no buffer space: count it and keep flying
-            self.errors += 1
-
-    def recv(self) -> list[tuple[bytes, object]]:
-        out: list[tuple[bytes, object]] = []
-        while True:
-            try:
-                data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
-            except BlockingIOError:
-                return out
-            except OSError as exc:
-                if exc.errno in (errno.ECONNREFUSED, errno.EINTR):
-                    continue
-                self.errors += 1
-                return out
-            out.append((data, addr))
-
-    def reply_to(self, source: object) -> None:
-        """udpin answers the address valid frames came from (as PX4 and MAVSDK do); udpout keeps its target."""
-        if self._listening and isinstance(source, tuple):
-            self._remote = source
-
-    def close(self) -> None:
-        self._sock.close()
 
 
 class TcpTransport:
@@ -146,7 +30,7 @@ class TcpTransport:
         try:
             self._sock = socket.create_connection((ep.host, ep.port), timeout=timeout_s)
         except OSError as exc:
-            raise TransportError(f"{ep}: cannot connect: {exc.strerror or exc} (is the TCP server up?)") from exc
+            raise EndpointError(f"{ep}: cannot connect: {exc.strerror or exc} (is the TCP server up?)") from exc
         self._sock.setblocking(False)
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
@@ -170,7 +54,7 @@ class TcpTransport:
         out: list[tuple[bytes, object]] = []
         while not self.closed:
             try:
-                data = self._sock.recv(_MAX_DATAGRAM)
+                data = self._sock.recv(READ_BYTES)
             except BlockingIOError:
                 return out
             except OSError:
@@ -201,11 +85,11 @@ class SerialTransport:
         self.errors = 0
         speed = getattr(termios, f"B{ep.baud}", None)
         if speed is None:
-            raise TransportError(f"{ep}: unsupported baud rate {ep.baud}")
+            raise EndpointError(f"{ep}: unsupported baud rate {ep.baud}")
         try:
             self._fd = os.open(ep.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         except OSError as exc:
-            raise TransportError(f"{ep}: cannot open serial device: {exc.strerror} (is it plugged in, and yours?)") from exc
+            raise EndpointError(f"{ep}: cannot open serial device: {exc.strerror} (is it plugged in, and yours?)") from exc
         try:
             tty.setraw(self._fd)
             attrs = termios.tcgetattr(self._fd)
@@ -213,7 +97,7 @@ class SerialTransport:
             termios.tcsetattr(self._fd, termios.TCSANOW, attrs)
         except termios.error as exc:
             os.close(self._fd)
-            raise TransportError(f"{ep}: not a serial device: {exc}") from exc
+            raise EndpointError(f"{ep}: not a serial device: {exc}") from exc
 
     def fileno(self) -> int:
         return self._fd
@@ -249,9 +133,11 @@ class SerialTransport:
         os.close(self._fd)
 
 
-def open_transport(ep: Endpoint) -> Transport:
+def open_transport(ep: Endpoint, default_remote: Address | None = None) -> Transport:
+    """The transport of an endpoint; `default_remote` is where a udpin endpoint sends before anyone spoke
+    (PX4 SITL's fixed remote port)."""
     if ep.kind in ("udpin", "udpout"):
-        return UdpTransport(ep)
+        return UdpTransport.from_endpoint(ep, default_remote)
     if ep.kind == "tcp":
         return TcpTransport(ep)
     return SerialTransport(ep)

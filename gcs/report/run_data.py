@@ -13,9 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from gcs.agent.recorder import agent_csv_path, read_agent_csv
+from gcs.control.formation import formation_error
 from gcs.control.frames import wrap_angle
+from gcs.errors import InputError
 from gcs.scenario import Scenario, ScenarioError, load_scenario
+
+from .records import AgentTable, agent_csv_path, read_table
 
 log = logging.getLogger(__name__)
 
@@ -25,7 +28,7 @@ META_FILE = "meta.json"  # written by `gcs up`: t0_wall and the --set overrides 
 LEADER_PATH_SAMPLES = 400  # points on the leader's path drawn in the 3-D figure
 
 
-class ReportError(Exception):
+class ReportError(InputError):
     """A run directory that cannot be reported on; the message says what is missing."""
 
 
@@ -56,7 +59,7 @@ class AgentSeries:
     @property
     def observer_error(self) -> np.ndarray:
         """(T,) ||phat_i - f_i - p0(t)||."""
-        return np.linalg.norm(self.p_hat - self.offset_m - self.p0, axis=1)
+        return formation_error(self.p_hat, self.offset_m, self.p0)
 
 
 @dataclass(frozen=True)
@@ -79,10 +82,6 @@ def leader_path(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
     return p0[inverse.reshape(-1)]
 
 
-def _xyz(d: dict[str, np.ndarray], name: str, comps: str = "xyz") -> np.ndarray:
-    return np.stack([d[f"{name}_{c}"] for c in comps], axis=-1).astype(float)
-
-
 def _read_json(path: Path) -> dict[str, Any]:
     try:
         return json.loads(path.read_text())
@@ -103,20 +102,20 @@ def load_scenario_of_run(run_dir: Path) -> Scenario:
         raise ReportError(str(exc)) from exc
 
 
-def agent_series(scenario: Scenario, agent_id: int, data: dict[str, np.ndarray], t0_wall: float) -> AgentSeries:
-    t_s = data["t_wall"].astype(float) - t0_wall
+def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: float) -> AgentSeries:
+    t_s = data.t_state - t0_wall
     return AgentSeries(
         id=agent_id,
         offset_m=np.array(scenario.agent(agent_id).offset_m, dtype=float),
         t_s=t_s,
-        engaged=data["engaged"].astype(float) > 0.5,
-        p=_xyz(data, "p"),
-        p_hat=_xyz(data, "p_hat"),
-        eta=_xyz(data, "eta", ("phi", "theta", "psi")),
-        eta_d=_xyz(data, "eta_d", ("phi", "theta", "psi")),
+        engaged=data.engaged,
+        p=data.p,
+        p_hat=data.p_hat,
+        eta=data.eta,
+        eta_d=data.eta_d,
         p0=leader_path(scenario, t_s),
-        period_ms=data["period_ms"].astype(float),
-        state_age_ms=data["state_age_ms"].astype(float),
+        period_ms=data.period_ms,
+        state_age_ms=data.state_age_ms,
     )
 
 
@@ -127,7 +126,7 @@ def load_run(run_dir: Path) -> RunData:
         raise ReportError(f"{run_dir}: not a run directory (no {SUMMARY_FILE}); write one with `gcs sim` or `gcs up`")
     summary = _read_json(summary_path)
     scenario = load_scenario_of_run(run_dir)
-    tables = {a.id: read_agent_csv(agent_csv_path(run_dir, a.id)) for a in scenario.agents
+    tables = {a.id: read_table(agent_csv_path(run_dir, a.id)) for a in scenario.agents
               if agent_csv_path(run_dir, a.id).exists()}
     missing = tuple(a.id for a in scenario.agents if a.id not in tables)
     if missing:
@@ -135,10 +134,10 @@ def load_run(run_dir: Path) -> RunData:
     t0_wall = summary.get("t0_wall")
     has_start = t0_wall is not None
     if not has_start:
-        starts = [float(d["t_wall"][0]) for d in tables.values() if len(d.get("t_wall", []))]
+        starts = [float(d.t_wall[0]) for d in tables.values() if len(d)]
         t0_wall = min(starts) if starts else 0.0
         log.warning("%s: the run has no synchronised start; times are from its first row", run_dir)
-    agents = tuple(agent_series(scenario, i, d, t0_wall) for i, d in tables.items() if len(d.get("t_wall", [])))
+    agents = tuple(agent_series(scenario, i, d, t0_wall) for i, d in tables.items() if len(d))
     t_end = max((float(a.t_s[-1]) for a in agents), default=0.0)
     leader_t = np.linspace(0.0, max(t_end, 0.0), LEADER_PATH_SAMPLES)
     return RunData(

@@ -13,8 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from gcs.agent.recorder import agent_csv_path, agent_json_path, read_agent_csv
+from gcs.control.formation import formation_error
 from gcs.scenario.model import Scenario
+
+from .records import AgentTable, agent_csv_path, agent_json_path, read_facts, read_table
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
 
@@ -31,15 +33,11 @@ def leader_positions(scenario: Scenario, t_rel: np.ndarray) -> np.ndarray:
     return np.array([scenario.leader.trajectory.sample(float(t))[0] for t in t_rel]).reshape(-1, 3)
 
 
-def _xyz(d: dict[str, np.ndarray], name: str) -> np.ndarray:
-    return np.stack([d[f"{name}_{c}"] for c in "xyz"], axis=-1)
-
-
 def _field(threshold: float) -> str:
     return f"settle_time_{str(threshold).replace('.', 'p')}_s"
 
 
-def agent_metrics(scenario: Scenario, agent_id: int, data: dict[str, np.ndarray], facts: dict[str, Any],
+def agent_metrics(scenario: Scenario, agent_id: int, data: AgentTable, facts: dict[str, Any],
                   t0_wall: float | None) -> tuple[dict[str, Any], float | None]:
     """(summary row, settle time at the scenario's own threshold)."""
     spec = scenario.agent(agent_id)
@@ -47,13 +45,14 @@ def agent_metrics(scenario: Scenario, agent_id: int, data: dict[str, np.ndarray]
     out: dict[str, Any] = {"id": agent_id, **{_field(t): None for t in SETTLE_THRESHOLDS_M},
                            "steady_rms_m": None, "steady_max_m": None, "observer_rms_m": None}
     settle: dict[float, float | None] = {t: None for t in thresholds}
-    engaged = data["engaged"] > 0.5 if len(data.get("engaged", [])) else np.array([], dtype=bool)
+    engaged = data.engaged
     eng_wall = facts.get("engaged_wall")
     if t0_wall is not None and eng_wall is not None and np.any(engaged):
-        t = data["t_wall"][engaged]
+        t = data.t_state[engaged]  # the error of the state each tick used, at the time it was sampled
         p0 = leader_positions(scenario, t - t0_wall)
-        err = np.linalg.norm(_xyz(data, "p")[engaged] - spec.offset_m - p0, axis=1)
-        obs = np.linalg.norm(_xyz(data, "p_hat")[engaged] - spec.offset_m - p0, axis=1)
+        offset = np.asarray(spec.offset_m)
+        err = formation_error(data.p[engaged], offset, p0)
+        obs = formation_error(data.p_hat[engaged], offset, p0)
         settle = {thr: settle_time(t - eng_wall, err, thr) for thr in thresholds}
         out.update({_field(thr): settle[thr] for thr in SETTLE_THRESHOLDS_M})
         steady = t >= t0_wall + 0.5 * (t[-1] - t0_wall)
@@ -85,7 +84,7 @@ def summarise(scenario: Scenario, run_dir: Path, t0_wall: float | None, extra: d
     for spec in scenario.agents:
         csv_path, json_path = agent_csv_path(run_dir, spec.id), agent_json_path(run_dir, spec.id)
         if csv_path.exists() and json_path.exists():
-            row, settle = agent_metrics(scenario, spec.id, read_agent_csv(csv_path), json.loads(json_path.read_text()), t0_wall)
+            row, settle = agent_metrics(scenario, spec.id, read_table(csv_path), read_facts(run_dir, spec.id), t0_wall)
         else:
             row, settle = {"id": spec.id, "failure": "no data recorded"}, None
         agents.append(row)

@@ -11,11 +11,14 @@ import yaml
 
 from gcs.control import trajectory as traj
 from gcs.control.attitude import CommandFilterParams
-from gcs.control.graph import validate_topology
+from gcs.control.graph import Graph
 from gcs.control.observer import ObserverGains
 from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
+from gcs.mavlink.endpoint import EndpointError, parse_endpoint
+from gcs.mavlink.px4 import swarm_wire_problems
+from gcs.mavlink.signing import SigningSpec
 
 from .model import (
     AgentSpec,
@@ -28,17 +31,14 @@ from .model import (
     NoiseSpec,
     SafetyLimits,
     Scenario,
+    ScenarioError,
     ScheduledChange,
-    Topology,
     VehicleSpec,
     ZenohSpec,
 )
+from .topology import TopologyDoc, TopologyError, apply_edit, build
 
 _MISSING = object()
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be flown; the message names file, key and what was expected."""
 
 
 class _Node:
@@ -223,15 +223,13 @@ def _bool(n: _Node, key: str, default: bool) -> bool:
 
 
 def _agent_link(n: _Node) -> AgentLink:
-    from gcs.mavlink.transport import TransportError, parse_endpoint
-
     conn = n.raw("connection", None)
     if conn is not None:
         if not isinstance(conn, str):
             n.fail(f"expected a connection string like udpin:0.0.0.0:14540, got {conn!r}", "connection")
         try:
             parse_endpoint(conn)
-        except TransportError as exc:
+        except EndpointError as exc:
             n.fail(str(exc), "connection")
     target = n.raw("target_system", None)
     if target is not None:
@@ -248,7 +246,7 @@ def _safety(n: _Node, base: SafetyLimits) -> SafetyLimits:
     if any(a >= b for a, b in zip(lo, hi)):
         n.fail(f"geofence_min_m {lo} must be below geofence_max_m {hi} on every axis", "geofence_min_m")
     s = SafetyLimits(
-        max_tilt_deg=n.number("max_tilt_deg", base.max_tilt_deg, positive=True),
+        max_tilt_rad=math.radians(n.number("max_tilt_deg", math.degrees(base.max_tilt_rad), positive=True)),
         max_speed_mps=n.number("max_speed_mps", base.max_speed_mps, positive=True),
         ceiling_m=n.number("ceiling_m", base.ceiling_m, positive=True),
         geofence_min_m=lo,
@@ -259,9 +257,7 @@ def _safety(n: _Node, base: SafetyLimits) -> SafetyLimits:
     return s
 
 
-def _signing(n: _Node):
-    from gcs.mavlink.signing import SigningSpec
-
+def _signing(n: _Node) -> SigningSpec:
     d = SigningSpec()
     key_file = n.raw("key_file", None)
     if key_file is not None and not isinstance(key_file, str):
@@ -321,26 +317,25 @@ def _matrix(n: _Node, key: str, rows: int, cols: int | None) -> np.ndarray:
     return arr
 
 
-def topology_from_mapping(data: Any, n_agents: int, source: str, path: str = "topology") -> Topology:
-    """Parse and validate {W, B}; shared by scenario files and runtime topology documents."""
+def topology_from_mapping(data: Any, ids: tuple[int, ...], source: str, path: str = "topology") -> Graph:
+    """Parse and validate {W, B} over the agent ids; shared by scenario files and runtime topology documents."""
     n = _Node(data, path, source)
-    w = _matrix(n, "W", n_agents, n_agents)
-    b = _matrix(n, "B", n_agents, None)
+    w = _matrix(n, "W", len(ids), len(ids))
+    b = _matrix(n, "B", len(ids), None)
     n.finish()
-    problems = validate_topology(w, b)
+    graph = Graph(w, b, ids)
+    problems = graph.problems()
     if problems:
-        n.fail("; ".join(problems))
-    return Topology(w=w, b=b)
+        n.fail("; ".join(str(p) for p in problems))
+    return graph
 
 
-def _schedule(top: _Node, topology: Topology, n_agents: int) -> tuple[ScheduledChange, ...]:
+def _schedule(top: _Node, graph: Graph) -> tuple[ScheduledChange, ...]:
     """Scheduled topology edits, each checked in order as it will be published."""
-    from gcs.topology.document import TopologyDoc, TopologyError, apply_edit, build
-
     raw = top.raw("topology_schedule", [])
     if not isinstance(raw, list):
         top.fail(f"expected a list of {{at_s, ...edit}}, got {raw!r}", "topology_schedule")
-    doc = TopologyDoc(1, topology.w, topology.b)
+    doc = TopologyDoc(1, graph)
     out, last_t = [], -1.0
     for k, entry in enumerate(raw):
         en = _Node(entry, f"topology_schedule[{k}]", top.source)
@@ -352,8 +347,8 @@ def _schedule(top: _Node, topology: Topology, n_agents: int) -> tuple[ScheduledC
             en.fail(f"expected true or false, got {force!r}", "force")
         edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
         try:
-            doc = build(apply_edit(doc, edit), n_agents, version=doc.version + 1, force=force)
-        except (TopologyError, TypeError, ValueError) as exc:
+            doc = build(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force)
+        except TopologyError as exc:
             en.fail(str(exc))
         out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))
         last_t = at_s
@@ -418,7 +413,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         agents.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=vehicle, link=link, safety=safety,
                                 zenoh_connect=zconnect))
 
-    topology = topology_from_mapping(top.raw("topology"), len(agents), source)
+    topology = topology_from_mapping(top.raw("topology"), tuple(a.id for a in agents), source)
 
     cn = top.node("control")
     dc = ControlSpec()
@@ -492,7 +487,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     )
     hn.finish()
 
-    schedule = _schedule(top, topology, len(agents))
+    schedule = _schedule(top, topology)
 
     swarm_id = top.string("swarm_id", name)
     if any(c in swarm_id for c in "/*?#$ "):
@@ -518,8 +513,6 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
 
 def check_flyable(scenario: Scenario) -> None:
     """Limits that apply when the swarm runs as MAVLink processes (not to `gcs sim`)."""
-    from gcs.mavlink.px4 import swarm_wire_problems
-
     problems = swarm_wire_problems(scenario.n, scenario.mavlink.vehicle_base_port, scenario.mavlink.gcs_base_port)
     if problems:
         raise ScenarioError(f"{scenario.source}: mavlink: " + "; ".join(problems))

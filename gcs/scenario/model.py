@@ -1,11 +1,13 @@
 """Typed scenario: everything a run needs, validated before any process starts."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gcs.control.attitude import CommandFilterParams
+from gcs.control.graph import Graph
 from gcs.control.observer import ObserverGains
 from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
@@ -17,9 +19,14 @@ from gcs.mavlink.px4 import (
     PX4_ONBOARD_VEHICLE_BASE_PORT,
     QGC_PORT,
 )
+from gcs.errors import InputError
 from gcs.mavlink.signing import SigningSpec
 
 ZENOH_DEFAULT_PORT = 7447  # Zenoh's conventional port
+
+
+class ScenarioError(InputError):
+    """A scenario that cannot be flown; the message names file, key and what was expected."""
 
 
 @dataclass(frozen=True)
@@ -61,7 +68,7 @@ class VehicleSpec:
 class SafetyLimits:
     """Checked by the agent on the vehicle's measured state; a breach commands `action` and is reported."""
 
-    max_tilt_deg: float = 60.0
+    max_tilt_rad: float = math.radians(60.0)
     max_speed_mps: float = 10.0
     ceiling_m: float = 50.0  # world z
     geofence_min_m: tuple[float, float, float] = (-100.0, -100.0, -1.0)
@@ -111,16 +118,6 @@ class LeaderSpec:
 
 
 @dataclass(frozen=True)
-class Topology:
-    w: np.ndarray  # (N, N) W[i, j] > 0: agent i receives agent j
-    b: np.ndarray  # (N,) leader pinning weights
-
-    def in_neighbours(self, index: int) -> dict[int, float]:
-        """{neighbour index: w_ij} for agent index i (0-based)."""
-        return {j: float(self.w[index, j]) for j in range(len(self.b)) if self.w[index, j] > 0}
-
-
-@dataclass(frozen=True)
 class MavlinkSpec:
     host: str = "127.0.0.1"
     vehicle_base_port: int = PX4_ONBOARD_VEHICLE_BASE_PORT  # vehicle i listens on base + i (PX4 onboard link)
@@ -164,7 +161,7 @@ class Scenario:
     swarm_id: str
     duration_s: float
     agents: tuple[AgentSpec, ...]
-    topology: Topology
+    topology: Graph  # W, B over the agent ids
     leader: LeaderSpec
     control: ControlSpec
     mavlink: MavlinkSpec
@@ -177,11 +174,15 @@ class Scenario:
     def n(self) -> int:
         return len(self.agents)
 
+    @property
+    def ids(self) -> tuple[int, ...]:
+        return tuple(a.id for a in self.agents)
+
     def agent(self, agent_id: int) -> AgentSpec:
         for a in self.agents:
             if a.id == agent_id:
                 return a
-        raise KeyError(f"{self.source}: no agent with id {agent_id} (ids are {[a.id for a in self.agents]})")
+        raise ScenarioError(f"{self.source}: no agent with id {agent_id} (ids are {[a.id for a in self.agents]})")
 
     @property
     def offsets(self) -> np.ndarray:

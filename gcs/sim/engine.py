@@ -5,6 +5,9 @@ stepped at once on arrays (the same law, vectorised), whichever is faster for th
 
 Optional modelled links: a setpoint delay (in physics steps) and a loss probability for setpoints
 and neighbour estimates (a lost message leaves the previous value in place, as over UDP/Zenoh).
+The scenario's `topology_schedule` is applied at the tick its time falls in (the processes apply it at
+their next tick boundary) and its sensor noise is added to the state each controller sees (the same
+distribution as the vehicle's telemetry, not the same draws).
 Deterministic: the same scenario, options and seed give the same numbers.
 """
 from __future__ import annotations
@@ -15,8 +18,11 @@ import numpy as np
 
 from gcs.control.formation import FormationParams, formation_tick
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step_c
+from gcs.control.graph import Graph
 from gcs.control.numerics import split3
-from gcs.scenario.model import Scenario, VehicleSpec
+from gcs.errors import InputError
+from gcs.scenario.model import Scenario, ScenarioError, VehicleSpec
+from gcs.scenario.topology import TopologyDoc, apply_edit, build
 
 # Up to this many agents of one vehicle type, a Python loop over agents on floats beats one call on
 # arrays of shape (n,) (numpy's per-call cost); measured with bench/bench_sim.py, see _Group.
@@ -30,8 +36,9 @@ class LinkModel:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.delay_s < 0 or not 0 <= self.loss < 1:
-            raise ValueError(f"link model needs delay_s >= 0 and 0 <= loss < 1, got {self}")
+        if not (self.delay_s >= 0 and 0 <= self.loss < 1):
+            raise InputError(f"the link model needs a delay >= 0 and a loss in [0, 1), got {self.delay_s * 1e3:g} ms "
+                             f"and {self.loss:g}")
 
 
 @dataclass(frozen=True)
@@ -45,17 +52,6 @@ class SimResult:
     eta_d: np.ndarray
     thrust: np.ndarray  # (T, N)
     p0: np.ndarray  # (T, 3)
-
-
-def neighbour_table(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Padded in-neighbour indices and weights, (N, K) each; padding has weight 0."""
-    n = w.shape[0]
-    lists = [np.nonzero(w[i] > 0)[0] for i in range(n)]
-    k = max(1, max(len(x) for x in lists))
-    idx, wt = np.zeros((n, k), dtype=int), np.zeros((n, k))
-    for i, js in enumerate(lists):
-        idx[i, : len(js)], wt[i, : len(js)] = js, w[i, js]
-    return idx, wt
 
 
 class _Group:
@@ -126,9 +122,12 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
     dt_ctrl = ctrl_every * physics_dt
     n = scenario.n
     f = scenario.offsets
-    nbr_idx, nbr_w = neighbour_table(scenario.topology.w)
-    b = scenario.topology.b
+    schedule = _schedule(scenario)
+    graph = scenario.topology
+    nbr_idx, nbr_w = graph.neighbour_table()
+    b = graph.b
     rng = np.random.default_rng(link.seed)
+    noise = _Noise(scenario)
     delay_steps = int(round(link.delay_s / physics_dt))
 
     form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl) for _, s in groups]
@@ -155,8 +154,12 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
     step = 0
     for k in range(n_ticks):
         t = k * dt_ctrl
+        while schedule and t >= schedule[0][0]:
+            graph = schedule.pop(0)[1]
+            nbr_idx, nbr_w = graph.neighbour_table()
+            b = graph.b
         p0, v0, _ = traj.sample(t)
-        p, v = gather("p"), gather("v")
+        p, v = noise.apply(gather("p"), gather("v"))
         new_p_hat, new_v_hat = np.zeros((n, 3)), np.zeros((n, 3))
         new_eta, new_thrust = np.zeros((n, 3)), np.zeros(n)
         for (ix, _), fp in zip(groups, form):
@@ -187,6 +190,35 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
                 g.step(n_steps)
             step += n_steps
     return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust, rec_p0)
+
+
+def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:
+    """(time, graph) of each scheduled change, built as the launcher builds them."""
+    doc, out = TopologyDoc(1, scenario.topology), []
+    for k, change in enumerate(scenario.topology_schedule):
+        if "observer_gains" in change.edit:
+            raise ScenarioError(f"{scenario.source}: topology_schedule[{k}].observer_gains: gcs sim runs one set of "
+                                "observer gains per vehicle type; per-agent gains need gcs up")
+        doc = build(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force)
+        out.append((change.at_s, doc.graph))
+    return out
+
+
+class _Noise:
+    """The vehicles' telemetry noise on the state each controller sees (vehicle.noise of each agent)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.sigma_p = np.array([a.vehicle.noise.position_m for a in scenario.agents])[:, None]
+        self.sigma_v = np.array([a.vehicle.noise.velocity_mps for a in scenario.agents])[:, None]
+        self.on = bool(np.any(self.sigma_p > 0) or np.any(self.sigma_v > 0))
+        seed = scenario.agents[0].vehicle.noise.seed if scenario.agents else 0
+        self.rng = np.random.default_rng(seed)
+
+    def apply(self, p: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self.on:
+            return p, v
+        return (p + self.sigma_p * self.rng.standard_normal(p.shape),
+                v + self.sigma_v * self.rng.standard_normal(v.shape))
 
 
 def _due_at(pipeline: list, tick: int, ctrl_every: int, delay_steps: int) -> int:

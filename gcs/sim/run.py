@@ -1,4 +1,4 @@
-"""Write a `gcs sim` result as the same run directory `gcs up` writes (CSV per agent, summary.json)."""
+"""Write a `gcs sim` result as the same run directory `gcs up` writes (records per agent, summary.json)."""
 from __future__ import annotations
 
 import json
@@ -6,34 +6,40 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.agent.recorder import COLUMNS, agent_csv_path, agent_json_path
+from gcs.report.records import AgentTable, agent_csv_path, write_facts, write_table
 from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 
 from .engine import LinkModel, SimResult, simulate
 
-SIM_EPOCH = 0.0  # sim time is written as t_wall; the synchronised start and OFFBOARD are both at 0
+SIM_EPOCH = 0.0  # sim time is written as wall time; the synchronised start and OFFBOARD are both at 0
+FLYING = ("flying", "OFFBOARD")  # the sim's agents fly from t = 0, in OFFBOARD, armed and engaged
+
+
+def agent_table(scenario: Scenario, result: SimResult, i: int) -> AgentTable:
+    n_t = len(result.t)
+    period_ms = float(np.diff(result.t).mean() * 1000.0) if n_t > 1 else float("nan")
+    aid = scenario.agents[i].id
+    t = result.t + SIM_EPOCH
+    return AgentTable(
+        t_wall=t, t_state=t, phase=np.full(n_t, FLYING[0]), mode=np.full(n_t, FLYING[1]),
+        armed=np.ones(n_t, dtype=bool), engaged=np.ones(n_t, dtype=bool),
+        p=result.p[:, i], v=result.v[:, i], p_hat=result.p_hat[:, i], v_hat=result.v_hat[:, i],
+        eta=result.eta[:, i], eta_d=result.eta_d[:, i], thrust=result.thrust[:, i],
+        state_age_ms=np.zeros(n_t), period_ms=np.full(n_t, period_ms),
+        n_neighbours_fresh=np.full(n_t, len(scenario.topology.in_neighbours(aid))),
+        leader_fresh=np.full(n_t, scenario.topology.pin(aid) > 0))
 
 
 def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
     period_ms = float(np.diff(result.t).mean() * 1000.0) if len(result.t) > 1 else float("nan")
-    n_t = len(result.t)
-    fresh_nbrs = (scenario.topology.w > 0).sum(axis=1)
     for i, a in enumerate(scenario.agents):
-        numeric = np.column_stack(
-            [result.t + SIM_EPOCH]
-            + [result.p[:, i], result.v[:, i], result.p_hat[:, i], result.v_hat[:, i], result.eta[:, i], result.eta_d[:, i]]
-            + [result.thrust[:, i], np.zeros(n_t), np.full(n_t, period_ms), np.full(n_t, fresh_nbrs[i]),
-               np.full(n_t, int(scenario.topology.b[i] > 0))])
-        row_format = "%.6f,flying,OFFBOARD,1,1," + ",".join(["%.6f"] * (numeric.shape[1] - 1))
-        with agent_csv_path(run_dir, a.id).open("w") as fh:
-            fh.write(",".join(COLUMNS) + "\n")
-            fh.writelines(row_format % tuple(row) + "\n" for row in numeric.tolist())
-        agent_json_path(run_dir, a.id).write_text(json.dumps({
+        write_table(agent_csv_path(run_dir, a.id), agent_table(scenario, result, i))
+        write_facts(run_dir, a.id, {
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
             "dropped_messages": 0, "stale_neighbour_events": 0, "loop_hz": 1000.0 / period_ms,
-            "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms, "state_age_p99_ms": 0.0}))
+            "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms, "state_age_p99_ms": 0.0})
 
 
 def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, link: LinkModel, config: str | None = None,

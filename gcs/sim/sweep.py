@@ -17,6 +17,7 @@ from typing import Any, Iterable
 
 import yaml
 
+from gcs.errors import InputError
 from gcs.scenario import Scenario, ScenarioError, load_scenario
 from gcs.scenario.loader import apply_overrides
 
@@ -33,7 +34,7 @@ _OPENERS, _CLOSERS, _QUOTES = "[{(", "]})", "\"'"
 _UNSAFE_DIR_CHARS = re.compile(r"[^A-Za-z0-9._=-]+")
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A malformed --set grid specification."""
 
 

@@ -1,7 +1,6 @@
 """`gcs topology show | apply | set | cut | link`: talk to a running swarm's launcher over Zenoh."""
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -12,17 +11,18 @@ import yaml
 import zenoh
 
 from gcs.bus import keys
+from gcs.bus.messages import MessageError, Proposal, ProposalReply, TopologyStatus
 from gcs.bus.session import open_session, session_spec_for
+from gcs.errors import SwarmlinkError
 from gcs.scenario.model import Scenario
-
-from .document import TopologyDoc, TopologyError, apply_edit, build, format_graph
+from gcs.scenario.topology import TopologyError, apply_edit, build, format_graph
 
 log = logging.getLogger(__name__)
 QUERY_TIMEOUT_S = 2.0
 ACK_POLL_S = 0.01
 
 
-class SwarmUnreachable(RuntimeError):
+class SwarmUnreachable(SwarmlinkError):
     pass
 
 
@@ -44,63 +44,74 @@ def scenario_named_by(path: Path) -> Path | None:
     return (path.parent / ref).resolve() if isinstance(ref, str) else None
 
 
-def _query(session: zenoh.Session, key: str, payload: bytes | None = None) -> dict:
+def _query(session: zenoh.Session, key: str, payload: bytes | None = None) -> bytes:
     for reply in session.get(key, payload=payload, timeout=QUERY_TIMEOUT_S):
         if reply.ok is not None:
-            return json.loads(reply.ok.payload.to_bytes())
+            return reply.ok.payload.to_bytes()
     raise SwarmUnreachable(f"no answer on {key} within {QUERY_TIMEOUT_S:.0f} s: is `gcs up` running for this scenario?")
+
+
+def query_status(session: zenoh.Session, scenario: Scenario) -> TopologyStatus:
+    try:
+        return TopologyStatus.decode(_query(session, keys.topology_status(scenario.swarm_id)), scenario.ids)
+    except MessageError as exc:
+        raise SwarmUnreachable(f"the launcher's topology status does not decode: {exc}") from exc
 
 
 def show(scenario: Scenario, out: TextIO = sys.stdout) -> int:
     with open_session(session_spec_for(scenario.zenoh, role="cli")) as session:
-        st = _query(session, keys.topology_status(scenario.swarm_id))
-    doc = TopologyDoc.from_json(json.dumps(st["doc"]), scenario.n)
-    out.write(format_graph(doc) + "\n")
-    applied = {int(k): v for k, v in st["applied"].items()}
-    for aid in range(1, scenario.n + 1):
-        runs = applied.get(aid)
-        state = "lost" if aid in st["lost"]["agent"] else ("alive" if aid in st["alive"]["agent"] else "unknown")
-        vehicle = "vehicle link up" if aid in st["alive"]["vehicle"] else "vehicle link down"
+        st = query_status(session, scenario)
+    out.write(format_graph(st.doc) + "\n")
+    for aid in scenario.ids:
+        runs = st.applied.get(aid)
+        state = "lost" if aid in st.lost["agent"] else ("alive" if aid in st.alive["agent"] else "unknown")
+        vehicle = "vehicle link up" if aid in st.alive["vehicle"] else "vehicle link down"
         out.write(f"  agent {aid}: {state}, {vehicle}, runs v{runs if runs is not None else '?'}"
-                  f"{'' if runs == doc.version else '  (NOT YET APPLIED)'}\n")
-    cut = st["cut_off_alive"]
+                  f"{'' if runs == st.doc.version else '  (NOT YET APPLIED)'}\n")
+    cut = st.cut_off_alive
     out.write("every live agent can reach the leader\n" if not cut else f"WARNING: agents {cut} cannot reach the leader\n")
     return 0
+
+
+def submit(session: zenoh.Session, scenario: Scenario, edit: dict, force: bool) -> ProposalReply:
+    """Validate an edit against the current document, then ask the launcher to publish it."""
+    current = query_status(session, scenario)
+    try:
+        build(apply_edit(current.doc, edit), scenario.ids, version=current.doc.version + 1, force=force)
+    except TopologyError as exc:
+        return ProposalReply(False, error=str(exc))
+    try:
+        return ProposalReply.decode(_query(session, keys.topology_propose(scenario.swarm_id), Proposal(edit, force).encode()))
+    except MessageError as exc:
+        raise SwarmUnreachable(f"the launcher's reply does not decode: {exc}") from exc
 
 
 def propose(scenario: Scenario, edit: dict, force: bool, timeout_s: float, out: TextIO = sys.stdout) -> int:
     """Validate locally, ask the launcher to publish, then wait for every live agent's acknowledgement."""
     with open_session(session_spec_for(scenario.zenoh, role="cli")) as session:
-        current = _query(session, keys.topology_status(scenario.swarm_id))
-        doc = TopologyDoc.from_json(json.dumps(current["doc"]), scenario.n)
-        try:
-            build(apply_edit(doc, edit), scenario.n, version=doc.version + 1, force=force)
-        except TopologyError as exc:
-            out.write(f"refused: {exc}\n")
+        expected = set(query_status(session, scenario).alive["agent"]) or set(scenario.ids)
+        reply = submit(session, scenario, edit, force)
+        if not reply.ok:
+            out.write(f"refused: {reply.error}\n")
             return 2
-        reply = _query(session, keys.topology_propose(scenario.swarm_id), json.dumps({"edit": edit, "force": force}).encode())
-        if not reply["ok"]:
-            out.write(f"refused: {reply['error']}\n")
-            return 2
-        if reply["forced"]:
-            out.write(f"WARNING: published v{reply['version']} by force: agents {reply['cut_off']} cannot reach the leader\n")
-        expected = set(current["alive"]["agent"]) or set(range(1, scenario.n + 1))
+        if reply.forced:
+            out.write(f"WARNING: published v{reply.version} by force: agents {reply.cut_off} cannot reach the leader\n")
         deadline = time.monotonic() + timeout_s
         while True:  # the launcher records each acknowledgement's arrival
-            status = _query(session, keys.topology_status(scenario.swarm_id))
-            if expected <= {int(k) for k, v in status["applied"].items() if v >= reply["version"]}:
+            status = query_status(session, scenario)
+            if expected <= {k for k, v in status.applied.items() if v >= reply.version}:
                 break
             if time.monotonic() > deadline:
                 break
             time.sleep(ACK_POLL_S)
-    version = reply["version"]
+    version = reply.version
     out.write(f"published topology v{version}\n")
     late = []
-    latency = status["apply_latency_ms"] if status["doc"]["version"] == version else {}
+    latency = status.apply_latency_ms if status.doc.version == version else {}
     for aid in sorted(expected):
-        if str(aid) in latency:
-            out.write(f"  agent {aid} applied v{version} in {latency[str(aid)]:.1f} ms\n")
-        elif status["applied"].get(str(aid), 0) >= version:
+        if aid in latency:
+            out.write(f"  agent {aid} applied v{version} in {latency[aid]:.1f} ms\n")
+        elif status.applied.get(aid, 0) >= version:
             out.write(f"  agent {aid} applied v{version}\n")
         else:
             late.append(aid)

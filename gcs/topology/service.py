@@ -7,7 +7,6 @@
 """
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
@@ -16,9 +15,9 @@ from dataclasses import dataclass, field
 import zenoh
 
 from gcs.bus import keys
+from gcs.bus.messages import MessageError, Proposal, ProposalReply, TopologyAck, TopologyStatus
 from gcs.scenario.model import Scenario
-
-from .document import TopologyDoc, TopologyError, apply_edit, build
+from gcs.scenario.topology import MAX_DOCUMENT_BYTES, TopologyDoc, TopologyError, apply_edit, build
 
 log = logging.getLogger(__name__)
 
@@ -68,9 +67,10 @@ class TopologyService:
         self.sc = scenario
         sid = scenario.swarm_id
         self._lock = threading.Lock()
-        self.doc = TopologyDoc(1, scenario.topology.w.copy(), scenario.topology.b.copy())
+        self.doc = TopologyDoc(1, scenario.topology)
         self.changes: list[Change] = [Change(1, time.time())]
         self.applied: dict[int, int] = {}  # agent id -> version it runs
+        self.rejected = 0
         self.membership = Membership(session, sid)
         self._pub = session.declare_publisher(keys.topology(sid), congestion_control=zenoh.CongestionControl.BLOCK)
         self._get = session.declare_queryable(keys.topology(sid), self._on_get, complete=True)
@@ -84,44 +84,46 @@ class TopologyService:
             payload = self.doc.to_json()
         query.reply(keys.topology(self.sc.swarm_id), payload)
 
-    def status(self) -> dict:
+    def status(self) -> TopologyStatus:
         alive, lost = self.membership.snapshot()
         with self._lock:
-            doc, applied = self.doc, dict(self.applied)
+            doc, applied, rejected = self.doc, dict(self.applied), self.rejected
             last = self.changes[-1]
-            latency = {str(k): (t - last.published_wall) * 1000.0 for k, t in sorted(last.acks.items())}
-        return {
-            "apply_latency_ms": latency,
-            "doc": json.loads(doc.to_json()),
-            "applied": {str(k): v for k, v in sorted(applied.items())},
-            "alive": {k: sorted(v) for k, v in alive.items()},
-            "lost": {k: sorted(v) for k, v in lost.items()},
-            "cut_off": doc.cut_off(),
-            "cut_off_alive": doc.cut_off(alive=alive["agent"]) if alive["agent"] else doc.cut_off(),
-        }
+            latency = {k: (t - last.published_wall) * 1000.0 for k, t in sorted(last.acks.items())}
+        return TopologyStatus(
+            doc=doc, applied=dict(sorted(applied.items())), apply_latency_ms=latency,
+            alive={k: sorted(v) for k, v in alive.items()}, lost={k: sorted(v) for k, v in lost.items()},
+            cut_off=doc.cut_off(), cut_off_alive=doc.cut_off(alive=alive["agent"]) if alive["agent"] else doc.cut_off(),
+            rejected=rejected)
 
     def _on_status(self, query: zenoh.Query) -> None:
-        query.reply(keys.topology_status(self.sc.swarm_id), json.dumps(self.status()).encode())
+        query.reply(keys.topology_status(self.sc.swarm_id), self.status().encode())
 
     def _on_ack(self, sample: zenoh.Sample) -> None:
+        aid = keys.agent_of(str(sample.key_expr))  # the sender is the key's agent, never a payload field
         try:
-            d = json.loads(sample.payload.to_bytes())
-            aid, version = int(d["id"]), int(d["version"])
-        except (ValueError, KeyError, TypeError):
-            log.warning("dropped malformed topology ack on %s", sample.key_expr)
+            if aid is None or aid not in self.sc.ids:
+                raise MessageError(f"acknowledgement on {sample.key_expr} from no agent of this swarm")
+            ack = TopologyAck.decode(sample.payload.to_bytes()) if len(sample.payload) <= 1024 else None
+            if ack is None:
+                raise MessageError(f"acknowledgement of {len(sample.payload)} bytes")
+        except MessageError as exc:
+            with self._lock:
+                self.rejected += 1
+            log.warning("dropped topology acknowledgement: %s", exc)
             return
         now = time.time()
         with self._lock:
-            self.applied[aid] = version
+            self.applied[aid] = ack.version
             for ch in self.changes:
-                if ch.version == version and aid not in ch.acks:
+                if ch.version == ack.version and aid not in ch.acks:
                     ch.acks[aid] = now
 
     # the launcher loop
     def publish_edit(self, edit: dict, force: bool) -> Change:
         """Validate, version and publish an edit (raises TopologyError if refused)."""
         with self._lock:
-            new = build(apply_edit(self.doc, edit), self.doc.n, version=self.doc.version + 1, force=force)
+            new = build(apply_edit(self.doc, edit), self.sc.ids, version=self.doc.version + 1, force=force)
             self.doc = new
             change = Change(new.version, time.time())
             self.changes.append(change)
@@ -140,15 +142,17 @@ class TopologyService:
             if query is None:
                 return
             try:
-                req = json.loads(query.payload.to_bytes()) if query.payload is not None else None
-                if not isinstance(req, dict) or not isinstance(req.get("edit"), dict):
-                    raise TopologyError("expected {\"edit\": {...}, \"force\": bool}")
-                change = self.publish_edit(req["edit"], bool(req.get("force", False)))
-                reply = {"ok": True, "version": change.version, "published_wall": change.published_wall,
-                         "forced": self.doc.forced, "cut_off": self.doc.cut_off()}
-            except (TopologyError, ValueError, TypeError, OverflowError, RecursionError) as exc:  # never crash here
-                reply = {"ok": False, "error": str(exc)[:500]}
-            query.reply(keys.topology_propose(self.sc.swarm_id), json.dumps(reply).encode())
+                if query.payload is None or len(query.payload) > MAX_DOCUMENT_BYTES:
+                    raise TopologyError("expected a proposal {\"edit\": {...}, \"force\": bool} within "
+                                        f"{MAX_DOCUMENT_BYTES} bytes")
+                proposal = Proposal.decode(query.payload.to_bytes())
+                change = self.publish_edit(proposal.edit, proposal.force)
+                reply = ProposalReply(True, change.version, change.published_wall, self.doc.forced, self.doc.cut_off())
+            except (TopologyError, MessageError) as exc:  # never crash here
+                with self._lock:
+                    self.rejected += 1
+                reply = ProposalReply(False, error=str(exc)[:500])
+            query.reply(keys.topology_propose(self.sc.swarm_id), reply.encode())
 
     def report(self) -> list[dict]:
         with self._lock:

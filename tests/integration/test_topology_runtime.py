@@ -11,7 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from gcs.agent.recorder import read_agent_csv
+from gcs.control.formation import formation_error
+from gcs.report.records import read_table
 from gcs.scenario import load_scenario
 
 from .conftest import ROOT, processes_mentioning, scenario_copy, wait_for
@@ -31,14 +32,11 @@ def _lines(path) -> str:
 
 
 def _errors(scenario, csv_path, t0):
-    d = read_agent_csv(csv_path)
-    eng = d["engaged"] > 0.5
-    t = d["t_wall"][eng] - t0
-    p = np.stack([d[f"p_{c}"] for c in "xyz"], axis=-1)[eng]
-    p_hat = np.stack([d[f"p_hat_{c}"] for c in "xyz"], axis=-1)[eng]
+    d = read_table(csv_path)
+    t = d.t_state[d.engaged] - t0
     p0 = np.array([scenario.leader.trajectory.sample(x)[0] for x in t])
     f = np.array(scenario.agent(int(csv_path.stem.split("_")[1])).offset_m)
-    return t, np.linalg.norm(p - f - p0, axis=1), np.linalg.norm(p_hat - f - p0, axis=1)
+    return t, formation_error(d.p[d.engaged], f, p0), formation_error(d.p_hat[d.engaged], f, p0)
 
 
 def test_leader_link_moves_from_1_to_3_in_flight(tmp_path, launch):
@@ -110,10 +108,10 @@ def test_killed_agent_is_detected_its_vehicle_holds_and_a_restart_rejoins(tmp_pa
     assert facts["t0_wall"] is not None
     t, form, _ = _errors(load_scenario(cfg), rejoin_dir / "agent_2.csv", facts["t0_wall"])
     assert form[-200:].max() < 0.1, form[-200:].max()  # re-converged
-    d = read_agent_csv(rejoin_dir / "agent_2.csv")
-    flying = np.isin(d["phase"], ["prestream", "arming", "engaging", "flying"])
-    assert np.all(d["armed"][flying] == 1)  # taken over in the air, never disarmed
-    assert np.all(d["p_z"][flying] > 1.0)
+    d = read_table(rejoin_dir / "agent_2.csv")
+    flying = np.isin(d.phase, ["prestream", "arming", "engaging", "flying"])
+    assert np.all(d.armed[flying])  # taken over in the air, never disarmed
+    assert np.all(d.p[flying, 2] > 1.0)
     assert killed < facts["engaged_wall"]
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=60)
@@ -128,6 +126,6 @@ def _cmdline(pid: int) -> str:
 
 def _engaged_rows(path) -> int:
     try:
-        return int((read_agent_csv(path)["engaged"] > 0.5).sum())
+        return int(read_table(path).engaged.sum())
     except (OSError, KeyError, IndexError, ValueError):
         return 0

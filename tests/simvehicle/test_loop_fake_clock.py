@@ -1,15 +1,20 @@
 """The vehicle loop driven by an injected clock: fixed-step pacing, resync, telemetry frames, noise."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from simvehicle_harness import CONFIG, free_port_bases
 from gcs.control.frames import enu_to_ned
+from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
 from simvehicle.state import parse_attitude_target
 from simvehicle.vehicle import LoopConfig, SimVehicle, run
+
+
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 
 
 class FakeClock:
@@ -19,14 +24,20 @@ class FakeClock:
     def now(self) -> float:
         return self.t
 
-    def sleep(self, seconds: float) -> None:
-        self.t += seconds
+    def wall(self) -> float:
+        return 1.7e9 + self.t
+
+    def sleep_until(self, t: float) -> None:
+        self.t = max(self.t, t)
+
+
+def memory(_endpoints) -> MemoryTransport:
+    return MemoryTransport()
 
 
 def _vehicle(*overrides: str) -> SimVehicle:
-    vbase, gbase = free_port_bases()
-    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", "mavlink.gcs_link=false", *overrides])
-    return SimVehicle(sc, sc.agent(2), now=0.0)
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", *overrides])
+    return SimVehicle(sc, sc.agent(2), now=0.0, transports=memory)
 
 
 def test_steps_follow_fixed_deadlines_whatever_the_wake_pattern() -> None:
@@ -84,14 +95,13 @@ def test_sensor_noise_reaches_telemetry_only() -> None:
 
 
 def test_run_stops_on_the_flag_with_a_fake_clock() -> None:
-    vbase, gbase = free_port_bases()
-    sc = load_scenario(CONFIG, [f"mavlink.vehicle_base_port={vbase}", f"mavlink.gcs_base_port={gbase}", "mavlink.gcs_link=false"])
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
     clock = FakeClock()
 
     class StopAfter:
         def is_set(self) -> bool:
             return clock.t >= 101.0
 
-    stats = run(sc, 1, StopAfter(), clock=clock, loop=LoopConfig())
+    stats = run(sc, 1, StopAfter(), clock=clock, loop=LoopConfig(), transports=memory)
     # 1 s of fake time: 200 wakes of 5 ms (one more if float sums land just short of 101.0), 1 kHz steps.
     assert stats.wakes in (200, 201) and abs(stats.steps - 5 * stats.wakes) <= 5 and stats.resyncs == 0

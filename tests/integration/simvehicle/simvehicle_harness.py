@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-os.environ.setdefault("MAVLINK20", "1")
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, mavlink2, new_codec  # noqa: E402
+from gcs.mavlink.codec import MavCodec
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, mavlink2
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "configs" / "square4.yaml"
 
 
@@ -59,12 +59,12 @@ class MavClient:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", self.local_port))
         self.sock.settimeout(0.02)
-        self.mav = new_codec(self.sysid, MAV_COMP_ID_MISSIONPLANNER)
+        self.codec = MavCodec(self.sysid, MAV_COMP_ID_MISSIONPLANNER)
+        self.mav = self.codec.mav
         self.dest = ("127.0.0.1", self.vehicle_port)
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
-        self.sock.sendto(msg.pack(self.mav), self.dest)
-        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sock.sendto(self.codec.encode(msg), self.dest)
 
     def send_raw(self, data: bytes) -> None:
         self.sock.sendto(data, self.dest)
@@ -81,7 +81,7 @@ class MavClient:
             except (socket.timeout, BlockingIOError):
                 continue
             now = time.monotonic()
-            for m in self.mav.parse_buffer(data) or []:
+            for m in self.codec.decode(data).messages:
                 self.log.append(Received(now, m))
 
     def wait_for(

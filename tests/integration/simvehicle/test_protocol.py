@@ -134,7 +134,7 @@ def test_requests_params_mission_ping_and_targeting(vehicle: VehicleProcess) -> 
 
 
 def test_malformed_input_is_counted_and_survived(vehicle: VehicleProcess, gcs: MavClient) -> None:
-    good = gcs.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(gcs.mav)
+    good = gcs.codec.encode(gcs.mav.heartbeat_encode(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0))
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
     unknown = bytearray(good)

@@ -1,4 +1,8 @@
-"""The versioned topology document and the edits users make to it (pure: no I/O)."""
+"""The versioned topology document (graph + per-agent observer gains) and the edits users make to it.
+
+Pure: no I/O. Shared by the scenario loader (`topology_schedule`), the launcher's topology service, the
+agents and `gcs topology`. Agent ids are the graph's ids everywhere.
+"""
 from __future__ import annotations
 
 import json
@@ -8,49 +12,49 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from gcs.control.graph import cut_off_agents, validate_topology
+from gcs.control.graph import Graph, ProblemKind
 from gcs.control.observer import ObserverGains
+from gcs.errors import InputError
+
+MAX_DOCUMENT_BYTES = 1 << 20  # a topology document larger than this is refused unparsed
+EDIT_KEYS = frozenset({"W", "B", "observer_gains", "leader", "cut", "link"})
 
 
-class TopologyError(ValueError):
+class TopologyError(InputError):
     """A topology that must not be published (unless forced, where that is allowed)."""
 
 
 @dataclass(frozen=True)
 class TopologyDoc:
     version: int
-    w: np.ndarray  # (N, N) W[i, j] > 0: agent i+1 receives agent j+1
-    b: np.ndarray  # (N,) leader pinning
+    graph: Graph
     observer_gains: dict[int, ObserverGains] = field(default_factory=dict)  # agent id -> gains
     forced: bool = False
 
     @property
-    def n(self) -> int:
-        return len(self.b)
-
-    def cut_off(self, alive: Iterable[int] | None = None) -> list[int]:
-        """Agent ids the leader cannot reach, optionally counting only live agents as relays."""
-        w, b = self.w.copy(), self.b.copy()
-        dead = [] if alive is None else [i for i in range(self.n) if i + 1 not in set(alive)]
-        for i in dead:
-            w[:, i] = 0.0
-            w[i, :] = 0.0
-            b[i] = 0.0
-        return [i + 1 for i in cut_off_agents(w, b) if i not in dead]
+    def ids(self) -> tuple[int, ...]:
+        return self.graph.ids
 
     def in_neighbours(self, agent_id: int) -> dict[int, float]:
-        """{neighbour id: w_ij} for agent id i."""
-        row = self.w[agent_id - 1]
-        return {j + 1: float(row[j]) for j in range(self.n) if row[j] > 0}
+        return self.graph.in_neighbours(agent_id)
+
+    def cut_off(self, alive: Iterable[int] | None = None) -> list[int]:
+        return self.graph.cut_off(alive)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "version": self.version, "ids": list(self.ids), "W": self.graph.w.tolist(), "B": self.graph.b.tolist(),
+            "forced": self.forced,
+            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2} for k, g in self.observer_gains.items()},
+        }
 
     def to_json(self) -> bytes:
-        return json.dumps({
-            "version": self.version, "W": self.w.tolist(), "B": self.b.tolist(), "forced": self.forced,
-            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2} for k, g in self.observer_gains.items()},
-        }).encode()
+        return json.dumps(self.as_dict()).encode()
 
     @classmethod
-    def from_json(cls, payload: bytes | str, n_agents: int) -> "TopologyDoc":
+    def from_json(cls, payload: bytes | str, ids: tuple[int, ...]) -> "TopologyDoc":
+        if len(payload) > MAX_DOCUMENT_BYTES:
+            raise TopologyError(f"topology document of {len(payload)} bytes exceeds {MAX_DOCUMENT_BYTES}")
         try:
             d = json.loads(payload)
         except (ValueError, RecursionError) as exc:
@@ -60,10 +64,12 @@ class TopologyDoc:
         version = d.get("version", 0)
         if isinstance(version, bool) or not isinstance(version, int) or version < 0:
             raise TopologyError(f"version: expected a non-negative integer, got {version!r}")
-        return build(d, n_agents, version=version, force=bool(d.get("forced", False)))
+        if "ids" in d and d["ids"] != list(ids):
+            raise TopologyError(f"ids: the document is for agents {str(d['ids'])[:80]}, this swarm is {list(ids)}")
+        return build(d, ids, version=version, force=bool(d.get("forced", False)))
 
 
-def _gains(raw: Any, n_agents: int) -> dict[int, ObserverGains]:
+def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
     if raw in (None, {}):
         return {}
     if not isinstance(raw, dict):
@@ -74,45 +80,50 @@ def _gains(raw: Any, n_agents: int) -> dict[int, ObserverGains]:
             aid = int(key)
         except (TypeError, ValueError):
             raise TopologyError(f"observer_gains: {key!r} is not an agent id") from None
-        if not 1 <= aid <= n_agents:
-            raise TopologyError(f"observer_gains: unknown agent id {aid} (agents are 1..{n_agents})")
+        if aid not in ids:
+            raise TopologyError(f"observer_gains: unknown agent id {aid} (agents are {list(ids)})")
         if not isinstance(g, dict) or set(g) - {"k1", "k2"}:
             raise TopologyError(f"observer_gains.{aid}: expected {{k1, k2}}, got {g!r}")
         try:
             out[aid] = ObserverGains(**{k: float(v) for k, v in g.items()})
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise TopologyError(f"observer_gains.{aid}: {exc}") from exc
     return out
 
 
-def build(d: dict, n_agents: int, *, version: int, force: bool) -> TopologyDoc:
+def _matrices(d: dict, default: Graph | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        w = np.array(d["W"] if "W" in d or default is None else default.w, dtype=float)
+        b = np.array(d["B"] if "B" in d or default is None else default.b, dtype=float)
+    except (TypeError, ValueError, OverflowError, RecursionError, KeyError) as exc:
+        raise TopologyError(f"W and B must be numbers: {str(exc)[:120]}") from exc
+    if w.shape != (n, n):
+        raise TopologyError(f"W: expected shape ({n}, {n}) for {n} agents, got {w.shape}")
+    if b.shape != (n,):
+        raise TopologyError(f"B: expected {n} values, got shape {b.shape}")
+    return w, b
+
+
+def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool) -> TopologyDoc:
     """Validate W, B and gains; a graph without a spanning tree from the leader is refused unless forced."""
-    unknown = set(d) - {"version", "W", "B", "observer_gains", "forced", "scenario"}
+    unknown = set(d) - {"version", "ids", "W", "B", "observer_gains", "forced", "scenario"}
     if unknown:
         raise TopologyError(f"unknown key(s) {sorted(unknown)} (expected W, B, observer_gains)")
-    try:
-        w = np.array(d.get("W"), dtype=float)
-        b = np.array(d.get("B"), dtype=float)
-    except (TypeError, ValueError, OverflowError, RecursionError) as exc:
-        raise TopologyError(f"W and B must be numbers: {str(exc)[:120]}") from exc
-    if w.shape != (n_agents, n_agents):
-        raise TopologyError(f"W: expected shape ({n_agents}, {n_agents}) for {n_agents} agents, got {w.shape}")
-    if b.shape != (n_agents,):
-        raise TopologyError(f"B: expected {n_agents} values, got shape {b.shape}")
-    problems = validate_topology(w, b)
-    spanning = [p for p in problems if "spanning tree" in p]
-    hard = [p for p in problems if p not in spanning]
+    w, b = _matrices(d, None, len(ids))
+    graph = Graph(w, b, ids)
+    problems = graph.problems()
+    hard = [p for p in problems if p.kind is not ProblemKind.NO_SPANNING_TREE]
     if hard:
-        raise TopologyError("; ".join(hard))
-    if spanning and not force:
-        raise TopologyError(spanning[0] + " (use --force to publish anyway)")
-    return TopologyDoc(version, w, b, _gains(d.get("observer_gains"), n_agents), forced=bool(spanning))
+        raise TopologyError("; ".join(str(p) for p in hard))
+    if problems and not force:
+        raise TopologyError(f"{problems[0]} (use --force to publish anyway)")
+    return TopologyDoc(version, graph, _gains(d.get("observer_gains"), ids), forced=bool(problems))
 
 
-def _index(aid: Any, n: int, what: str) -> int:
-    if isinstance(aid, bool) or not isinstance(aid, int) or not 1 <= aid <= n:
-        raise TopologyError(f"{what}: unknown agent id {aid!r} (agents are 1..{n})")
-    return aid - 1
+def _row(aid: Any, doc: TopologyDoc, what: str) -> int:
+    if isinstance(aid, bool) or not isinstance(aid, int) or not doc.graph.has(aid):
+        raise TopologyError(f"{what}: unknown agent id {aid!r} (agents are {list(doc.ids)})")
+    return doc.graph.index(aid)
 
 
 def _weight(w: Any, what: str) -> float:
@@ -125,42 +136,36 @@ def apply_edit(doc: TopologyDoc, edit: dict) -> dict:
     """An edit -> a raw document to validate with `build`. Edits: full `W` / `B` / `observer_gains`,
     `leader: [ids]` (only these hear the leader, b = 1), `cut: [[i, j]]` (agent i stops hearing j),
     `link: [[i, j, w]]` (agent i hears j with weight w, default 1)."""
-    unknown = set(edit) - {"W", "B", "observer_gains", "leader", "cut", "link", "scenario", "at_s", "force"}
+    unknown = set(edit) - EDIT_KEYS - {"scenario", "at_s", "force"}
     if unknown:
         raise TopologyError(f"unknown key(s) {sorted(unknown)} (expected W, B, observer_gains, leader, cut, link)")
-    n = doc.n
-    try:
-        w = np.array(edit.get("W", doc.w), dtype=float)
-        b = np.array(edit.get("B", doc.b), dtype=float)
-    except (TypeError, ValueError, OverflowError, RecursionError) as exc:
-        raise TopologyError(f"W and B must be numbers: {str(exc)[:120]}") from exc
-    if w.shape != (n, n) or b.shape != (n,):
-        raise TopologyError(f"W must be {n}x{n} and B {n} values, got shapes {w.shape} and {b.shape}")
+    w, b = _matrices(edit, doc.graph, doc.graph.n)
     for key in ("cut", "link"):
         if not isinstance(edit.get(key, []), list):
             raise TopologyError(f"{key}: expected a list of [receiver, sender, ...] entries, got {edit[key]!r}")
     if "leader" in edit:
-        ids = edit["leader"] if isinstance(edit["leader"], list) else [edit["leader"]]
-        b = np.zeros(n)
-        for aid in ids:
-            b[_index(aid, n, "leader")] = 1.0
+        pinned = edit["leader"] if isinstance(edit["leader"], list) else [edit["leader"]]
+        b = np.zeros(doc.graph.n)
+        for aid in pinned:
+            b[_row(aid, doc, "leader")] = 1.0
     for pair in edit.get("cut", []):
         if not isinstance(pair, (list, tuple)) or len(pair) != 2:
             raise TopologyError(f"cut: expected [receiver, sender], got {pair!r}")
-        w[_index(pair[0], n, "cut"), _index(pair[1], n, "cut")] = 0.0
+        w[_row(pair[0], doc, "cut"), _row(pair[1], doc, "cut")] = 0.0
     for item in edit.get("link", []):
         if not isinstance(item, (list, tuple)) or len(item) not in (2, 3):
             raise TopologyError(f"link: expected [receiver, sender] or [receiver, sender, weight], got {item!r}")
-        w[_index(item[0], n, "link"), _index(item[1], n, "link")] = _weight(item[2] if len(item) == 3 else 1.0, "link")
+        w[_row(item[0], doc, "link"), _row(item[1], doc, "link")] = _weight(item[2] if len(item) == 3 else 1.0, "link")
     gains = edit.get("observer_gains", {str(k): {"k1": g.k1, "k2": g.k2} for k, g in doc.observer_gains.items()})
     return {"W": w.tolist(), "B": b.tolist(), "observer_gains": gains}
 
 
 def format_graph(doc: TopologyDoc) -> str:
     lines = [f"topology version {doc.version}" + ("  [FORCED: no spanning tree]" if doc.forced else "")]
-    for aid in range(1, doc.n + 1):
+    for aid in doc.ids:
         nb = doc.in_neighbours(aid)
         hears = ", ".join(f"{j} (w={w:g})" for j, w in sorted(nb.items())) or "nobody"
-        lead = f", leader (b={doc.b[aid - 1]:g})" if doc.b[aid - 1] > 0 else ""
+        b = doc.graph.pin(aid)
+        lead = f", leader (b={b:g})" if b > 0 else ""
         lines.append(f"  agent {aid} hears: {hears}{lead}")
     return "\n".join(lines)

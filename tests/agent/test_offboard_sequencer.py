@@ -73,12 +73,13 @@ def test_takes_over_an_armed_vehicle_without_arming():
 def test_malformed_topology_inputs_are_refused_not_raised():
     import pytest
 
-    from gcs.topology.document import TopologyDoc, TopologyError, apply_edit, build
+    from gcs.control.graph import Graph
+    from gcs.scenario.topology import TopologyDoc, TopologyError, apply_edit, build
 
-    doc = TopologyDoc(1, np.zeros((4, 4)) + np.eye(4)[[1, 2, 3, 0]], np.array([1.0, 0, 0, 0]))
+    doc = TopologyDoc(1, Graph(np.zeros((4, 4)) + np.eye(4)[[1, 2, 3, 0]], np.array([1.0, 0, 0, 0])))
     for edit in ({"cut": 5}, {"link": "x"}, {"leader": ["a"]}, {"W": [[1e400] * 4] * 4}, {"W": [[0, 1]]}, {"cut": [[1]]}):
         with pytest.raises(TopologyError):  # as the launcher's service validates a proposal
-            build(apply_edit(doc, edit), 4, version=2, force=True)
+            build(apply_edit(doc, edit), (1, 2, 3, 4), version=2, force=True)
     for payload in (b"[" * 100_000, b'{"version": 2, "W": [[' + b"9" * 400 + b']], "B": [1]}', b"{}", b"[]"):
         with pytest.raises(TopologyError):
-            TopologyDoc.from_json(payload, 4)
+            TopologyDoc.from_json(payload, (1, 2, 3, 4))

@@ -8,7 +8,7 @@ import pytest
 
 from simvehicle_harness import MavClient, free_port_bases, start_vehicle
 from gcs.mavlink.px4 import mavlink2
-from gcs.mavlink.signing import KEY_LEN, enable_signing, key_from_text
+from gcs.mavlink.signing import KEY_LEN, key_from_text, new_signing
 
 pytestmark = pytest.mark.integration
 
@@ -27,7 +27,7 @@ def _no_ack(c: MavClient, cmd: int, timeout: float = 1.0) -> bool:
 
 def _request(c: MavClient) -> bytes:
     msg = c.mav.command_long_encode(1, 1, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0, AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
-    return bytes(msg.pack(c.mav))
+    return c.codec.encode(msg)
 
 
 @pytest.fixture
@@ -46,9 +46,9 @@ def test_key_text_forms():
 def test_unsigned_wrong_key_and_replayed_frames_are_refused_signed_ones_accepted(signed_vehicle):
     unsigned = MavClient(signed_vehicle.vehicle_port)
     wrong = MavClient(signed_vehicle.vehicle_port)
-    enable_signing(wrong.mav, hashlib.sha256(b"not the key").digest(), link_id=7, enforce=False)
+    wrong.codec.set_signing(new_signing(hashlib.sha256(b"not the key").digest(), 7, time.time()))
     good = MavClient(signed_vehicle.vehicle_port)
-    enable_signing(good.mav, KEY, link_id=3, enforce=True)
+    good.codec.set_signing(new_signing(KEY, 3, time.time()))
     try:
         hb = unsigned.connect()  # HEARTBEAT is accepted unsigned (as PX4 does), and the vehicle signs its own
         assert hb.autopilot == mavlink2.MAV_AUTOPILOT_PX4
@@ -81,7 +81,7 @@ def test_setup_signing_provisions_a_key_and_then_enforces_it():
         time.sleep(0.2)
         c.send_raw(_request(c))
         assert _no_ack(c, mavlink2.MAV_CMD_REQUEST_MESSAGE)  # unsigned now refused
-        enable_signing(c.mav, KEY, link_id=2, enforce=True)
+        c.codec.set_signing(new_signing(KEY, 2, time.time()))
         c.send_raw(_request(c))
         ack = c.wait_for("COMMAND_ACK", lambda m: m.command == mavlink2.MAV_CMD_REQUEST_MESSAGE, 2.0,
                          since=time.monotonic() - 0.01)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import socket
+import struct
 import time
 
 import numpy as np
@@ -38,7 +39,7 @@ def test_agent_receives_only_from_its_in_neighbours_and_follows_changes():
         try:
             def send(seq):
                 for j, pub in pubs.items():
-                    pub.put(Estimate(j, seq, time.time(), np.full(3, j), np.zeros(3), np.zeros(3)).encode())
+                    pub.put(Estimate(seq, time.time(), np.full(3, float(j)), np.zeros(3), np.zeros(3)).encode())
 
             seq = 0
 
@@ -46,15 +47,15 @@ def test_agent_receives_only_from_its_in_neighbours_and_follows_changes():
                 nonlocal seq
                 seq += 1
                 send(seq)
-                return bus.neighbour_estimates(time.monotonic()).get(j) is not None
+                return bus.neighbour_estimates().get(j) is not None
 
             assert _wait(lambda: heard(2))
-            assert set(bus.neighbour_estimates(time.monotonic())) == {2}  # no subscription to 3: never delivered
+            assert set(bus.neighbour_estimates()) == {2}  # no subscription to 3: never delivered
             bus.set_neighbours({3}, hears_leader=False)
             assert _wait(lambda: heard(3))
-            got = bus.neighbour_estimates(time.monotonic())
-            assert set(got) == {3} and got[3].value.agent_id == 3
-            assert bus.leader_state(time.monotonic()) is None
+            got = bus.neighbour_estimates()
+            assert set(got) == {3} and got[3].value.p_hat[0] == 3.0  # the sender is the key, not a field
+            assert bus.leader_state() is None
         finally:
             bus.close()
             for pub in pubs.values():
@@ -68,17 +69,20 @@ def test_malformed_estimate_is_dropped_and_counted():
         bus = AgentBus(s_agent, "t", 1)
         bus.set_neighbours({2}, hears_leader=False)
         try:
-            bad = [b'{"id": 2, "p_hat": "nope"}', b'{"id": 2, "seq": 1, "t": 1, "p_hat": [1e999, 0, 0]}',
-                   b'{"id": ' + b"9" * 400 + b'}', b"[" * 100_000, b"\xff\xfe", b"null"]
+            good = Estimate(1, 1.0, np.ones(3), np.zeros(3), np.zeros(3)).encode()
+            huge = bytearray(good)
+            huge[16:24] = struct.pack("<d", 1e308)  # a finite number no estimate can be
+            bad = [b'{"id": 2, "p_hat": "nope"}', good[:-1], good + b"\0", b"[" * 100_000, b"\xff\xfe", b"null",
+                   bytes(huge), b"L" + good[1:], good[:1] + b"\x09" + good[2:], b"x" * (4 << 20)]
 
             def poke():
                 for payload in bad:
                     s_pub.put(keys.estimate("t", 2), payload)
                     time.sleep(0.01)
-                    bus.neighbour_estimates(time.monotonic())
+                    bus.neighbour_estimates()
                 return bus.dropped >= len(bad)
 
             assert _wait(poke)
-            assert bus.neighbour_estimates(time.monotonic())[2] is None
+            assert bus.neighbour_estimates()[2] is None
         finally:
             bus.close()

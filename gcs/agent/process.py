@@ -1,0 +1,55 @@
+"""`gcs agent`: one agent's process. Opens its MAVLink link and Zenoh session (always closed), builds
+the loop from its parts and runs it; the vehicle lands on SIGTERM / SIGINT."""
+from __future__ import annotations
+
+from contextlib import ExitStack
+from pathlib import Path
+
+from gcs.bus.agent_bus import AgentBus
+from gcs.bus.session import open_session, session_spec_for
+from gcs.mavlink.codec import MavCodec
+from gcs.mavlink.endpoint import Endpoint, parse_endpoint
+from gcs.mavlink.link import MavlinkLink, TlogWriter
+from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, vehicle_endpoints
+from gcs.mavlink.signing import load_key, new_signing
+from gcs.mavlink.transport import open_transport
+from gcs.runtime import StopFlag, SystemClock
+from gcs.scenario.model import Scenario
+
+from .loop import Agent
+from .recorder import Recorder
+from .startup import connect
+
+
+def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -> MavlinkLink:
+    """The agent's MAVLink endpoint: the scenario's connection string, or PX4 SITL's ports."""
+    spec = scenario.agent(agent_id)
+    m = scenario.mavlink
+    ep = vehicle_endpoints(agent_id, m.host, m.vehicle_base_port, m.gcs_base_port)
+    endpoint = parse_endpoint(spec.link.connection) if spec.link.connection else Endpoint("udpin", m.host, ep.gcs_port)
+    default_remote = None if spec.link.connection else (m.host, ep.vehicle_port)
+    signing = new_signing(load_key(m.signing), GCS_SYSTEM_ID, SystemClock().wall()) if m.signing.enabled else None
+    transport = open_transport(endpoint, default_remote)
+    codec = MavCodec(GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, stream=not transport.datagram, signing=signing)
+    tlog = TlogWriter(run_dir / f"agent_{agent_id}.tlog") if run_dir is not None else None
+    return MavlinkLink(transport, codec, target_system=spec.link.target_system or ep.system_id,
+                       target_component=spec.link.target_component, tlog=tlog)
+
+
+def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
+              duration_s: float | None = None, zenoh_mode: str | None = None,
+              zenoh_connect: tuple[str, ...] = ()) -> int:
+    session_spec = session_spec_for(scenario.zenoh, role=f"agent{agent_id}", mode=zenoh_mode,
+                                    connect=zenoh_connect or scenario.agent(agent_id).zenoh_connect)
+    with ExitStack() as stack:
+        link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
+        session = stack.enter_context(open_session(session_spec))
+        bus = AgentBus(session, scenario.swarm_id, agent_id)
+        stack.callback(bus.close)
+        recorder = Recorder(run_dir, agent_id)
+        stack.callback(recorder.close)
+        agent = Agent(scenario, agent_id, link, bus, recorder, SystemClock())
+        stack.callback(lambda: recorder.facts(agent.facts()))
+        agent.offer_topology(bus.fetch_topology())  # a late joiner takes the current version
+        connect(agent, stop.is_set, link.transport.description)
+        return agent.run(stop.is_set, duration_s)

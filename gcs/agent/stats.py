@@ -1,0 +1,35 @@
+"""Loop statistics of an agent: tick periods and state ages, bounded, summarised for agent_<i>.json."""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATS_WINDOW = 360_000  # samples kept (an hour at 100 Hz)
+RECENT_TICKS = 100  # the status line's loop figures
+
+
+@dataclass
+class LoopStats:
+    periods_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
+    state_age_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
+
+    def recent(self) -> tuple[float, float]:
+        """(loop Hz, period p99 ms) over the last ticks."""
+        recent = list(self.periods_ms)[-RECENT_TICKS:]
+        if not recent:
+            return 0.0, 0.0
+        return float(1000.0 / np.mean(recent)), float(np.percentile(recent, 99))
+
+    def summary(self) -> dict[str, float]:
+        per = np.array(list(self.periods_ms) or [np.nan])
+        age = np.array(list(self.state_age_ms) or [np.nan])
+        mean = np.nanmean(per) if np.any(np.isfinite(per)) else np.nan
+        return {
+            "loop_hz": float(1000.0 / mean) if np.isfinite(mean) else 0.0,
+            "loop_period_p50_ms": float(np.nanpercentile(per, 50)) if np.isfinite(mean) else float("nan"),
+            "loop_period_p99_ms": float(np.nanpercentile(per, 99)) if np.isfinite(mean) else float("nan"),
+            "state_age_p50_ms": float(np.nanpercentile(age, 50)) if np.any(np.isfinite(age)) else float("nan"),
+            "state_age_p99_ms": float(np.nanpercentile(age, 99)) if np.any(np.isfinite(age)) else float("nan"),
+        }

@@ -1,0 +1,72 @@
+"""The agent's commands to its vehicle: the encoder twin of `VehicleView`. Keyword fields, named
+constants, the one ENU/FLU -> NED/FRD conversion of a setpoint."""
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, MESSAGE_INTERVAL_DISABLE_US, mavlink2
+
+from .offboard import Command
+from .ports import VehicleLink
+
+HEARTBEAT_PERIOD_S = 1.0
+US_PER_S = 1e6
+MS_PER_S = 1000.0
+ATTITUDE_LOG_HZ = 50.0  # ATTITUDE_QUATERNION, recorded for the attitude figures
+SYS_STATE_HZ = 5.0  # EXTENDED_SYS_STATE: landed state, so a rejoining agent never idles a flying vehicle
+STATE_STREAM = {  # the position source of each swarm-frame mode
+    "origin": mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "global": mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+}
+# Streams this onboard link does not use are switched off: less to encode on the vehicle, less to parse here.
+UNUSED_STREAMS = (
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink2.MAVLINK_MSG_ID_ALTITUDE,
+)
+
+
+class VehicleClient:
+    def __init__(self, link: VehicleLink, boot_s: float) -> None:
+        self.link = link
+        self._boot_s = boot_s
+        self._last_heartbeat = -np.inf
+
+    def heartbeat(self, now: float) -> None:
+        """Our GCS HEARTBEAT, once a second (PX4 counts type GCS from any sysid as a ground station)."""
+        if now - self._last_heartbeat < HEARTBEAT_PERIOD_S:
+            return
+        self._last_heartbeat = now
+        self.link.send(self.link.mav.heartbeat_encode(
+            type=mavlink2.MAV_TYPE_GCS, autopilot=mavlink2.MAV_AUTOPILOT_INVALID, base_mode=0, custom_mode=0,
+            system_status=mavlink2.MAV_STATE_ACTIVE))
+
+    def command(self, cmd: Command) -> None:
+        p = cmd.params
+        self.link.send(self.link.mav.command_long_encode(
+            target_system=self.link.target_system, target_component=self.link.target_component,
+            command=cmd.command, confirmation=0,
+            param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6]))
+
+    def set_interval(self, msg_id: int, rate_hz: float | None) -> None:
+        """Ask for a stream at rate_hz, or switch it off with None."""
+        interval_us = MESSAGE_INTERVAL_DISABLE_US if rate_hz is None else US_PER_S / rate_hz
+        self.command(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+    def request_streams(self, frame: str, telemetry_hz: float) -> None:
+        for name, msg_id in STATE_STREAM.items():
+            self.set_interval(msg_id, telemetry_hz if name == frame else None)
+        self.set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ATTITUDE_LOG_HZ)
+        self.set_interval(mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, SYS_STATE_HZ)
+        for msg_id in UNUSED_STREAMS:
+            self.set_interval(msg_id, None)
+
+    def setpoint(self, now: float, eta_d: np.ndarray, thrust: float) -> None:
+        """SET_ATTITUDE_TARGET: attitude (ENU/FLU ZYX, rad) and normalised thrust."""
+        q = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d))  # the one ENU/FLU -> NED/FRD conversion
+        self.link.send(self.link.mav.set_attitude_target_encode(
+            time_boot_ms=int((now - self._boot_s) * MS_PER_S) & 0xFFFFFFFF, target_system=self.link.target_system,
+            target_component=self.link.target_component, type_mask=ATTITUDE_THRUST_TYPE_MASK,
+            q=[float(x) for x in q], body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
+            thrust=float(thrust)))

@@ -1,0 +1,173 @@
+"""The sans-IO MAVLink 2 codec of both edges (the agent's link and the vehicle's server): bytes in,
+messages and counts out; messages in, bytes out. No sockets, no clocks, no files.
+
+`decode(data)` splits frames itself (a datagram carries whole frames: a partial one is dropped, never
+spliced onto the next datagram; a byte stream keeps its tail for the next call), then for each frame:
+  1. length, incompat flags, message id known (`mavlink_map`), CRC with the message's CRC extra;
+  2. with signing in force: the signature verified first, then the replay guard (so a forged frame
+     can never move the replay state: pymavlink records a stream's timestamp before it checks the
+     signature); unsigned frames pass only for `UNSIGNED_ALLOWED` ids;
+  3. pymavlink's decoder (never given the key) unpacks the payload.
+Each dropped frame is counted under one reason (`DropReason`). `encode(msg)` packs (and signs) with an
+increasing sequence number, which receivers use to compute loss.
+"""
+from __future__ import annotations
+
+import struct
+from collections import Counter
+from dataclasses import dataclass, field
+from enum import Enum
+
+from .px4 import mavlink2
+from .signing import UNSIGNED_ALLOWED, Signing, signature
+
+V1_MARKER = mavlink2.PROTOCOL_MARKER_V1
+V2_MARKER = mavlink2.PROTOCOL_MARKER_V2
+V1_HEADER_LEN = mavlink2.HEADER_LEN_V1
+V2_HEADER_LEN = mavlink2.HEADER_LEN_V2
+CRC_LEN = 2
+SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
+SIGNATURE_BLOCK_LEN = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN  # link_id (1) + timestamp (6) + signature (6)
+MAX_FRAME_LEN = V2_HEADER_LEN + 255 + CRC_LEN + SIGNATURE_BLOCK_LEN
+MAX_DATAGRAM_LEN = 16 * MAX_FRAME_LEN  # larger datagrams are not MAVLink: dropped unparsed
+_STAMP = struct.Struct("<IH")
+
+
+class DropReason(Enum):
+    BAD_DATA = "bad_data"  # bytes that are no frame, bad flags, a payload that does not unpack
+    TRUNCATED = "truncated"  # a datagram ending inside a frame
+    OVERSIZED = "oversized"  # a datagram far larger than any frame sequence
+    BAD_CRC = "bad_crc"
+    UNKNOWN_MESSAGE = "unknown_msg"
+    BAD_SIGNATURE = "bad_signature"  # signed with another key, or not at all where signing is required
+    REPLAYED = "replayed"  # a correctly signed frame with an old timestamp
+
+
+@dataclass(frozen=True)
+class Decoded:
+    messages: list
+    dropped: Counter = field(default_factory=Counter)  # DropReason -> frames
+
+
+def _msg_id(frame: bytes | bytearray, v2: bool) -> int:
+    return frame[7] | (frame[8] << 8) | (frame[9] << 16) if v2 else frame[5]
+
+
+def _source(frame: bytes | bytearray, v2: bool) -> tuple[int, int]:
+    return (frame[5], frame[6]) if v2 else (frame[3], frame[4])
+
+
+class MavCodec:
+    """One MAVLink endpoint's codec. `mav` builds messages (`codec.mav.heartbeat_encode(type=...)`);
+    `encode` turns them into bytes; `decode` turns bytes into messages."""
+
+    def __init__(self, system_id: int, component_id: int, *, stream: bool = False, signing: Signing | None = None) -> None:
+        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # packer and builder
+        self._parser = mavlink2.MAVLink(None)  # never holds a key: signatures are checked here, first
+        self.stream = stream
+        self._pending = b""
+        self.signing: Signing | None = None
+        self.set_signing(signing)
+
+    @property
+    def system_id(self) -> int:
+        return self.mav.srcSystem
+
+    def set_signing(self, signing: Signing | None) -> None:
+        """Sign every outgoing frame and verify incoming ones (None: signing off, everything accepted)."""
+        self.signing = signing
+        s = self.mav.signing
+        s.secret_key = signing.key if signing is not None else None
+        s.sign_outgoing = signing is not None
+        if signing is not None:
+            s.link_id = signing.link_id
+
+    # -- out ---------------------------------------------------------------------------------------
+    def encode(self, msg: "mavlink2.MAVLink_message") -> bytes:
+        """The frame of `msg`, with the next sequence number (and signed, if signing is in force)."""
+        if self.signing is not None:
+            guard = self.signing.guard
+            self.mav.signing.timestamp = max(self.mav.signing.timestamp, guard.timestamp)
+        frame = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        if self.signing is not None:
+            self.signing.guard.timestamp = self.mav.signing.timestamp
+        return frame
+
+    # -- in ----------------------------------------------------------------------------------------
+    def decode(self, data: bytes) -> Decoded:
+        dropped: Counter = Counter()
+        if not self.stream and len(data) > MAX_DATAGRAM_LEN:
+            dropped[DropReason.OVERSIZED] += 1
+            return Decoded([], dropped)
+        buf = self._pending + data if self.stream else data
+        messages = []
+        i, n = 0, len(buf)
+        in_junk = False
+        while i < n:
+            marker = buf[i]
+            if marker != V2_MARKER and marker != V1_MARKER:
+                if not in_junk:
+                    dropped[DropReason.BAD_DATA] += 1
+                    in_junk = True
+                i += 1
+                continue
+            in_junk = False
+            v2 = marker == V2_MARKER
+            header = V2_HEADER_LEN if v2 else V1_HEADER_LEN
+            if n - i < header:
+                break
+            flags = buf[i + 2] if v2 else 0
+            total = header + buf[i + 1] + CRC_LEN + (SIGNATURE_BLOCK_LEN if flags & SIGNED else 0)
+            if n - i < total:
+                break
+            frame = buf[i:i + total]
+            msg, reason = self._frame(frame, v2, flags)
+            if msg is not None:
+                messages.append(msg)
+                i += total
+            else:
+                dropped[reason] += 1
+                # a datagram's frames are whole: skip this one; a stream resynchronises byte by byte
+                i += 1 if self.stream else total
+        if self.stream:
+            self._pending = buf[i:][-MAX_FRAME_LEN:]
+        elif i < n:
+            dropped[DropReason.TRUNCATED] += 1
+        return Decoded(messages, dropped)
+
+    def _frame(self, frame: bytes, v2: bool, flags: int) -> tuple[object | None, DropReason | None]:
+        if flags & ~SIGNED:
+            return None, DropReason.BAD_DATA
+        msg_id = _msg_id(frame, v2)
+        msg_type = mavlink2.mavlink_map.get(msg_id)
+        if msg_type is None:
+            return None, DropReason.UNKNOWN_MESSAGE
+        signed = bool(flags & SIGNED)
+        body_end = len(frame) - (SIGNATURE_BLOCK_LEN if signed else 0)
+        crc = mavlink2.x25crc(frame[1:body_end - CRC_LEN])
+        crc.accumulate(bytes((msg_type.crc_extra,)))
+        if crc.crc != frame[body_end - 2] | (frame[body_end - 1] << 8):
+            return None, DropReason.BAD_CRC
+        if self.signing is not None:
+            reason = self._check_signature(frame, v2, signed, msg_id)
+            if reason is not None:
+                return None, reason
+        try:
+            msg = self._parser.decode(bytearray(frame))
+        except mavlink2.MAVError:
+            return None, DropReason.BAD_DATA
+        msg._signed = signed
+        return msg, None
+
+    def _check_signature(self, frame: bytes, v2: bool, signed: bool, msg_id: int) -> DropReason | None:
+        assert self.signing is not None
+        if not signed:
+            return DropReason.BAD_SIGNATURE if self.signing.enforce and msg_id not in UNSIGNED_ALLOWED else None
+        if signature(self.signing.key, frame[:-6]) != frame[-6:]:
+            return DropReason.BAD_SIGNATURE
+        low, high = _STAMP.unpack(frame[-12:-6])
+        link_id = frame[-13]
+        if not self.signing.guard.accept((link_id, *_source(frame, v2)), low | (high << 32)):
+            return DropReason.REPLAYED
+        return None

@@ -1,0 +1,199 @@
+"""The run directory's per-agent records, defined once: one row per control tick, written by the agent
+(`AgentRow`, row by row) and by `gcs sim` (`AgentTable`, whole columns), read by the summary and the
+figures through the same schema. CSV on disk; every column named by the schema below.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from gcs.control.formation import formation_error
+
+AXES = {"xyz": ("x", "y", "z"), "euler": ("phi", "theta", "psi")}
+# (field, kind): kind "f" float, "s" text, "b" 0/1, "i" integer, "xyz" / "euler" a 3-vector in three columns
+SCHEMA: tuple[tuple[str, str], ...] = (
+    ("t_wall", "f"),  # wall time the setpoint was sent (s)
+    ("t_state", "f"),  # wall time of the vehicle state the tick used (s)
+    ("phase", "s"),
+    ("mode", "s"),
+    ("armed", "b"),
+    ("engaged", "b"),
+    ("p", "xyz"),  # world ENU (m)
+    ("v", "xyz"),
+    ("p_hat", "xyz"),
+    ("v_hat", "xyz"),
+    ("eta", "euler"),  # attitude, ZYX (rad)
+    ("eta_d", "euler"),  # attitude reference (eq. 19)
+    ("thrust", "f"),  # normalised, NaN when no setpoint was sent
+    ("state_age_ms", "f"),
+    ("period_ms", "f"),
+    ("n_neighbours_fresh", "i"),
+    ("leader_fresh", "b"),
+)
+
+
+def _column_names(name: str, kind: str) -> list[str]:
+    return [f"{name}_{c}" for c in AXES[kind]] if kind in AXES else [name]
+
+
+COLUMNS: tuple[str, ...] = tuple(c for name, kind in SCHEMA for c in _column_names(name, kind))
+
+
+@dataclass(frozen=True)
+class AgentRow:
+    t_wall: float
+    t_state: float
+    phase: str
+    mode: str
+    armed: bool
+    engaged: bool
+    p: np.ndarray
+    v: np.ndarray
+    p_hat: np.ndarray
+    v_hat: np.ndarray
+    eta: np.ndarray
+    eta_d: np.ndarray
+    thrust: float
+    state_age_ms: float
+    period_ms: float
+    n_neighbours_fresh: int
+    leader_fresh: bool
+
+
+@dataclass(frozen=True)
+class AgentTable:
+    """The same fields as AgentRow, as columns: (T,) or (T, 3) arrays."""
+
+    t_wall: np.ndarray
+    t_state: np.ndarray
+    phase: np.ndarray
+    mode: np.ndarray
+    armed: np.ndarray
+    engaged: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    p_hat: np.ndarray
+    v_hat: np.ndarray
+    eta: np.ndarray
+    eta_d: np.ndarray
+    thrust: np.ndarray
+    state_age_ms: np.ndarray
+    period_ms: np.ndarray
+    n_neighbours_fresh: np.ndarray
+    leader_fresh: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_wall)
+
+    def formation_error(self, offset: np.ndarray, p0: np.ndarray) -> np.ndarray:
+        """(T,) ||p_i - f_i - p0(t)|| (Def. 1)."""
+        return formation_error(self.p, offset, p0)
+
+    def observer_error(self, offset: np.ndarray, p0: np.ndarray) -> np.ndarray:
+        """(T,) ||phat_i - f_i - p0(t)||."""
+        return formation_error(self.p_hat, offset, p0)
+
+
+assert [f.name for f in fields(AgentRow)] == [name for name, _ in SCHEMA] == [f.name for f in fields(AgentTable)]
+
+
+def agent_csv_path(run_dir: Path, agent_id: int) -> Path:
+    return run_dir / f"agent_{agent_id}.csv"
+
+
+def agent_json_path(run_dir: Path, agent_id: int) -> Path:
+    return run_dir / f"agent_{agent_id}.json"
+
+
+def _cell(kind: str, value: Any) -> list[str]:
+    if kind in AXES:
+        return [_float(x) for x in value]
+    if kind == "f":
+        return [_float(value)]
+    if kind in ("b", "i"):
+        return [str(int(value))]
+    return [str(value)]
+
+
+def _float(x: Any) -> str:
+    x = float(x)
+    return f"{x:.6f}" if np.isfinite(x) else "nan"
+
+
+class RowWriter:
+    """Rows to one agent's CSV, buffered (the tick never waits on the disk)."""
+
+    BUFFER_BYTES = 1 << 16
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[str] | None = path.open("w", newline="", buffering=self.BUFFER_BYTES)
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(COLUMNS)
+
+    def write(self, row: AgentRow) -> None:
+        if self._file is not None:
+            self._writer.writerow([c for name, kind in SCHEMA for c in _cell(kind, getattr(row, name))])
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def write_table(path: Path, table: AgentTable) -> None:
+    """A whole table at once (gcs sim): the same columns, formatted column-wise."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols: list[np.ndarray] = []
+    for name, kind in SCHEMA:
+        arr = np.asarray(getattr(table, name))
+        if kind in AXES:
+            cols += [np.char.mod("%.6f", arr[:, k]) for k in range(3)]
+        elif kind == "f":
+            cols.append(np.where(np.isfinite(arr.astype(float)), np.char.mod("%.6f", arr.astype(float)), "nan"))
+        elif kind in ("b", "i"):
+            cols.append(arr.astype(int).astype(str))
+        else:
+            cols.append(arr.astype(str))
+    lines = [",".join(COLUMNS)] + [",".join(r) for r in zip(*cols)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def read_table(path: Path) -> AgentTable:
+    with path.open() as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    at = {name: k for k, name in enumerate(header)}
+    missing = [c for c in COLUMNS if c not in at]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing[:5]}")
+    out: dict[str, np.ndarray] = {}
+    for name, kind in SCHEMA:
+        cols = _column_names(name, kind)
+        data = [[r[at[c]] for c in cols] for r in body]
+        if kind == "s":
+            out[name] = np.array([d[0] for d in data], dtype=str)
+            continue
+        arr = np.array(data, dtype=float).reshape(len(body), len(cols))
+        if kind in AXES:
+            out[name] = arr
+        elif kind == "b":
+            out[name] = arr[:, 0] > 0.5
+        elif kind == "i":
+            out[name] = arr[:, 0].astype(int)
+        else:
+            out[name] = arr[:, 0]
+    return AgentTable(**out)
+
+
+def write_facts(run_dir: Path, agent_id: int, facts: dict[str, Any]) -> None:
+    agent_json_path(run_dir, agent_id).write_text(json.dumps(facts, indent=2, default=str))
+
+
+def read_facts(run_dir: Path, agent_id: int) -> dict[str, Any]:
+    return json.loads(agent_json_path(run_dir, agent_id).read_text())
