@@ -19,8 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gcs.bus.session import SessionSpec, open_session  # noqa: E402
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, mavlink2, new_codec  # noqa: E402
-from gcs.mavlink.signing import enable_signing  # noqa: E402
+from gcs.mavlink.codec import MavCodec  # noqa: E402
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK  # noqa: E402
+from gcs.mavlink.signing import ReplayGuard, Signing, signing_timestamp  # noqa: E402
 
 KEY = hashlib.sha256(b"bench").digest()
 
@@ -29,23 +30,25 @@ def signing_cost() -> None:
     def setpoint(mav):
         return mav.set_attitude_target_encode(0, 1, 1, ATTITUDE_THRUST_TYPE_MASK, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)
 
-    plain, signed = new_codec(245, 190), new_codec(245, 190)
-    enable_signing(signed, KEY, 1, enforce=True)
-    rx_plain, rx_signed = new_codec(1, 1), new_codec(1, 1)
-    enable_signing(rx_signed, KEY, 2, enforce=True)
+    def signing(link_id: int) -> Signing:
+        return Signing(KEY, link_id, ReplayGuard(timestamp=signing_timestamp(time.time())))
+
+    plain, signed = MavCodec(245, 190), MavCodec(245, 190, signing=signing(1))
+    rx_plain, rx_signed = MavCodec(1, 1), MavCodec(1, 1, signing=signing(2))
     n = 5000
     res = {}
-    for name, mav in (("plain", plain), ("signed", signed)):
-        res[f"pack {name}"] = statistics.median(timeit.repeat(lambda: setpoint(mav).pack(mav), number=n, repeat=5)) / n
-    frames_plain = [setpoint(plain).pack(plain) for _ in range(n)]
-    frames_signed = [setpoint(signed).pack(signed) for _ in range(n)]
+    for name, codec in (("plain", plain), ("signed", signed)):
+        res[f"pack {name}"] = statistics.median(timeit.repeat(lambda: codec.encode(setpoint(codec.mav)), number=n,
+                                                              repeat=5)) / n
+    frames_plain = [plain.encode(setpoint(plain.mav)) for _ in range(n)]
+    frames_signed = [signed.encode(setpoint(signed.mav)) for _ in range(n)]
     t = time.perf_counter()
     for f in frames_plain:
-        rx_plain.parse_buffer(f)
+        rx_plain.decode(f)
     res["parse plain"] = (time.perf_counter() - t) / n
     t = time.perf_counter()
     for f in frames_signed:
-        rx_signed.parse_buffer(f)
+        assert rx_signed.decode(f).messages
     res["parse+verify signed"] = (time.perf_counter() - t) / n
     print("MAVLink 2 signing, SET_ATTITUDE_TARGET (pymavlink, median):")
     for k, v in res.items():

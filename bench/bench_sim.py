@@ -26,11 +26,10 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from gcs.control.graph import validate_topology
+from gcs.control.graph import Graph
 from gcs.scenario import AgentSpec, Scenario, ScenarioError
 from gcs.scenario.loader import parse_scenario
 from gcs.sim.engine import LinkModel, simulate
-from gcs.scenario.model import Topology
 from gcs.sim.run import run_sim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,10 +77,11 @@ def ring_scenario(n_agents: int) -> tuple[Scenario, str]:
                              spawn_m=(a["offset_m"][0] + p0_start[0], a["offset_m"][1] + p0_start[1], 0.0), vehicle=vehicle)
                    for a in raw["agents"])
     w, b = np.array(raw["topology"]["W"]), np.array(raw["topology"]["B"])
-    problems = validate_topology(w, b)
+    graph = Graph(w, b, tuple(a.id for a in agents))
+    problems = graph.problems()
     if problems:
-        raise ValueError(f"ring topology: {problems}")
-    scenario = dataclasses.replace(template, name=raw["name"], agents=agents, topology=Topology(w=w, b=b))
+        raise ValueError(f"ring topology: {[str(p) for p in problems]}")
+    scenario = dataclasses.replace(template, name=raw["name"], agents=agents, topology=graph)
     return scenario, f"built in code (parse_scenario refuses it: {why})"
 
 

@@ -20,8 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, Px4Mode, mavlink2, new_codec  # noqa: E402
+from gcs.mavlink.codec import MavCodec  # noqa: E402
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, Px4Mode, mavlink2  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "square4.yaml"
@@ -58,13 +58,13 @@ class Client:
         self.sock.bind(("127.0.0.1", gcs_port))
         self.sock.setblocking(False)
         self.dest = ("127.0.0.1", vehicle_port)
-        self.mav = new_codec(GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER)
+        self.codec = MavCodec(GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER)
+        self.mav = self.codec.mav
         self.heard = False
         self.up_m, self.vup_mps = 0.0, 0.0
 
     def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.dest)
-        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sock.sendto(self.codec.encode(msg), self.dest)
 
     def drain(self) -> None:
         while True:
@@ -72,7 +72,7 @@ class Client:
                 data, _ = self.sock.recvfrom(65535)
             except BlockingIOError:
                 return
-            for m in self.mav.parse_buffer(data) or []:
+            for m in self.codec.decode(data).messages:
                 self.heard |= m.get_type() == "HEARTBEAT"
                 if m.get_type() == "LOCAL_POSITION_NED":
                     self.up_m, self.vup_mps = -m.z, -m.vz

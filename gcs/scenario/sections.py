@@ -1,0 +1,335 @@
+"""The sections of a scenario file, each read into its typed spec (see `model`) with the reader's located errors."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from gcs.control import trajectory as traj
+from gcs.control.attitude import CommandFilterParams
+from gcs.control.graph import Graph
+from gcs.control.observer import ObserverGains
+from gcs.control.position import ThrustLimits
+from gcs.control.quadrotor import QuadrotorParams
+from gcs.control.tsmc import TsmcGains
+from gcs.mavlink.endpoint import EndpointError, parse_endpoint
+from gcs.mavlink.signing import SigningSpec
+
+from .model import (
+    AgentLink,
+    AgentSpec,
+    ControlSpec,
+    Criteria,
+    Home,
+    MavlinkSpec,
+    NoiseSpec,
+    SafetyLimits,
+    ScheduledChange,
+    VehicleSpec,
+    ZenohSpec,
+)
+from .reader import Node, boolean, build, endpoints, matrix, path
+from .topology import TopologyDoc, TopologyError, apply_edit, build as build_topology
+
+def _gains(parent: Node, key: str, default: TsmcGains) -> TsmcGains:
+    n = parent.node(key)
+    g = build(
+        parent,
+        key,
+        TsmcGains,
+        alpha=n.number("alpha", default.alpha),
+        beta=n.number("beta", default.beta),
+        k1=n.number("k1", default.k1),
+        k2=n.number("k2", default.k2),
+        eps=n.number("eps", default.eps),
+    )
+    n.finish()
+    return g
+
+
+def _per_axis(n: Node, key: str, default: tuple[float, ...] | None) -> tuple[float, ...] | None:
+    """Optional (roll, pitch, yaw) limits: a list of 3 finite numbers > 0; absent, the default."""
+    if key not in n.data:
+        n.used.add(key)
+        return default
+    vals = n.vector(key)
+    if not all(v > 0 for v in vals):
+        n.fail(f"expected 3 numbers > 0 (roll, pitch, yaw), got {list(vals)}", key)
+    return vals
+
+
+def vehicle(n: Node, base: VehicleSpec) -> VehicleSpec:
+    m = base.model
+    model = build(
+        n,
+        None,
+        QuadrotorParams,
+        mass_kg=n.number("mass_kg", m.mass_kg, positive=True),
+        drag_ns_per_m=n.vector("drag_ns_per_m", m.drag_ns_per_m),
+        inertia_kgm2=n.vector("inertia_kgm2", m.inertia_kgm2),
+        gravity_mps2=m.gravity_mps2,
+        hover_thrust=n.number("hover_thrust", m.hover_thrust, positive=True),
+        max_torque_nm=n.vector("max_torque_nm", m.max_torque_nm),
+    )
+    noise_n = n.node("noise")
+    noise = NoiseSpec(
+        position_m=noise_n.number("position_m", base.noise.position_m, min_value=0),
+        velocity_mps=noise_n.number("velocity_mps", base.noise.velocity_mps, min_value=0),
+        attitude_rad=noise_n.number("attitude_rad", base.noise.attitude_rad, min_value=0),
+        seed=noise_n.integer("seed", base.noise.seed, min_value=0),
+    )
+    noise_n.finish()
+    physics_hz = n.number("physics_hz", base.physics_hz, positive=True)
+    attitude_hz = n.number("attitude_hz", base.attitude_hz, positive=True)
+    if attitude_hz > physics_hz:
+        n.fail(f"attitude_hz ({attitude_hz}) must not exceed physics_hz ({physics_hz})", "attitude_hz")
+    spec = VehicleSpec(
+        model=model,
+        physics_hz=physics_hz,
+        attitude_hz=attitude_hz,
+        attitude_gains=_gains(n, "attitude_gains", base.attitude_gains),
+        command_filter=build(
+            n,
+            "command_filter_rad_s",
+            CommandFilterParams,
+            natural_freq_rad_s=n.number("command_filter_rad_s", base.command_filter.natural_freq_rad_s),
+            max_rate_rad_s=_per_axis(n, "command_filter_max_rate_rad_s", base.command_filter.max_rate_rad_s),
+            max_accel_rad_s2=_per_axis(n, "command_filter_max_accel_rad_s2", base.command_filter.max_accel_rad_s2),
+            accel_authority=base.command_filter.accel_authority,
+        ),
+        hold_gains=_gains(n, "hold_gains", base.hold_gains),
+        offboard_loss_timeout_s=n.number("offboard_loss_timeout_s", base.offboard_loss_timeout_s, positive=True),
+        offboard_loss_action=n.string("offboard_loss_action", base.offboard_loss_action, ("hold", "land")),
+        land_speed_mps=n.number("land_speed_mps", base.land_speed_mps, positive=True),
+        disarm_after_land_s=n.number("disarm_after_land_s", base.disarm_after_land_s, min_value=0),
+        disarm_preflight_s=n.number("disarm_preflight_s", base.disarm_preflight_s, positive=True),
+        gcs_loss_timeout_s=n.number("gcs_loss_timeout_s", base.gcs_loss_timeout_s, positive=True),
+        wind_n=n.vector("wind_n", base.wind_n),
+        noise=noise,
+    )
+    n.finish()
+    return spec
+
+
+def _agent_link(n: Node) -> AgentLink:
+    conn = n.raw("connection", None)
+    if conn is not None:
+        if not isinstance(conn, str):
+            n.fail(f"expected a connection string like udpin:0.0.0.0:14540, got {conn!r}", "connection")
+        try:
+            parse_endpoint(conn)
+        except EndpointError as exc:
+            n.fail(str(exc), "connection")
+    target = n.raw("target_system", None)
+    if target is not None:
+        target = n.integer("target_system", min_value=1, max_value=254)
+    link = AgentLink(connection=conn, target_system=target,
+                     target_component=n.integer("target_component", 1, min_value=0, max_value=255))
+    n.finish()
+    return link
+
+
+def safety(n: Node, base: SafetyLimits) -> SafetyLimits:
+    lo = n.vector("geofence_min_m", base.geofence_min_m)
+    hi = n.vector("geofence_max_m", base.geofence_max_m)
+    if any(a >= b for a, b in zip(lo, hi)):
+        n.fail(f"geofence_min_m {lo} must be below geofence_max_m {hi} on every axis", "geofence_min_m")
+    s = SafetyLimits(
+        max_tilt_rad=math.radians(n.number("max_tilt_deg", math.degrees(base.max_tilt_rad), positive=True)),
+        max_speed_mps=n.number("max_speed_mps", base.max_speed_mps, positive=True),
+        ceiling_m=n.number("ceiling_m", base.ceiling_m, positive=True),
+        geofence_min_m=lo,
+        geofence_max_m=hi,
+        action=n.string("action", base.action, ("hold", "land")),
+    )
+    n.finish()
+    return s
+
+
+def _signing(n: Node) -> SigningSpec:
+    d = SigningSpec()
+    key_file = n.raw("key_file", None)
+    if key_file is not None and not isinstance(key_file, str):
+        n.fail(f"expected a file path, got {key_file!r}", "key_file")
+    if "key" in n.data:
+        n.fail("the key itself never goes in a scenario file: use key_env or key_file", "key")
+    spec = SigningSpec(mode=n.string("mode", d.mode, ("off", "required")), key_env=n.string("key_env", d.key_env),
+                       key_file=key_file)
+    n.finish()
+    return spec
+
+
+def trajectory(n: Node) -> traj.Trajectory:
+    kind = n.string("type", choices=("circle", "hold", "waypoints", "figure8"))
+    if kind == "circle":
+        t: traj.Trajectory = traj.Circle(
+            center_m=n.vector("center_m", (0.0, 0.0, 3.0)),
+            radius_m=n.number("radius_m", 1.0, min_value=0),
+            omega_rad_s=n.number("omega_rad_s", 0.5),
+            phase_rad=n.number("phase_rad", 0.0),
+        )
+    elif kind == "hold":
+        t = traj.Hold(position_m=n.vector("position_m"))
+    elif kind == "figure8":
+        t = traj.FigureEight(
+            center_m=n.vector("center_m", (0.0, 0.0, 3.0)),
+            amplitude_m=n.number("amplitude_m", 2.0, positive=True),
+            omega_rad_s=n.number("omega_rad_s", 0.3, positive=True),
+        )
+    else:
+        pts = n.raw("points_m")
+        if not isinstance(pts, list) or not pts:
+            n.fail(f"expected a non-empty list of [x, y, z] points, got {pts!r}", "points_m")
+        holder = Node({str(i): p for i, p in enumerate(pts)}, f"{n.path}.points_m", n.source)
+        points = tuple(holder.vector(str(i)) for i in range(len(pts)))
+        t = build(
+            n,
+            None,
+            traj.Waypoints,
+            points_m=points,
+            max_speed_mps=n.number("max_speed_mps", 1.0, positive=True),
+            max_accel_mps2=n.number("max_accel_mps2", 0.5, positive=True),
+        )
+    n.finish()
+    return t
+
+
+def topology_from_mapping(data: Any, ids: tuple[int, ...], source: str, path: str = "topology") -> Graph:
+    """Parse and validate {W, B} over the agent ids; shared by scenario files and runtime topology documents."""
+    n = Node(data, path, source)
+    w = matrix(n, "W", len(ids), len(ids))
+    b = matrix(n, "B", len(ids), None)
+    n.finish()
+    graph = Graph(w, b, ids)
+    problems = graph.problems()
+    if problems:
+        n.fail("; ".join(str(p) for p in problems))
+    return graph
+
+
+def schedule(top: Node, graph: Graph) -> tuple[ScheduledChange, ...]:
+    """Scheduled topology edits, each checked in order as it will be published."""
+    raw = top.raw("topology_schedule", [])
+    if not isinstance(raw, list):
+        top.fail(f"expected a list of {{at_s, ...edit}}, got {raw!r}", "topology_schedule")
+    doc = TopologyDoc(1, graph)
+    out, last_t = [], -1.0
+    for k, entry in enumerate(raw):
+        en = Node(entry, f"topology_schedule[{k}]", top.source)
+        at_s = en.number("at_s", min_value=0)
+        if at_s < last_t:
+            en.fail(f"entries must be in time order ({at_s} after {last_t})", "at_s")
+        force = en.raw("force", False)
+        if not isinstance(force, bool):
+            en.fail(f"expected true or false, got {force!r}", "force")
+        edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
+        try:
+            doc = build_topology(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force)
+        except TopologyError as exc:
+            en.fail(str(exc))
+        out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))
+        last_t = at_s
+    return tuple(out)
+
+
+def control(cn: Node) -> ControlSpec:
+    dc = ControlSpec()
+    obs_n = cn.node("observer")
+    observer = build(cn, "observer", ObserverGains, k1=obs_n.number("k1", dc.observer.k1), k2=obs_n.number("k2", dc.observer.k2))
+    obs_n.finish()
+    limits = build(
+        cn,
+        "max_tilt_deg",
+        ThrustLimits,
+        max_tilt_rad=math.radians(cn.number("max_tilt_deg", math.degrees(dc.limits.max_tilt_rad))),
+        max_thrust_fraction=cn.number("max_thrust_fraction", dc.limits.max_thrust_fraction),
+    )
+    spec = ControlSpec(
+        rate_hz=cn.number("rate_hz", dc.rate_hz, positive=True),
+        observer=observer,
+        position_gains=_gains(cn, "position_gains", dc.position_gains),
+        limits=limits,
+        yaw_rad=math.radians(cn.number("yaw_deg", 0.0)),
+        neighbour_timeout_s=cn.number("neighbour_timeout_s", dc.neighbour_timeout_s, positive=True),
+        telemetry_hz=cn.number("telemetry_hz", dc.telemetry_hz, positive=True),
+        offboard_prestream_s=cn.number("offboard_prestream_s", dc.offboard_prestream_s, min_value=0),
+        heartbeat_timeout_s=cn.number("heartbeat_timeout_s", dc.heartbeat_timeout_s, positive=True),
+        land_timeout_s=cn.number("land_timeout_s", dc.land_timeout_s, positive=True),
+        frame=cn.string("frame", dc.frame, ("origin", "global")),
+    )
+    cn.finish()
+    return spec
+
+
+def mavlink(mn: Node) -> MavlinkSpec:
+    dm = MavlinkSpec()
+    spec = MavlinkSpec(
+        host=mn.string("host", dm.host),
+        vehicle_base_port=mn.integer("vehicle_base_port", dm.vehicle_base_port, min_value=1024, max_value=65535),
+        gcs_base_port=mn.integer("gcs_base_port", dm.gcs_base_port, min_value=1024, max_value=65535),
+        gcs_link=boolean(mn, "gcs_link", dm.gcs_link),
+        gcs_link_base_port=mn.integer("gcs_link_base_port", dm.gcs_link_base_port, min_value=1024, max_value=65535),
+        gcs_link_remote_port=mn.integer("gcs_link_remote_port", dm.gcs_link_remote_port, min_value=1, max_value=65535),
+        signing=_signing(mn.node("signing")),
+    )
+    mn.finish()
+    return spec
+
+
+def zenoh(zn: Node, agents: list[AgentSpec]) -> ZenohSpec:
+    dz = ZenohSpec()
+    spec = ZenohSpec(
+        mode=zn.string("mode", dz.mode, ("peer", "client")),
+        listen_host=zn.string("listen_host", dz.listen_host),
+        launcher_port=zn.integer("launcher_port", dz.launcher_port, min_value=1024, max_value=65535),
+        connect=endpoints(zn, "connect"),
+        credentials_file=path(zn, "credentials_file"),
+        tls_root_ca=path(zn, "tls_root_ca"),
+    )
+    if spec.mode == "client" and not spec.connect and not any(a.zenoh_connect for a in agents):
+        zn.fail("client mode needs router endpoints in zenoh.connect", "connect")
+    zn.finish()
+    return spec
+
+
+def criteria(crn: Node) -> Criteria:
+    dcr = Criteria()
+    spec = Criteria(
+        settle_threshold_m=crn.number("settle_threshold_m", dcr.settle_threshold_m, positive=True),
+        settle_by_s=crn.number("settle_by_s", dcr.settle_by_s, min_value=0),
+        steady_max_m=crn.number("steady_max_m", dcr.steady_max_m, positive=True),
+    )
+    crn.finish()
+    return spec
+
+
+def home(hn: Node) -> Home:
+    dh = Home()
+    spec = Home(lat_deg=hn.number("lat_deg", dh.lat_deg), lon_deg=hn.number("lon_deg", dh.lon_deg),
+                alt_m=hn.number("alt_m", dh.alt_m))
+    hn.finish()
+    return spec
+
+
+def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_start: np.ndarray) -> list[AgentSpec]:
+    agents_raw = top.raw("agents")
+    if not isinstance(agents_raw, list) or not agents_raw:
+        top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
+    out = []
+    for k, entry in enumerate(agents_raw):
+        an = Node(entry, f"agents[{k}]", top.source)
+        aid = an.integer("id", min_value=1)
+        if aid != k + 1:
+            an.fail(f"agent ids must be 1..N in order; expected {k + 1}, got {aid}", "id")
+        offset = an.vector("offset_m")
+        default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
+        spawn = an.vector("spawn_m", default_spawn)
+        spec = vehicle(an.node("vehicle"), base_vehicle)
+        link = _agent_link(an.node("mavlink"))
+        limits = safety(an.node("safety"), base_safety)
+        zconnect = endpoints(an, "zenoh_connect")
+        an.finish()
+        out.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=spec, link=link, safety=limits,
+                             zenoh_connect=zconnect))
+    return out
