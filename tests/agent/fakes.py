@@ -1,0 +1,170 @@
+"""In-memory stand-ins for the agent's outside world: a clock, a PX4-like vehicle behind a link, a bus."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.bus.latest import Fresh
+from gcs.bus.messages import AgentStatus, Estimate, LeaderState
+from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
+from gcs.mavlink.codec import MavCodec
+from gcs.mavlink.link import LinkCounters
+from gcs.mavlink.px4 import Px4Mode, mavlink2
+from gcs.mavlink.swarm_frame import world_to_local_ned
+
+
+class FakeClock:
+    def __init__(self, t: float = 1000.0, wall_offset: float = 1.7e9) -> None:
+        self.t, self.wall_offset = t, wall_offset
+
+    def now(self) -> float:
+        return self.t
+
+    def wall(self) -> float:
+        return self.t + self.wall_offset
+
+    def sleep_until(self, t: float) -> None:
+        self.t = max(self.t, t)
+
+
+@dataclass
+class FakeVehicle:
+    """What a PX4 reports: state in the swarm ENU frame, arming and mode, changed by the agent's commands."""
+
+    spawn: np.ndarray
+    p: np.ndarray
+    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    armed: bool = False
+    mode: Px4Mode = Px4Mode.HOLD
+    landed_state: int = mavlink2.MAV_LANDED_STATE_ON_GROUND
+    telemetry: bool = True  # False: position telemetry frozen (the link still carries heartbeats)
+
+
+class FakeLink:
+    """The agent's VehicleLink to a FakeVehicle: telemetry at `telemetry_hz`, heartbeats at 1 Hz, commands
+    acted on at once. `wait` advances the fake clock to the next sample (or the timeout)."""
+
+    def __init__(self, clock: FakeClock, vehicle: FakeVehicle, sysid: int = 1, telemetry_hz: float = 100.0) -> None:
+        self.clock, self.vehicle = clock, vehicle
+        self.target_system, self.target_component = sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1
+        self.counters = LinkCounters()
+        self._ours = MavCodec(245, 190)
+        self._theirs = MavCodec(sysid, 1)
+        self.sent: list = []
+        self._period = 1.0 / telemetry_hz
+        self._next_sample = clock.now()
+        self._next_heartbeat = clock.now()
+        self._inbox: list = []
+        self._boot = clock.now()
+
+    @property
+    def mav(self) -> "mavlink2.MAVLink":
+        return self._ours.mav
+
+    def send(self, msg) -> None:
+        [msg] = self._theirs.decode(self._ours.encode(msg)).messages  # as the vehicle would read it
+        self.sent.append(msg)
+        self.counters.sent += 1
+        v = self.vehicle
+        if msg.get_type() == "COMMAND_LONG":
+            if msg.command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
+                v.armed = msg.param1 == 1.0
+            elif msg.command == mavlink2.MAV_CMD_DO_SET_MODE:
+                v.mode = Px4Mode.from_set_mode(int(msg.param2), int(msg.param3)) or v.mode
+            self._inbox.append(self._theirs.mav.command_ack_encode(msg.command, mavlink2.MAV_RESULT_ACCEPTED, 0, 0,
+                                                                    245, 190))
+
+    def setpoints(self) -> list:
+        return [m for m in self.sent if m.get_type() == "SET_ATTITUDE_TARGET"]
+
+    def commands(self, command: int) -> list:
+        return [m for m in self.sent if m.get_type() == "COMMAND_LONG" and m.command == command]
+
+    def _produce(self, now: float) -> None:
+        v, mav = self.vehicle, self._theirs.mav
+        boot_ms = int((now - self._boot) * 1000)
+        if now >= self._next_heartbeat:
+            self._next_heartbeat += 1.0
+            base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0)
+            self._inbox.append(mav.heartbeat_encode(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, base,
+                                                    v.mode.custom_mode, mavlink2.MAV_STATE_ACTIVE, 3))
+            self._inbox.append(mav.extended_sys_state_encode(0, v.landed_state))
+        while now >= self._next_sample:
+            self._next_sample += self._period
+            if v.telemetry:
+                ned, vned = world_to_local_ned(v.p, v.v, v.spawn)
+                self._inbox.append(mav.local_position_ned_encode(boot_ms, *ned, *vned))
+                q = quat_enu_flu_to_ned_frd(euler_to_quat(np.zeros(3)))
+                self._inbox.append(mav.attitude_quaternion_encode(boot_ms, *q, 0.0, 0.0, 0.0, (1, 0, 0, 0)))
+
+    def wait(self, timeout_s: float) -> bool:
+        until = self.clock.now() + max(0.0, timeout_s)
+        due = min(self._next_sample, self._next_heartbeat)
+        self.clock.sleep_until(min(until, due))
+        self._produce(self.clock.now())
+        return bool(self._inbox)
+
+    def poll(self) -> list:
+        self._produce(self.clock.now())
+        out, self._inbox = self._inbox, []
+        # through the real codec, as the wire would carry them
+        msgs = [m for raw in out for m in self._ours.decode(self._theirs.encode(raw)).messages]
+        self.counters.received += len(msgs)
+        return msgs
+
+
+@dataclass
+class FakeBus:
+    """The SwarmBus: what the agent would hear (set by the test) and what it published."""
+
+    clock: FakeClock
+    estimates: dict[int, Fresh[Estimate] | None] = field(default_factory=dict)
+    leader: Fresh[LeaderState] | None = None
+    t0: float | None = None
+    topology: bytes | None = None
+    lost_ids: set[int] = field(default_factory=set)
+    dropped: int = 0
+    subscribed: tuple[set[int], bool] = (set(), False)
+    published: list[Estimate] = field(default_factory=list)
+    statuses: list[AgentStatus] = field(default_factory=list)
+    acks: list[int] = field(default_factory=list)
+    vehicle_alive: bool = False
+
+    def hear(self, j: int, est: Estimate, age_s: float = 0.0) -> None:
+        self.estimates[j] = Fresh(est, self.clock.now() - age_s, est.seq)
+
+    def hear_leader(self, p0: np.ndarray, v0: np.ndarray, age_s: float = 0.0) -> None:
+        self.leader = Fresh(LeaderState(1, self.clock.wall(), 0.0, p0, v0, np.zeros(3)), self.clock.now() - age_s, 1)
+
+    def set_neighbours(self, neighbour_ids: set[int], hears_leader: bool) -> None:
+        self.subscribed = (set(neighbour_ids), hears_leader)
+        self.estimates = {j: self.estimates.get(j) for j in neighbour_ids}
+
+    def neighbour_estimates(self) -> dict[int, Fresh[Estimate] | None]:
+        return dict(self.estimates)
+
+    def leader_state(self) -> Fresh[LeaderState] | None:
+        return self.leader if self.subscribed[1] else None
+
+    def lost(self) -> set[int]:
+        return set(self.lost_ids)
+
+    def start_time(self) -> float | None:
+        return self.t0
+
+    def topology_update(self) -> bytes | None:
+        doc, self.topology = self.topology, None
+        return doc
+
+    def publish_estimate(self, est: Estimate) -> None:
+        self.published.append(est)
+
+    def publish_status(self, st: AgentStatus) -> None:
+        self.statuses.append(st)
+
+    def publish_ack(self, version: int) -> None:
+        self.acks.append(version)
+
+    def set_vehicle_alive(self, alive: bool) -> None:
+        self.vehicle_alive = alive
