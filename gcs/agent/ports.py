@@ -24,7 +24,8 @@ class VehicleLink(Protocol):
 
 
 class SwarmBus(Protocol):
-    dropped: int
+    @property
+    def dropped(self) -> int: ...
 
     def set_neighbours(self, neighbour_ids: set[int], hears_leader: bool) -> None: ...
     def neighbour_estimates(self) -> dict[int, Fresh[Estimate] | None]: ...
