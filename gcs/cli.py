@@ -15,6 +15,7 @@ from .bus.router import RouterSpec, run_router
 from .errors import SwarmlinkError
 from .launcher import default_run_dir, run_up
 from .leader import run_leader
+from .links.relay import run_relay
 from .report.cli_report import run_report
 from .report.summary import format_table
 from .runtime import StopFlag, die_with_parent, setup_logging
@@ -155,6 +156,17 @@ def _router(args: argparse.Namespace, stop: StopFlag) -> int:
     return run_router(scenario, spec, stop)
 
 
+def _relay_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", required=True, help="scenario YAML file (its links: section)")
+    p.add_argument("--run-dir", type=Path, default=None, help="write relay.json (counts per link) here")
+    _set(p)
+
+
+def _relay(args: argparse.Namespace, stop: StopFlag) -> int:
+    scenario = preflight(args.config, args.overrides, zenoh_roles=("launcher",))
+    return run_relay(scenario, stop, args.run_dir)
+
+
 def _sim_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="scenario YAML file")
     p.add_argument("--duration", type=float, default=None, help="simulated flight time (s)")
@@ -215,6 +227,8 @@ SUBCOMMANDS = (
     Subcommand("topology", "show or change the communication graph of a running swarm", _topology_args, _topology),
     Subcommand("leader", "publish the virtual leader's trajectory", _leader_args, _leader),
     Subcommand("router", "run a Zenoh router (for swarms across machines)", _router_args, _router),
+    Subcommand("relay", "emulate the scenario's MAVLink links between vehicles and agents (gcs up starts it)",
+               _relay_args, _relay),
     Subcommand("sim", "run the scenario in one process, faster than real time (no network)", _sim_args, _sim),
     Subcommand("report", "figures like the paper's (Figs. 2-4), observer and loop timing, into RUN_DIR/report/",
                _report_args, _report),

@@ -16,6 +16,7 @@ from .bus.latest import Latest
 from .bus.messages import MAX_JSON_BYTES, AgentStatus, StartSignal, TopologyStatus
 from .bus.session import open_session, session_spec_for
 from .control.formation import formation_error
+from .links.relay import agent_connection, relay_ports
 from .report.summary import format_table, summarise
 from .runtime import StopFlag
 from .scenario.model import Scenario
@@ -60,7 +61,8 @@ class Monitor:
               topo: TopologyStatus | None = None) -> str:
         t_rel = now_wall - t0 if t0 is not None else -1.0
         head = f"t={t_rel:6.1f}s  " if t0 is not None else "waiting for OFFBOARD  "
-        rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} {'hz':>6} {'topo':>4}"]
+        rows = [head + f"{'id':>3} {'phase':>9} {'mode':>9} {'arm':>3} {'x':>7} {'y':>7} {'z':>6} {'form_m':>7} {'obs_m':>7} "
+                       f"{'hz':>6} {'rtt_ms':>6} {'topo':>4}"]
         lost = set(topo.lost["agent"]) if topo else set()
         pad = " " * len(head)
         for i, st in statuses.items():
@@ -73,12 +75,16 @@ class Monitor:
             f = np.array(self.sc.agent(i).offset_m)
             p0 = self.sc.leader.trajectory.sample(st.t - t0 if t0 is not None else -1.0)[0]  # at the status time
             form, obs = formation_error(st.p, f, p0), formation_error(st.p_hat, f, p0)
-            stale = f" stale:{st.stale_neighbours}" if st.stale_neighbours else ""
+            notes = (f" stale:{st.stale_neighbours}" if st.stale_neighbours else "") + (
+                f" gains x{st.gain_scale:.2f} (delay beyond the prediction)" if st.gain_scale < 1.0 else "") + (
+                f" outages:{st.outages}" if st.outages else "")
+            rtt = f"{st.rtt_ms:6.1f}" if st.rtt_ms is not None else f"{'-':>6}"
             rows.append(pad + f"{i:>3} {st.phase[:9]:>9} {st.mode[:9]:>9} {('yes' if st.armed else 'no'):>3} "
                         f"{st.p[0]:7.2f} {st.p[1]:7.2f} {st.p[2]:6.2f} {form:7.3f} {obs:7.3f} {st.loop_hz:6.1f} "
-                        f"{'v' + str(st.topology_version):>4}{stale}")
+                        f"{rtt} {'v' + str(st.topology_version):>4}{notes}")
         if self.dropped:
             rows.append(f"{self.dropped} malformed status sample(s) dropped")
+        rows += [f"emulated link: {line}" for line in self.sc.links.describe(self.sc.ids)]
         if topo:
             if topo.doc.forced:
                 rows.append(f"WARNING: topology v{topo.doc.version} was forced: agents {topo.cut_off} cannot reach the leader")
@@ -104,7 +110,11 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
         lost_agents: set[str] = set()
         next_start_pub = 0.0
         try:
-            for child in swarm_commands(config, overrides, scenario.ids, run_dir):
+            agent_links = ({p.agent_id: agent_connection(p) for p in relay_ports(scenario)}
+                           if scenario.links.mavlink_active else None)
+            for line in scenario.links.describe(scenario.ids):
+                log.info("emulated link: %s", line)
+            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links):
                 sup.start(child)
             launched = time.monotonic()
             next_status = launched
@@ -164,7 +174,8 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             topology.close()
     summary = summarise(scenario, run_dir, t0, extra={
         "crashed": [n for n, _ in crash] + sorted(lost_agents), "agent_exit_codes": agent_codes,
-        "duration_s": duration, "run_dir": str(run_dir), "topology": topology_report})
+        "duration_s": duration, "run_dir": str(run_dir), "topology": topology_report,
+        "links": scenario.links.as_dict(scenario.ids)})
     out.write(format_table(summary) + "\n")
     out.write(f"run directory: {run_dir}\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": t0, "config": config, "overrides": list(overrides)}))

@@ -27,16 +27,23 @@ class ChildSpec:
     argv: tuple[str, ...]
 
 
-def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path) -> list[ChildSpec]:
-    """The command lines of a whole swarm (pure)."""
+def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path,
+                   agent_links: dict[int, str] | None = None) -> list[ChildSpec]:
+    """The command lines of a whole swarm (pure). With `agent_links` (agent id -> connection string) the
+    MAVLink links are emulated: a relay sits between each vehicle and its agent."""
     sets = tuple(x for o in overrides for x in ("--set", o))
     py = sys.executable
-    out = [ChildSpec(f"vehicle-{i}", "vehicle", (py, "-m", "simvehicle", "--config", config, "--id", str(i)) + sets)
-           for i in ids]
-    out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
-    out += [ChildSpec(f"agent-{i}", "agent", (py, "-m", "gcs", "agent", "--config", config, "--id", str(i),
-                                              "--run-dir", str(run_dir)) + sets)
+    out = []
+    if agent_links:
+        out.append(ChildSpec("relay", "relay", (py, "-m", "gcs", "relay", "--config", config, "--run-dir", str(run_dir))
+                             + sets))
+    out += [ChildSpec(f"vehicle-{i}", "vehicle", (py, "-m", "simvehicle", "--config", config, "--id", str(i)) + sets)
             for i in ids]
+    out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
+    for k, i in enumerate(ids):
+        link = ("--set", f"agents.{k}.mavlink.connection={agent_links[i]}") if agent_links else ()
+        out.append(ChildSpec(f"agent-{i}", "agent", (py, "-m", "gcs", "agent", "--config", config, "--id", str(i),
+                                                     "--run-dir", str(run_dir)) + sets + link))
     return out
 
 

@@ -12,7 +12,7 @@ import math
 from collections import Counter
 from typing import Callable
 
-from gcs.mavlink.codec import MavCodec
+from gcs.mavlink.codec import MavCodec, SequenceLoss
 from gcs.mavlink.endpoint import Transport
 from gcs.mavlink.px4 import (
     ARM_FORCE_MAGIC,
@@ -57,6 +57,7 @@ class MavlinkServer:
         self.codec = MavCodec(endpoints.system_id, endpoints.component_id, stream=not transport.datagram)
         self.mav = self.codec.mav  # message builders
         self.replay = replay  # one replay guard per vehicle, shared by all its links
+        self.uplink = SequenceLoss()  # what the ground's frames lose on the way (SYS_STATUS.drop_rate_comm)
         self.link_id = link_id
         self.streams = StreamScheduler(now, rates_hz)
         # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
@@ -112,6 +113,7 @@ class MavlinkServer:
             if decoded.messages:
                 self.transport.reply_to(addr)  # PX4 answers whoever sent the last valid frame
             for msg in decoded.messages:
+                self.uplink.see(msg)
                 self._dispatch(now, msg)
         self._maybe_log_rejects(now)
         return len(reads)

@@ -77,6 +77,7 @@ class Snapshot:
     landed_state: int
     errors_comm: int
     load_permille: int
+    drop_rate_comm: int = 0  # c%: frames lost on the way in, from the senders' sequence numbers
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def sys_status(mav: "mavlink2.MAVLink", s: Snapshot, _: Identity) -> "mavlink2.M
         onboard_control_sensors_present=SENSOR_BITS, onboard_control_sensors_enabled=SENSOR_BITS,
         onboard_control_sensors_health=SENSOR_BITS, load=s.load_permille,
         voltage_battery=BATTERY_CELLS * BATTERY_CELL_MV, current_battery=-1, battery_remaining=100,
-        drop_rate_comm=0, errors_comm=min(s.errors_comm, 0xFFFF), errors_count1=0, errors_count2=0,
+        drop_rate_comm=s.drop_rate_comm, errors_comm=min(s.errors_comm, 0xFFFF), errors_count1=0, errors_count2=0,
         errors_count3=0, errors_count4=0)
 
 

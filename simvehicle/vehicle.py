@@ -240,6 +240,7 @@ class SimVehicle:
             system_status=fsm.system_status,
             landed_state=fsm.landed_state,
             errors_comm=sum(server.rejected_total for server in self.servers),
+            drop_rate_comm=round(10_000 * self.server.uplink.loss),
             load_permille=self.load_permille,
         )
 

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from gcs.bus.messages import AgentStatus, Estimate
+from gcs.bus.messages import Estimate
 from gcs.control.formation import FormationParams, Setpoint, formation_tick
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.report.records import AgentRow
@@ -22,6 +22,8 @@ from gcs.runtime import Clock
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import TopologyDoc, TopologyError
 
+from .compensator import Compensator
+from .reporting import facts_of, status_of
 from .neighbours import NeighbourTable
 from .offboard import OffboardSequencer, Phase
 from .pacer import Pacer
@@ -37,7 +39,7 @@ log = logging.getLogger(__name__)
 STATUS_EVERY_TICKS = 10
 RATE_MATCH_TOL_HZ = 1e-9
 VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
-STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming, switch the vehicle to HOLD
+STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming (outage, or HOLD)
 SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}
 NO_SETPOINT = (np.full(3, np.nan), float("nan"))
 
@@ -55,7 +57,12 @@ class Agent:
         self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m), component_id=link.target_component,
                                 frame=c.frame, reference=(home.lat_deg, home.lon_deg, home.alt_m))
         self.client = VehicleClient(link, clock.now())
-        self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s)
+        self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s,
+                                     resume=c.resume)
+        comp = c.delay_compensation
+        if comp.bandwidth_rad_s is None:  # the vehicle's attitude command filter, from its spec
+            comp = replace(comp, bandwidth_rad_s=self.spec.vehicle.command_filter.natural_freq_rad_s)
+        self.comp = Compensator(comp, self.spec.vehicle.model)
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()
@@ -102,16 +109,19 @@ class Agent:
         for msg in self.link.poll():
             self.view.handle(msg, now)
 
-    def _leader(self, now: float) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    def _leader(self, now: float, wall: float) -> tuple[np.ndarray, np.ndarray, float, bool]:
         f = self.bus.leader_state() if self.b_i > 0 else None
         if f is None or now - f.seen_at > self.sc.control.neighbour_timeout_s:
             return np.zeros(3), np.zeros(3), 0.0, False
-        return f.value.p, f.value.v, self.b_i, True
+        p0, v0 = self.comp.leader(f.value, wall)
+        return p0, v0, self.b_i, True
 
     # -- the control tick -------------------------------------------------------------------------
     def tick(self, now: float, period_ms: float) -> None:
         self.serve(now)
         self.client.heartbeat(now)
+        self.client.timesync(now, self.view)
+        self.client.service(now, self.view)
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()
         self.offer_topology(self.bus.topology_update())
@@ -119,29 +129,54 @@ class Agent:
         self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if v.p is None or v.v is None:
             return
-        for cmd in self.seq.update(now, v):
+        link_ok = self._watch_link(now)
+        for cmd in self.seq.update(now, v, link_ok):
             self.client.command(cmd)
-        engaged = self._engaged()
+        engaged, wall = self._engaged(), self.clock.wall()
         nbr, said = self.neighbours.inputs(now, self.bus.neighbour_estimates(), self.bus.lost(), self.seq.engaged)
         for line in said:
             log.warning("%s", line)
-        p0, v0, b, leader_fresh = self._leader(now)
+        nbr = self.comp.neighbours(nbr, wall)
+        p0, v0, b, leader_fresh = self._leader(now, wall)
+        own = self.comp.own_state(v, now)  # the state when this tick's setpoint takes effect
+        params = self.params if own.gain_scale >= 1.0 else replace(
+            self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
+        p_hat_now = self.p_hat
         # eqs. 8, 13-15, 19: the estimate at this tick drives the law, then the observer advances
         self.p_hat, self.v_hat, sp = formation_tick(
-            v.p, v.v, self.p_hat, self.v_hat, self.offset, nbr.p_hat, nbr.v_hat, nbr.offset, nbr.w, np.array(b),
-            p0, v0, np.array(engaged), self.params)
+            own.p, own.v, self.p_hat, self.v_hat, self.offset, nbr.p_hat, nbr.v_hat, nbr.offset, nbr.w, np.array(b),
+            p0, v0, np.array(self.engaged_wall is not None), params, own.lead_s)
         self._check_safety(now, engaged)
         eta_d, thrust = self._send_setpoint(now, sp, engaged)
-        state_age_ms = (now - v.state_at) * 1000.0 if v.state_at is not None else np.nan
+        age_s = self._state_age(now)
         self.tx_seq += 1
-        t_wall = self.clock.wall()
-        self.bus.publish_estimate(Estimate(self.tx_seq, t_wall, self.p_hat, self.v_hat, self.offset))
+        # the estimate has advanced one period: it is stamped with the time it is valid for
+        self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset))
         if self.tx_seq % STATUS_EVERY_TICKS == 0:
-            self.publish_status(t_wall)
+            self.publish_status(wall, own.gain_scale)
         self.rec.row(AgentRow(
-            t_wall, t_wall - state_age_ms / 1000.0, self.seq.phase.value, v.mode.name if v.mode else "", v.armed,
-            engaged, v.p, v.v, self.p_hat, self.v_hat, v.eta, eta_d, thrust, state_age_ms, period_ms, nbr.n_fresh,
-            leader_fresh))
+            wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, engaged, v.p, v.v,
+            p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, period_ms, nbr.n_fresh, leader_fresh))
+
+    def _state_age(self, now: float) -> float:
+        """Since the vehicle took the sample (TIMESYNC), or since it arrived before the clocks are synced."""
+        v = self.view
+        sample = v.sample_time if v.sample_time is not None else v.state_at
+        return now - sample if sample is not None else float("nan")
+
+    def _watch_link(self, now: float) -> bool:
+        """True while telemetry is fresh. A silent link in flight is an outage (the vehicle fails over on
+        its own); a link that carries frames but no position means a vehicle problem: HOLD."""
+        v = self.view
+        age = now - v.state_at if v.state_at is not None else np.inf
+        if age <= STATE_TIMEOUT_S:
+            return True
+        silent = v.frame_at is None or now - v.frame_at > STATE_TIMEOUT_S
+        if silent:
+            self.seq.link_lost(now, f"nothing from the vehicle for {age:.1f} s")
+        elif self.seq.engaged:
+            self.seq.request_safety(now, Px4Mode.HOLD, f"no position telemetry for {age:.1f} s")
+        return False
 
     def _engaged(self) -> bool:
         """Formation control runs from the synchronised start, once the vehicle is in OFFBOARD."""
@@ -152,10 +187,7 @@ class Agent:
 
     def _check_safety(self, now: float, engaged: bool) -> None:
         v = self.view
-        if self.seq.engaged and v.state_at is not None and now - v.state_at > STATE_TIMEOUT_S:
-            # flying blind on frozen state is worse than nothing: stop, and let the vehicle hold
-            self.seq.request_safety(now, Px4Mode.HOLD, f"no position telemetry for {now - v.state_at:.1f} s")
-        elif engaged:
+        if engaged and v.p is not None and v.v is not None:
             reason = breach(self.spec.safety, v.p, v.v, v.eta)
             if reason is not None:
                 self.seq.request_safety(now, SAFETY_MODE[self.spec.safety.action], reason)
@@ -172,21 +204,14 @@ class Agent:
         else:
             eta_d, thrust = sp.eta_d, float(sp.thrust)
         self.client.setpoint(now, eta_d, thrust)
-        if v.state_at is not None:
-            self.stats.state_age_ms.append((now - v.state_at) * 1000.0)
+        self.comp.sent(now, v, sp.force_n)
+        self.stats.state_age_ms.append(self._state_age(now) * 1000.0)
         if engaged:
             self.hover_estimate = hover_thrust_update(self.hover_estimate, thrust, v.v, v.eta)
         return eta_d, thrust
 
-    def publish_status(self, t_wall: float) -> None:
-        v = self.view
-        hz, p99 = self.stats.recent()
-        self.bus.publish_status(AgentStatus(
-            seq=self.tx_seq, t=t_wall, phase=self.seq.phase.value, mode=v.mode.name if v.mode else "?",
-            armed=v.armed, p=[float(x) for x in v.p] if v.p is not None else [],
-            v=[float(x) for x in v.v] if v.v is not None else [], p_hat=[float(x) for x in self.p_hat],
-            engaged_t=self.engaged_wall, loop_hz=hz, loop_period_p99_ms=p99,
-            stale_neighbours=self.neighbours.reported, dropped=self.dropped, topology_version=self.topo.version))
+    def publish_status(self, t_wall: float, gain_scale: float = 1.0) -> None:
+        self.bus.publish_status(status_of(self, t_wall, gain_scale))
 
     @property
     def dropped(self) -> int:
@@ -217,12 +242,4 @@ class Agent:
         return 0 if self.seq.phase is Phase.DONE else 1
 
     def facts(self) -> dict:
-        return {
-            "id": self.id, "engaged_wall": self.engaged_wall, "t0_wall": self.t0_wall,
-            "final_phase": self.seq.phase.value, "failure": self.seq.failure, "dropped_messages": self.dropped,
-            "stale_neighbour_events": self.neighbours.events, "late_ticks": self.pacer.late_ticks,
-            "mavlink": self.link.counters.as_dict(),
-            "hover_thrust_configured": self.spec.vehicle.model.hover_thrust,
-            "hover_thrust_estimate": self.hover_estimate, **self.stats.summary(),
-        }
-
+        return facts_of(self)

@@ -20,6 +20,7 @@ class NeighbourInputs:
     a_hat: np.ndarray
     offset: np.ndarray
     w: np.ndarray
+    t: np.ndarray  # (K,) the senders' wall time of each estimate
     n_fresh: int
 
 
@@ -45,7 +46,8 @@ class NeighbourTable:
                engaged: bool) -> tuple[NeighbourInputs, list[str]]:
         """This tick's eq. 8 inputs, and what changed (for the log)."""
         k = max(1, len(self.weights))
-        p, v, a, f, w = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k)
+        p, v, a, f, w, t = (np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k),
+                            np.zeros(k))
         n_fresh, said = 0, []
         for slot, (j, w_ij) in enumerate(sorted(self.weights.items())):
             if j in lost_ids:
@@ -58,7 +60,7 @@ class NeighbourTable:
             est = fresh.get(j)
             if est is not None and now - est.seen_at <= self.timeout_s:
                 e = est.value
-                p[slot], v[slot], a[slot], f[slot], w[slot] = e.p_hat, e.v_hat, e.a_hat, e.offset, w_ij
+                p[slot], v[slot], a[slot], f[slot], w[slot], t[slot] = e.p_hat, e.v_hat, e.a_hat, e.offset, w_ij, e.t
                 n_fresh += 1
                 if j in self.stale:
                     self.stale.discard(j)
@@ -67,4 +69,4 @@ class NeighbourTable:
                 self.stale.add(j)
                 self.events += 1
                 said.append(f"neighbour {j}: no estimate for {self.timeout_s:.1f} s; left out of the observer")
-        return NeighbourInputs(p, v, a, f, w, n_fresh), said
+        return NeighbourInputs(p, v, a, f, w, t, n_fresh), said

@@ -1,12 +1,17 @@
-"""The PX4 offboard start-up and landing sequence, as a pure state machine driven by the loop.
+"""The PX4 offboard sequence, as a pure state machine driven by the loop with `now`:
 
-stream setpoints -> arm -> OFFBOARD (confirmed by HEARTBEAT) -> fly -> LAND -> disarmed.
-Commands are re-sent every `retry_s` until the vehicle shows their effect; nothing blocks.
+  stream setpoints -> arm -> OFFBOARD (confirmed by HEARTBEAT) -> fly -> LAND -> disarmed,
+  and in flight: link outage -> (the vehicle's failsafe: HOLD) -> link back -> prestream -> OFFBOARD -> fly.
+
+A command is re-sent every `retry_s` until the vehicle shows its effect, but not while an ACCEPTED
+acknowledgement of it is younger than `effect_wait_s` (a command already acknowledged is not sent again).
+A mode change in flight counts only when it persists over `MODE_CHANGE_HEARTBEATS` heartbeats: a single
+(spoofed or corrupted) HEARTBEAT is no reason to give up. Nothing blocks.
 """
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 from gcs.mavlink.px4 import Px4Mode, mavlink2
@@ -14,6 +19,7 @@ from gcs.mavlink.px4 import Px4Mode, mavlink2
 from .vehicle_view import VehicleView
 
 log = logging.getLogger(__name__)
+MODE_CHANGE_HEARTBEATS = 2
 
 
 class Phase(Enum):
@@ -21,6 +27,7 @@ class Phase(Enum):
     ARMING = "arming"
     ENGAGING = "engaging"
     FLYING = "flying"
+    OUTAGE = "outage"  # the link went silent in flight: no setpoints; the vehicle fails over to HOLD on its own
     SAFETY = "safety"  # a safety limit was breached: the vehicle was switched to HOLD or LAND
     LANDING = "landing"
     DONE = "done"
@@ -40,14 +47,27 @@ def _set_mode(mode: Px4Mode, armed: bool) -> Command:
 ARM = Command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
+@dataclass(frozen=True)
+class Outage:
+    """One link outage in flight (local monotonic times; None: not (yet) happened)."""
+
+    start: float
+    link_back: float | None = None
+    vehicle_hold: float | None = None  # when the vehicle was seen in its failsafe mode
+    resumed: float | None = None  # back in OFFBOARD under formation control
+
+
 @dataclass
 class OffboardSequencer:
     prestream_s: float
     land_timeout_s: float
+    resume: str = "auto"  # after an outage: auto (re-engage) | hold (leave the vehicle holding)
     retry_s: float = 0.5
+    effect_wait_s: float = 3.0
     max_attempts: int = 10
     phase: Phase = Phase.PRESTREAM
     failure: str | None = None
+    outages: list[Outage] = field(default_factory=list)
     _phase_since: float | None = None
     _last_sent: float | None = None
     _attempts: int = 0
@@ -57,13 +77,19 @@ class OffboardSequencer:
         log.info("phase %s -> %s", self.phase.value, phase.value)
         self.phase, self._phase_since, self._last_sent, self._attempts = phase, now, None, 0
 
-    def _retry(self, now: float, cmd: Command, what: str) -> list[Command]:
-        if self._last_sent is not None and now - self._last_sent < self.retry_s:
-            return []
+    def _fail(self, now: float, why: str) -> None:
+        self.failure = why
+        log.error(why)
+        self._enter(Phase.FAILED, now)
+
+    def _retry(self, now: float, cmd: Command, what: str, view: VehicleView) -> list[Command]:
+        if self._last_sent is not None:
+            ack = view.acks.get(cmd.command)
+            acked = ack is not None and ack[0] == mavlink2.MAV_RESULT_ACCEPTED and ack[1] >= self._last_sent
+            if now - self._last_sent < (self.effect_wait_s if acked else self.retry_s):
+                return []
         if self._attempts >= self.max_attempts:
-            self.failure = f"vehicle did not {what} after {self._attempts} attempts"
-            log.error(self.failure)
-            self._enter(Phase.FAILED, now)
+            self._fail(now, f"vehicle did not {what} after {self._attempts} attempts")
             return []
         self._last_sent = now
         self._attempts += 1
@@ -82,7 +108,25 @@ class OffboardSequencer:
         self._safety_mode = mode
         self._enter(Phase.SAFETY, now)
 
-    def update(self, now: float, view: VehicleView) -> list[Command]:
+    @property
+    def resuming(self) -> bool:
+        """Between an outage and being back in OFFBOARD."""
+        return bool(self.outages) and self.outages[-1].resumed is None
+
+    def link_lost(self, now: float, reason: str) -> None:
+        """The link went silent in flight: stop streaming (never fly blind) and record an outage."""
+        if self.phase is Phase.FLYING:
+            self.outages.append(Outage(now))
+        elif not (self.resuming and self.phase in (Phase.PRESTREAM, Phase.ARMING, Phase.ENGAGING)):
+            return
+        log.warning("link outage: %s; no setpoints until it is back", reason)
+        self._enter(Phase.OUTAGE, now)
+
+    def _note(self, **kw: float) -> None:
+        last = self.outages[-1]
+        self.outages[-1] = Outage(**{**vars(last), **{k: v for k, v in kw.items() if getattr(last, k) is None}})
+
+    def update(self, now: float, view: VehicleView, link_ok: bool = True) -> list[Command]:
         if self._phase_since is None:
             self._phase_since = now
         elapsed = now - self._phase_since
@@ -95,37 +139,66 @@ class OffboardSequencer:
             if view.armed:
                 self._enter(Phase.ENGAGING, now)
                 return []
-            return self._retry(now, ARM, "arm")
+            return self._retry(now, ARM, "arm", view)
         if self.phase is Phase.ENGAGING:
             if view.mode is Px4Mode.OFFBOARD and view.armed:
+                if self.outages and self.outages[-1].resumed is None:
+                    self._note(resumed=now)
+                    log.info("re-engaged %.1f s after the outage began", now - self.outages[-1].start)
                 self._enter(Phase.FLYING, now)
                 return []
             if not view.armed:
                 self._enter(Phase.ARMING, now)
                 return []
-            return self._retry(now, _set_mode(Px4Mode.OFFBOARD, view.armed), "enter OFFBOARD")
+            return self._retry(now, _set_mode(Px4Mode.OFFBOARD, view.armed), "enter OFFBOARD", view)
         if self.phase is Phase.FLYING:
-            if view.mode is not Px4Mode.OFFBOARD:
-                self.failure = f"vehicle left OFFBOARD (mode {view.mode.name if view.mode else 'unknown'})"
-                log.error(self.failure)
-                self._enter(Phase.FAILED, now)
-            return []
+            return self._flying(now, view)
+        if self.phase is Phase.OUTAGE:
+            return self._outage(now, view, link_ok)
         if self.phase is Phase.SAFETY:
             if view.mode is self._safety_mode or not view.armed:
                 return []
-            return self._retry(now, _set_mode(self._safety_mode, True), f"enter {self._safety_mode.name}")
+            return self._retry(now, _set_mode(self._safety_mode, True), f"enter {self._safety_mode.name}", view)
         if self.phase is Phase.LANDING:
             if not view.armed:
                 self._enter(Phase.DONE, now)
                 return []
             if elapsed > self.land_timeout_s:
-                self.failure = f"vehicle still armed {self.land_timeout_s:.0f} s after LAND"
-                log.error(self.failure)
-                self._enter(Phase.FAILED, now)
+                self._fail(now, f"vehicle still armed {self.land_timeout_s:.0f} s after LAND")
                 return []
             if view.mode is Px4Mode.LAND:
                 return []
-            return self._retry(now, _set_mode(Px4Mode.LAND, True), "enter LAND")
+            return self._retry(now, _set_mode(Px4Mode.LAND, True), "enter LAND", view)
+        return []
+
+    def _flying(self, now: float, view: VehicleView) -> list[Command]:
+        if view.mode is Px4Mode.OFFBOARD or view.mode_streak < MODE_CHANGE_HEARTBEATS:
+            return []
+        if view.mode is Px4Mode.HOLD and view.system_status == mavlink2.MAV_STATE_CRITICAL:
+            # PX4's offboard-loss failsafe (COM_OBL_RC_ACT Hold): our setpoints stopped reaching it
+            self.outages.append(Outage(now, link_back=now, vehicle_hold=now))
+            log.warning("the vehicle failed over to HOLD (offboard loss): our setpoints did not reach it")
+            self._enter(Phase.OUTAGE, now)
+            return []
+        self._fail(now, f"vehicle left OFFBOARD (mode {view.mode.name if view.mode else 'unknown'})")
+        return []
+
+    def _outage(self, now: float, view: VehicleView, link_ok: bool) -> list[Command]:
+        if view.mode is Px4Mode.HOLD:
+            self._note(vehicle_hold=now)
+        if not link_ok:
+            return []
+        self._note(link_back=now)
+        if not view.armed:
+            self._fail(now, "the vehicle disarmed during the link outage")
+            return []
+        if view.mode is Px4Mode.OFFBOARD:  # shorter than the vehicle's timeout: it never failed over
+            self._note(resumed=now)
+            self._enter(Phase.FLYING, now)
+            return []
+        if self.resume == "auto" and view.mode is Px4Mode.HOLD:
+            log.info("link back: prestream, then OFFBOARD again")
+            self._enter(Phase.PRESTREAM, now)
         return []
 
     @property
@@ -134,5 +207,5 @@ class OffboardSequencer:
 
     @property
     def streaming(self) -> bool:
-        """Setpoints are streamed until LAND is requested."""
+        """Setpoints are streamed until LAND is requested, and never during an outage."""
         return self.phase in (Phase.PRESTREAM, Phase.ARMING, Phase.ENGAGING, Phase.FLYING)

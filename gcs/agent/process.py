@@ -44,7 +44,7 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
     with ExitStack() as stack:
         link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
         session = stack.enter_context(open_session(session_spec))
-        bus = AgentBus(session, scenario.swarm_id, agent_id)
+        bus = AgentBus(session, scenario.swarm_id, agent_id, scenario.links)
         stack.callback(bus.close)
         recorder = Recorder(run_dir, agent_id)
         stack.callback(recorder.close)

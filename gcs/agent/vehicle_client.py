@@ -2,6 +2,8 @@
 constants, the one ENU/FLU -> NED/FRD conversion of a setpoint."""
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
@@ -9,6 +11,8 @@ from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, MESSAGE_INTERVAL_DISABLE_
 
 from .offboard import Command
 from .ports import VehicleLink
+from .timesync import NS_PER_S
+from .vehicle_view import VehicleView
 
 HEARTBEAT_PERIOD_S = 1.0
 US_PER_S = 1e6
@@ -27,11 +31,17 @@ UNUSED_STREAMS = (
 )
 
 
+ACK_RETRY_S = 0.5  # a request without its acknowledgement is sent again after this long
+
+
 class VehicleClient:
     def __init__(self, link: VehicleLink, boot_s: float) -> None:
         self.link = link
         self._boot_s = boot_s
         self._last_heartbeat = -np.inf
+        self._requests: deque[Command] = deque()  # stream-rate requests, acknowledged one at a time
+        self._request_sent: float | None = None
+        self.request_retries = 0
 
     def heartbeat(self, now: float) -> None:
         """Our GCS HEARTBEAT, once a second (PX4 counts type GCS from any sysid as a ground station)."""
@@ -50,9 +60,33 @@ class VehicleClient:
             param1=p[0], param2=p[1], param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6]))
 
     def set_interval(self, msg_id: int, rate_hz: float | None) -> None:
-        """Ask for a stream at rate_hz, or switch it off with None."""
+        """Ask for a stream at rate_hz, or switch it off with None (queued until acknowledged)."""
         interval_us = MESSAGE_INTERVAL_DISABLE_US if rate_hz is None else US_PER_S / rate_hz
-        self.command(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        self._requests.append(Command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                      (float(msg_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+    def service(self, now: float, view: VehicleView) -> None:
+        """Send the next request once the previous one is acknowledged (PX4's ACK names only the command,
+        so they go one at a time); re-send one that got no answer; never re-send an acknowledged one."""
+        if not self._requests:
+            return
+        head = self._requests[0]
+        if self._request_sent is not None:
+            ack = view.acks.get(head.command)
+            if ack is not None and ack[1] >= self._request_sent:
+                self._requests.popleft()  # answered (a refusal is final too: asking again changes nothing)
+                self._request_sent = None
+                self.service(now, view)
+                return
+            if now - self._request_sent < max(ACK_RETRY_S, 3 * (view.timesync.rtt_s or 0.0)):
+                return
+            self.request_retries += 1
+        self.command(head)
+        self._request_sent = now
+
+    @property
+    def requests_pending(self) -> int:
+        return len(self._requests)
 
     def request_streams(self, frame: str, telemetry_hz: float) -> None:
         for name, msg_id in STATE_STREAM.items():
@@ -61,6 +95,15 @@ class VehicleClient:
         self.set_interval(mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, SYS_STATE_HZ)
         for msg_id in UNUSED_STREAMS:
             self.set_interval(msg_id, None)
+
+    def timesync(self, now: float, view: VehicleView) -> None:
+        """Our TIMESYNC requests (tc1 = 0, ts1 = now in ns), and answers to the vehicle's (PX4 asks too)."""
+        now_ns = int(now * NS_PER_S)
+        if view.timesync.due(now):
+            self.link.send(self.link.mav.timesync_encode(tc1=0, ts1=now_ns))
+        for ts1 in view.timesync_requests:
+            self.link.send(self.link.mav.timesync_encode(tc1=now_ns, ts1=ts1))
+        view.timesync_requests.clear()
 
     def setpoint(self, now: float, eta_d: np.ndarray, thrust: float) -> None:
         """SET_ATTITUDE_TARGET: attitude (ENU/FLU ZYX, rad) and normalised thrust."""

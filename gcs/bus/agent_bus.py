@@ -10,10 +10,14 @@ import time
 
 import zenoh
 
-from . import keys
-from .latest import Fresh, Latest
-from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
+from gcs.links.channel import Channel, link_seed
+from gcs.links.delayline import DelayLine
+from gcs.scenario.links import LEADER, LinksSpec
 from gcs.scenario.topology import MAX_DOCUMENT_BYTES
+
+from . import keys
+from .latest import Fresh, Hold, Latest
+from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
 
 log = logging.getLogger(__name__)
 TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
@@ -22,8 +26,9 @@ START_MAX_BYTES = 256
 
 
 class AgentBus:
-    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int) -> None:
+    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, links: LinksSpec | None = None) -> None:
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
+        self._links = links or LinksSpec()
         self._pub_est = session.declare_publisher(keys.estimate(swarm_id, agent_id))
         self._pub_status = session.declare_publisher(keys.status(swarm_id, agent_id))
         self._pub_ack = session.declare_publisher(keys.topology_ack(swarm_id, agent_id))
@@ -80,12 +85,25 @@ class AgentBus:
         for j in set(self._nbrs) - neighbour_ids:
             self._nbrs.pop(j).close()
         for j in sorted(neighbour_ids - set(self._nbrs)):
-            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), Estimate.decode, CONTROL_PAYLOAD_MAX_BYTES)
+            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), Estimate.decode, CONTROL_PAYLOAD_MAX_BYTES,
+                                   hold=self._edge(j))
         if hears_leader and self._leader is None:
-            self._leader = Latest(self._s, keys.leader(self._sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES)
+            self._leader = Latest(self._s, keys.leader(self._sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES,
+                                  hold=self._edge(LEADER))
         elif not hears_leader and self._leader is not None:
             self._leader.close()
             self._leader = None
+
+    def _edge(self, sender: int) -> Hold | None:
+        """The emulated impairment of the edge this agent hears `sender` on (None: a clean edge)."""
+        imp = self._links.zenoh(self.agent_id, sender)
+        if not imp.active:
+            return None
+        return DelayLine(Channel(imp, link_seed(self._links.seed, "zenoh", self.agent_id, sender)), self._t_rel)
+
+    def _t_rel(self) -> float | None:
+        t0 = self.start_time()
+        return None if t0 is None else time.time() - t0
 
     def neighbour_estimates(self) -> dict[int, Fresh[Estimate] | None]:
         return {j: sub.latest() for j, sub in self._nbrs.items()}

@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Callable, Generic, TypeVar
+from typing import Callable, Generic, Protocol, TypeVar
 
 import zenoh
 
@@ -29,12 +29,19 @@ class Fresh(Generic[T]):
     count: int
 
 
+class Hold(Protocol[T]):
+    """Where valid samples wait before the reader sees them (a link emulator's delay line)."""
+
+    def push(self, fresh: Fresh[T]) -> None: ...
+    def release(self, now: float) -> Fresh[T] | None: ...
+
+
 class Latest(Generic[T]):
     def __init__(self, session: zenoh.Session, key: str, decode: Callable[[bytes], T], max_bytes: int,
-                 clock: Callable[[], float] = time.monotonic, on_value: Callable[[Fresh[T]], None] | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, hold: Hold[T] | None = None) -> None:
         self.key = key
         self._decode, self._max_bytes, self._clock = decode, max_bytes, clock
-        self._on_value = on_value
+        self._hold = hold
         self._slot: Fresh[T] | None = None
         self._taken = 0
         self.count = 0
@@ -58,21 +65,19 @@ class Latest(Generic[T]):
             return
         self.count += 1
         fresh = Fresh(value, self._clock(), self.count)
-        if self._on_value is not None:
-            self._on_value(fresh)
+        if self._hold is not None:
+            self._hold.push(fresh)
         else:
             self._slot = fresh  # one reference assignment: atomic for the reader
 
-    def put(self, fresh: Fresh[T]) -> None:
-        """Fill the slot directly (a delayed delivery from the link emulator)."""
-        self._slot = fresh
-
     def latest(self) -> Fresh[T] | None:
+        if self._hold is not None:
+            self._slot = self._hold.release(self._clock())
         return self._slot
 
     def take_new(self) -> Fresh[T] | None:
         """The latest value if it arrived since the last take, else None."""
-        slot = self._slot
+        slot = self.latest()
         if slot is None or slot.count == self._taken:
             return None
         self._taken = slot.count

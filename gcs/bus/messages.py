@@ -207,6 +207,9 @@ class AgentStatus(JsonMessage):
     dropped: int = 0
     topology_version: int = 0
     warnings: dict[str, int] = field(default_factory=dict)  # rate-limited warnings, counted by kind
+    rtt_ms: float | None = None  # TIMESYNC round trip to the vehicle (median)
+    gain_scale: float = 1.0  # < 1: position gains lowered, the delay is beyond what the prediction covers
+    outages: int = 0  # link outages in flight so far
 
     WHAT = "status"
 

@@ -46,14 +46,18 @@ def formation_tick(
     v0: np.ndarray,
     engaged: np.ndarray,
     params: FormationParams,
+    lead_s: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, Setpoint]:
     """Returns (phat, vhat, setpoint). Until `engaged`, the observer is held at the agent's own
-    position with zero velocity (the bumpless start of the control notes)."""
+    position with zero velocity (the bumpless start of the control notes). With link-delay compensation
+    (p, v) are predicted to the instant the setpoint takes effect, `lead_s` after now: the reference is the
+    estimate carried to that instant too."""
     engaged = np.asarray(engaged, dtype=bool)[..., None]
     p_hat = np.where(engaged, p_hat, p)
     v_hat = np.where(engaged, v_hat, 0.0)
+    lead = np.asarray(lead_s, dtype=float)[..., None]
     # The control law uses the estimate at this tick (eq. 13), then the observer advances (eq. 8).
-    u_p = position_force(p, v, p_hat, v_hat, params.model, params.position_gains)
+    u_p = position_force(p, v, p_hat + lead * v_hat, v_hat, params.model, params.position_gains)
     u_p = limit_force(u_p, params.model, params.limits)
     u_t, eta_d = attitude_reference(u_p, np.full(np.shape(u_p)[:-1], params.yaw_rad))
     thrust = np.minimum(np.maximum(u_t / params.model.max_thrust_n, 0.0), 1.0)

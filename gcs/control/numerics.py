@@ -32,12 +32,12 @@ def _clip_array(x: np.ndarray, lo: Num, hi: Num) -> np.ndarray:
 
 SCALAR = SimpleNamespace(
     sin=math.sin, cos=math.cos, tan=math.tan, sqrt=math.sqrt, asin=math.asin, atan2=math.atan2,
-    abs=abs, minimum=min, maximum=max, clip=_clip, where=_where, any=bool, copysign=math.copysign,
+    abs=abs, minimum=min, maximum=max, clip=_clip, where=_where, any=bool, copysign=math.copysign, exp=math.exp,
 )
 ARRAY = SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, asin=np.arcsin, atan2=np.arctan2,
     abs=np.abs, minimum=np.minimum, maximum=np.maximum, clip=_clip_array, where=np.where, any=np.any,
-    copysign=np.copysign,
+    copysign=np.copysign, exp=np.exp,
 )
 
 

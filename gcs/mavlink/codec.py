@@ -171,3 +171,26 @@ class MavCodec:
         if not self.signing.guard.accept((link_id, *_source(frame, v2)), low | (high << 32)):
             return DropReason.REPLAYED
         return None
+
+
+@dataclass
+class SequenceLoss:
+    """Loss on one link from the senders' sequence numbers (MAVLink's seq, per system and component).
+    A gap of d (1..128) means d - 1 frames lost; a repeat or an older frame (reordered) is not counted."""
+
+    last: dict[tuple[int, int], int] = field(default_factory=dict)
+    expected: int = 0
+    received: int = 0
+
+    def see(self, msg: "mavlink2.MAVLink_message") -> None:
+        source, seq = (msg.get_srcSystem(), msg.get_srcComponent()), msg.get_seq()
+        last = self.last.get(source)
+        gap = 1 if last is None else (seq - last) % 256
+        if 0 < gap <= 128:
+            self.last[source] = seq
+            self.expected += gap
+            self.received += 1
+
+    @property
+    def loss(self) -> float:
+        return 1.0 - self.received / self.expected if self.expected else 0.0

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Callable
 
-from .codec import DropReason, MavCodec
+from .codec import DropReason, MavCodec, SequenceLoss
 from .endpoint import Transport
 from .px4 import mavlink2
 
@@ -29,6 +29,7 @@ class LinkCounters:
     sent: int = 0
     foreign: int = 0  # valid frames from another system id
     dropped_by: Counter = field(default_factory=Counter)  # DropReason -> frames
+    sequence: SequenceLoss = field(default_factory=SequenceLoss)  # the vehicle's frames lost on the way
 
     @property
     def dropped(self) -> int:
@@ -40,7 +41,7 @@ class LinkCounters:
 
     def as_dict(self) -> dict[str, int]:
         return {"received": self.received, "sent": self.sent, "foreign": self.foreign,
-                **{r.value: self.dropped_by[r] for r in DropReason}}
+                "downlink_loss": self.sequence.loss, **{r.value: self.dropped_by[r] for r in DropReason}}
 
 
 class TlogWriter:
@@ -96,6 +97,7 @@ class MavlinkLink:
                     self.counters.foreign += 1
                     continue
                 self.counters.received += 1
+                self.counters.sequence.see(msg)
                 if self.tlog is not None:
                     self.tlog.write(bytes(msg.get_msgbuf()))
                 out.append(msg)

@@ -49,10 +49,10 @@ def agent_metrics(scenario: Scenario, agent_id: int, data: AgentTable, facts: di
     eng_wall = facts.get("engaged_wall")
     if t0_wall is not None and eng_wall is not None and np.any(engaged):
         t = data.t_state[engaged]  # the error of the state each tick used, at the time it was sampled
-        p0 = leader_positions(scenario, t - t0_wall)
         offset = np.asarray(spec.offset_m)
-        err = formation_error(data.p[engaged], offset, p0)
-        obs = formation_error(data.p_hat[engaged], offset, p0)
+        err = formation_error(data.p[engaged], offset, leader_positions(scenario, t - t0_wall))
+        # the estimate each tick used is for the tick's time
+        obs = formation_error(data.p_hat[engaged], offset, leader_positions(scenario, data.t_wall[engaged] - t0_wall))
         settle = {thr: settle_time(t - eng_wall, err, thr) for thr in thresholds}
         out.update({_field(thr): settle[thr] for thr in SETTLE_THRESHOLDS_M})
         steady = t >= t0_wall + 0.5 * (t[-1] - t0_wall)
@@ -60,8 +60,9 @@ def agent_metrics(scenario: Scenario, agent_id: int, data: AgentTable, facts: di
             out["steady_rms_m"] = float(np.sqrt(np.mean(err[steady] ** 2)))
             out["steady_max_m"] = float(np.max(err[steady]))
             out["observer_rms_m"] = float(np.sqrt(np.mean(obs[steady] ** 2)))
-    for key in ("loop_hz", "loop_period_p99_ms", "state_age_p99_ms", "dropped_messages", "stale_neighbour_events",
-                "final_phase", "failure"):
+    for key in ("loop_hz", "loop_period_p99_ms", "state_age_p50_ms", "state_age_p99_ms", "rtt_p50_ms", "rtt_p99_ms",
+                "telemetry_loss", "setpoint_loss", "prediction_horizon_p50_ms", "degraded_ticks", "outages",
+                "dropped_messages", "stale_neighbour_events", "final_phase", "failure"):
         out[key] = facts.get(key)
     return out, settle[scenario.criteria.settle_threshold_m]
 

@@ -11,6 +11,7 @@ from gcs.control.quadrotor import QuadrotorParams
 from gcs.mavlink.px4 import swarm_wire_problems
 
 from . import sections
+from .link_reader import parse_links
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node
 
@@ -54,13 +55,14 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     criteria = sections.criteria(top.node("criteria"))
     home = sections.home(top.node("home"))
     schedule = sections.schedule(top, topology)
+    links = parse_links(top.node("links"), topology.ids)
     swarm_id = top.string("swarm_id", name)
     if any(c in swarm_id for c in "/*?#$ "):
         top.fail(f"expected a Zenoh key chunk (no / * ? # $ or spaces), got {swarm_id!r}", "swarm_id")
     scenario = Scenario(
         name=name, source=source, swarm_id=swarm_id, duration_s=top.number("duration_s", 30.0, positive=True),
         agents=tuple(agents), topology=topology, leader=leader, control=control, mavlink=mavlink, zenoh=zenoh,
-        criteria=criteria, home=home, topology_schedule=schedule)
+        criteria=criteria, home=home, topology_schedule=schedule, links=links)
     top.finish()
     return scenario
 

@@ -22,7 +22,10 @@ from gcs.mavlink.px4 import (
 from gcs.errors import InputError
 from gcs.mavlink.signing import SigningSpec
 
+from .links import LinksSpec
+
 ZENOH_DEFAULT_PORT = 7447  # Zenoh's conventional port
+RELAY_BASE_PORT = 15540  # free of PX4 SITL's ranges (14540+, 14580+, 18570+, 14550, 14030+, 13030+, 14280+)
 
 
 class ScenarioError(InputError):
@@ -97,6 +100,16 @@ class AgentSpec:
 
 
 @dataclass(frozen=True)
+class DelayCompensation:
+    """Beyond the paper: the vehicle's state predicted over the link delay (README, "Flying over real links")."""
+
+    enabled: bool = True
+    bandwidth_rad_s: float | None = None  # the vehicle's attitude response; None: its command filter's
+    covered_s: float = 0.25  # prediction horizon covered at full gains; beyond it the gains are lowered
+    gain_floor: float = 0.3  # the lowest gain scale
+
+
+@dataclass(frozen=True)
 class ControlSpec:
     rate_hz: float = 100.0
     observer: ObserverGains = field(default_factory=ObserverGains)
@@ -109,6 +122,8 @@ class ControlSpec:
     heartbeat_timeout_s: float = 10.0
     land_timeout_s: float = 15.0
     frame: str = "origin"  # origin: LOCAL_POSITION_NED + spawn/origin offset; global: GLOBAL_POSITION_INT vs home
+    delay_compensation: DelayCompensation = field(default_factory=DelayCompensation)
+    resume: str = "auto"  # after a link outage: auto (re-engage on its own) | hold (leave the vehicle holding)
 
 
 @dataclass(frozen=True)
@@ -125,6 +140,7 @@ class MavlinkSpec:
     gcs_link: bool = True  # a second MAVLink instance per vehicle, for QGroundControl / MAVProxy
     gcs_link_base_port: int = PX4_GCS_LINK_BASE_PORT  # vehicle i listens on base + i
     gcs_link_remote_port: int = QGC_PORT  # and sends there (QGroundControl's default)
+    relay_base_port: int = RELAY_BASE_PORT  # with emulated links, agent i listens on base + i behind the relay
     signing: SigningSpec = field(default_factory=SigningSpec)
 
 
@@ -169,6 +185,7 @@ class Scenario:
     criteria: Criteria
     home: Home
     topology_schedule: tuple[ScheduledChange, ...] = ()
+    links: LinksSpec = field(default_factory=LinksSpec)
 
     @property
     def n(self) -> int:

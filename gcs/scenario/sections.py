@@ -21,6 +21,7 @@ from .model import (
     AgentSpec,
     ControlSpec,
     Criteria,
+    DelayCompensation,
     Home,
     MavlinkSpec,
     NoiseSpec,
@@ -257,8 +258,29 @@ def control(cn: Node) -> ControlSpec:
         heartbeat_timeout_s=cn.number("heartbeat_timeout_s", dc.heartbeat_timeout_s, positive=True),
         land_timeout_s=cn.number("land_timeout_s", dc.land_timeout_s, positive=True),
         frame=cn.string("frame", dc.frame, ("origin", "global")),
+        delay_compensation=_delay_compensation(cn, dc.delay_compensation),
+        resume=cn.string("resume", dc.resume, ("auto", "hold")),
     )
     cn.finish()
+    return spec
+
+
+def _delay_compensation(cn: Node, d: DelayCompensation) -> DelayCompensation:
+    """`delay_compensation: off | on` or a mapping {enabled, bandwidth_rad_s, covered_s, gain_floor}."""
+    raw = cn.raw("delay_compensation", None)
+    if raw is None or isinstance(raw, bool):
+        return DelayCompensation(enabled=d.enabled if raw is None else raw)
+    n = cn.node("delay_compensation")
+    bandwidth = n.raw("bandwidth_rad_s", None)
+    spec = DelayCompensation(
+        enabled=boolean(n, "enabled", d.enabled),
+        bandwidth_rad_s=None if bandwidth is None else n.number("bandwidth_rad_s", positive=True),
+        covered_s=n.number("covered_s", d.covered_s, positive=True),
+        gain_floor=n.number("gain_floor", d.gain_floor, positive=True),
+    )
+    if spec.gain_floor > 1:
+        n.fail(f"expected a scale in (0, 1], got {spec.gain_floor}", "gain_floor")
+    n.finish()
     return spec
 
 
@@ -271,6 +293,7 @@ def mavlink(mn: Node) -> MavlinkSpec:
         gcs_link=boolean(mn, "gcs_link", dm.gcs_link),
         gcs_link_base_port=mn.integer("gcs_link_base_port", dm.gcs_link_base_port, min_value=1024, max_value=65535),
         gcs_link_remote_port=mn.integer("gcs_link_remote_port", dm.gcs_link_remote_port, min_value=1, max_value=65535),
+        relay_base_port=mn.integer("relay_base_port", dm.relay_base_port, min_value=1024, max_value=65535),
         signing=_signing(mn.node("signing")),
     )
     mn.finish()

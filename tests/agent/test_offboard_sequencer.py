@@ -51,15 +51,60 @@ def test_gives_up_after_max_attempts():
     assert seq.phase is Phase.FAILED and "arm" in seq.failure
 
 
-def test_leaving_offboard_in_flight_is_a_failure():
+def test_leaving_offboard_in_flight_is_a_failure_once_it_persists():
     seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
-    v = view(armed=True, mode=Px4Mode.OFFBOARD)
+    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5, system_status=mavlink2.MAV_STATE_ACTIVE)
     seq.update(0.0, v)
     seq.update(0.1, v)
     assert seq.engaged
-    v.mode = Px4Mode.HOLD
+    v.mode, v.mode_streak = Px4Mode.POSCTL, 1  # one heartbeat says so: not yet
     seq.update(0.2, v)
-    assert seq.phase is Phase.FAILED and "HOLD" in seq.failure
+    assert seq.engaged
+    v.mode_streak = 2  # the next one too: an operator took over
+    seq.update(1.2, v)
+    assert seq.phase is Phase.FAILED and "POSCTL" in seq.failure
+
+
+def test_an_offboard_loss_failsafe_is_an_outage_and_the_agent_resumes():
+    seq = OffboardSequencer(prestream_s=1.0, land_timeout_s=5.0)
+    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5)
+    for t in (0.0, 1.0, 1.1):
+        seq.update(t, v)
+    assert seq.engaged
+    v.mode, v.mode_streak, v.system_status = Px4Mode.HOLD, 2, mavlink2.MAV_STATE_CRITICAL  # PX4's failsafe
+    seq.update(2.0, v, link_ok=True)
+    assert seq.phase is Phase.OUTAGE and not seq.streaming and len(seq.outages) == 1
+    seq.update(2.1, v, link_ok=True)
+    assert seq.phase is Phase.PRESTREAM and seq.streaming  # back: setpoints first, then OFFBOARD
+    seq.update(3.2, v)
+    (cmd,) = seq.update(3.3, v)
+    assert cmd.command == mavlink2.MAV_CMD_DO_SET_MODE and cmd.params[1:3] == (6.0, 0.0)
+    v.mode, v.mode_streak = Px4Mode.OFFBOARD, 1
+    seq.update(3.4, v)
+    assert seq.engaged and seq.outages[0].resumed == 3.4
+
+
+def test_a_silent_link_is_an_outage_and_hold_policy_leaves_the_vehicle_holding():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0, resume="hold")
+    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5)
+    seq.update(0.0, v)
+    seq.update(0.1, v)
+    seq.link_lost(0.6, "nothing from the vehicle")
+    assert seq.phase is Phase.OUTAGE and seq.outages[0].start == 0.6
+    v.mode = Px4Mode.HOLD
+    assert seq.update(1.7, v, link_ok=False) == []
+    seq.update(2.7, v, link_ok=True)
+    assert seq.phase is Phase.OUTAGE and seq.outages[0].link_back == 2.7 and seq.outages[0].vehicle_hold == 1.7
+
+
+def test_an_acknowledged_command_is_not_sent_again_while_its_effect_is_awaited():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
+    v = view()
+    seq.update(0.0, v)
+    assert len(seq.update(0.1, v)) == 1  # ARM
+    v.acks[mavlink2.MAV_CMD_COMPONENT_ARM_DISARM] = (mavlink2.MAV_RESULT_ACCEPTED, 0.15)
+    assert seq.update(0.7, v) == [] and seq.update(2.0, v) == []  # acknowledged: wait for the heartbeat
+    assert len(seq.update(3.2, v)) == 1  # no effect within effect_wait_s: ask again
 
 
 def test_takes_over_an_armed_vehicle_without_arming():

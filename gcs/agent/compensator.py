@@ -1,0 +1,105 @@
+"""Link-delay compensation in the agent (README, "Flying over real links"): the vehicle's state predicted to
+the instant the next setpoint takes effect (`gcs.control.predictor`), the leader's and the neighbours'
+samples carried forward by their age, and the position gains lowered when the delay is beyond what the
+prediction covers. With `control.delay_compensation.enabled: false` every input passes unchanged.
+
+Times: the vehicle's sample time comes from its time_boot_ms through TIMESYNC's offset; a setpoint sent
+now takes effect half a (median) round trip later.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gcs.bus.messages import LeaderState
+from gcs.control.numerics import split3
+from gcs.control.predictor import Command, FilterState, PredictorParams, advance, at_rest, gain_scale, predict
+from gcs.control.predictor import commanded_accel_c
+from gcs.control.quadrotor import QuadrotorParams
+from gcs.control.tsmc import TsmcGains
+from gcs.scenario.model import DelayCompensation
+
+from .neighbours import NeighbourInputs
+from .vehicle_view import VehicleView
+
+MAX_COMMANDS = 512  # setpoints remembered (5 s at 100 Hz: far beyond any horizon we predict over)
+
+
+@dataclass(frozen=True)
+class Compensated:
+    p: np.ndarray
+    v: np.ndarray
+    horizon_s: float  # from the sample to the effect of this tick's setpoint (0: no prediction)
+    lead_s: float  # from now to that effect (the reference is carried there too)
+    gain_scale: float  # 1: nominal gains
+
+
+class Compensator:
+    def __init__(self, spec: DelayCompensation, model: QuadrotorParams) -> None:
+        self.spec, self.model = spec, model
+        self.params = PredictorParams(spec.bandwidth_rad_s)
+        self.commands: deque[Command] = deque(maxlen=MAX_COMMANDS)
+        self.filter: FilterState | None = None
+        self.horizons_ms: deque[float] = deque(maxlen=360_000)
+        self.degraded_ticks = 0
+
+    def uplink_delay(self, view: VehicleView) -> float:
+        rtt = view.timesync.rtt_s
+        return 0.5 * rtt if rtt is not None else 0.0
+
+    def own_state(self, view: VehicleView, now: float) -> Compensated:
+        """The vehicle's (p, v) at the effect time of this tick's setpoint."""
+        assert view.p is not None and view.v is not None
+        t_sample = view.sample_time
+        if not self.spec.enabled or t_sample is None:
+            return Compensated(view.p, view.v, 0.0, 0.0, 1.0)
+        lead = self.uplink_delay(view)
+        t_effect = now + lead
+        if self.filter is None:
+            self.filter = at_rest(t_sample)
+        self.filter = advance(self.filter, t_sample, self.commands, self.params)
+        while len(self.commands) > 1 and self.commands[1].t_apply <= t_sample:
+            self.commands.popleft()  # applied before the sample: already in the measurement
+        p, v = predict(split3(view.p), split3(view.v), self.filter, t_effect, self.commands, self.params)
+        horizon = max(0.0, t_effect - t_sample)
+        self.horizons_ms.append(horizon * 1e3)
+        scale = gain_scale(horizon, self.spec.covered_s, self.spec.gain_floor)
+        self.degraded_ticks += scale < 1.0
+        return Compensated(np.array(p), np.array(v), horizon, lead, scale)
+
+    def sent(self, now: float, view: VehicleView, force_n: np.ndarray) -> None:
+        """A setpoint left now: it acts from now + the uplink delay (eq. 2 gives its acceleration)."""
+        if not self.spec.enabled or view.v is None:
+            return
+        m = self.model
+        accel = commanded_accel_c(split3(force_n), split3(view.v), m.mass_kg, m.drag_ns_per_m, m.gravity_mps2)
+        self.commands.append(Command(now + self.uplink_delay(view), accel))
+
+    def leader(self, ls: LeaderState, now_wall: float) -> tuple[np.ndarray, np.ndarray]:
+        """(p0, v0) carried forward by the sample's age along u0 (eq. 5)."""
+        if not self.spec.enabled:
+            return ls.p, ls.v
+        age = float(np.clip(now_wall - ls.t, 0.0, self.spec.covered_s))
+        return ls.p + ls.v * age + 0.5 * ls.u * age * age, ls.v + ls.u * age
+
+    def neighbours(self, nbr: NeighbourInputs, now_wall: float) -> NeighbourInputs:
+        """Each estimate carried forward by its age (the estimated leader moves at vhat)."""
+        if not self.spec.enabled or nbr.n_fresh == 0:
+            return nbr
+        age = np.clip(now_wall - nbr.t, 0.0, self.spec.covered_s)[:, None]
+        return replace(nbr, p_hat=nbr.p_hat + nbr.v_hat * age + 0.5 * nbr.a_hat * age * age,
+                       v_hat=nbr.v_hat + nbr.a_hat * age)
+
+    @staticmethod
+    def scaled(gains: TsmcGains, scale: float) -> TsmcGains:
+        """Graceful degradation: slower position gains (alpha, k1, k2) beyond the covered delay."""
+        return gains if scale >= 1.0 else replace(gains, alpha=gains.alpha * scale, k1=gains.k1 * scale,
+                                                   k2=gains.k2 * scale)
+
+    def summary(self) -> dict[str, float | int | None]:
+        h = np.array(self.horizons_ms) if self.horizons_ms else None
+        return {"prediction_horizon_p50_ms": float(np.percentile(h, 50)) if h is not None else None,
+                "prediction_horizon_p99_ms": float(np.percentile(h, 99)) if h is not None else None,
+                "degraded_ticks": self.degraded_ticks}

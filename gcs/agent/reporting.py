@@ -1,0 +1,41 @@
+"""What an agent tells: its status line on the bus (about 10 Hz) and its facts in agent_<i>.json."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from gcs.bus.messages import AgentStatus
+
+if TYPE_CHECKING:
+    from .loop import Agent
+
+
+def status_of(agent: "Agent", t_wall: float, gain_scale: float) -> AgentStatus:
+    v = agent.view
+    hz, p99 = agent.stats.recent()
+    rtt = v.timesync.rtt_s
+    return AgentStatus(
+        seq=agent.tx_seq, t=t_wall, phase=agent.seq.phase.value, mode=v.mode.name if v.mode else "?",
+        armed=v.armed, p=[float(x) for x in v.p] if v.p is not None else [],
+        v=[float(x) for x in v.v] if v.v is not None else [], p_hat=[float(x) for x in agent.p_hat],
+        engaged_t=agent.engaged_wall, loop_hz=hz, loop_period_p99_ms=p99,
+        stale_neighbours=agent.neighbours.reported, dropped=agent.dropped, topology_version=agent.topo.version,
+        rtt_ms=None if rtt is None else rtt * 1e3, gain_scale=gain_scale, outages=len(agent.seq.outages))
+
+
+def facts_of(agent: "Agent") -> dict[str, Any]:
+    to_wall = agent.clock.wall() - agent.clock.now()
+    t0 = agent.t0_wall or 0.0
+    outages = [{k: (None if t is None else round(t + to_wall - t0, 3)) for k, t in vars(o).items()}
+               for o in agent.seq.outages]  # seconds since the synchronised start
+    return {
+        "id": agent.id, "engaged_wall": agent.engaged_wall, "t0_wall": agent.t0_wall,
+        "final_phase": agent.seq.phase.value, "failure": agent.seq.failure, "dropped_messages": agent.dropped,
+        "stale_neighbour_events": agent.neighbours.events, "late_ticks": agent.pacer.late_ticks,
+        "mavlink": agent.link.counters.as_dict(),
+        "hover_thrust_configured": agent.spec.vehicle.model.hover_thrust,
+        "hover_thrust_estimate": agent.hover_estimate, **agent.stats.summary(),
+        **agent.view.timesync.summary(), **agent.comp.summary(),
+        "telemetry_loss": agent.link.counters.sequence.loss, "setpoint_loss": agent.view.uplink_loss,
+        "stale_samples": agent.view.stale_samples, "outages": outages,
+        "stream_request_retries": agent.client.request_retries, "stream_requests_pending": agent.client.requests_pending,
+    }
