@@ -23,7 +23,6 @@ from .scenario import load_scenario
 from .scenario.model import ZENOH_DEFAULT_PORT
 from .scenario.preflight import preflight
 from .scenario.topology import TopologyError
-from .sim.engine import LinkModel
 from .sim.run import run_sim
 from .sim.sweep import format_sweep_table, plan_sweep, run_sweep
 from .topology.cli import load_edit_file, propose, scenario_named_by, show
@@ -43,13 +42,23 @@ def _zenoh_flags(p: argparse.ArgumentParser) -> None:
 
 
 def _link_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--delay-ms", type=float, default=0.0, help="modelled setpoint delay (ms)")
-    p.add_argument("--loss", type=float, default=0.0, help="modelled message loss probability (0..1)")
-    p.add_argument("--seed", type=int, default=0, help="random seed for the link model")
+    p.add_argument("--delay-ms", type=float, default=None,
+                   help="shorthand for --set links.mavlink.delay_ms=D: every MAVLink link, each way (ms)")
+    p.add_argument("--loss", type=float, default=None,
+                   help="shorthand for --set links.mavlink.loss=P --set links.zenoh.loss=P (0..1)")
+    p.add_argument("--seed", type=int, default=None, help="shorthand for --set links.seed=N")
 
 
-def _link_model(args: argparse.Namespace) -> LinkModel:
-    return LinkModel(delay_s=args.delay_ms / 1000.0, loss=args.loss, seed=args.seed)
+def _link_overrides(args: argparse.Namespace) -> tuple[str, ...]:
+    """The link shorthands as the `links:` overrides they stand for."""
+    out = []
+    if args.delay_ms is not None:
+        out.append(f"links.mavlink.delay_ms={args.delay_ms}")
+    if args.loss is not None:
+        out += [f"links.mavlink.loss={args.loss}", f"links.zenoh.loss={args.loss}"]
+    if args.seed is not None:
+        out.append(f"links.seed={args.seed}")
+    return tuple(out)
 
 
 # -- the subcommands -------------------------------------------------------------------------------
@@ -57,12 +66,14 @@ def _up_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="scenario YAML file")
     p.add_argument("--duration", type=float, default=None, help="flight time after the synchronised start (s)")
     p.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
+    _link_flags(p)
     _set(p)
 
 
 def _up(args: argparse.Namespace, stop: StopFlag) -> int:
-    scenario = preflight(args.config, args.overrides, every_role=True)
-    return run_up(scenario, args.config, tuple(args.overrides), args.duration, args.run_dir, stop)
+    overrides = (*args.overrides, *_link_overrides(args))
+    scenario = preflight(args.config, overrides, every_role=True)
+    return run_up(scenario, args.config, overrides, args.duration, args.run_dir, stop)
 
 
 def _agent_args(p: argparse.ArgumentParser) -> None:
@@ -176,10 +187,10 @@ def _sim_args(p: argparse.ArgumentParser) -> None:
 
 
 def _sim(args: argparse.Namespace, stop: StopFlag) -> int:
-    scenario = preflight(args.config, args.overrides, flies=False)
-    link = _link_model(args)
+    overrides = (*args.overrides, *_link_overrides(args))
+    scenario = preflight(args.config, overrides, flies=False)
     run_dir = args.run_dir or default_run_dir(scenario)
-    summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, link, args.config, tuple(args.overrides))
+    summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, args.config, overrides)
     print(format_table(summary))
     print(f"run directory: {run_dir}")
     return 0 if summary["passed"] else 1
@@ -204,10 +215,10 @@ def _sweep_args(p: argparse.ArgumentParser) -> None:
 
 
 def _sweep(args: argparse.Namespace, stop: StopFlag) -> int:
-    link = _link_model(args)
     default_dir = default_run_dir(load_scenario(args.config))
-    plan = plan_sweep(args.config, args.grid, args.duration, args.run_dir or default_dir.with_name(f"{default_dir.name}-sweep"))
-    rows = run_sweep(plan, link)
+    plan = plan_sweep(args.config, args.grid, args.duration, args.run_dir or default_dir.with_name(f"{default_dir.name}-sweep"),
+                      fixed=_link_overrides(args))
+    rows = run_sweep(plan)
     print(format_sweep_table(plan.axes, rows))
     print(f"sweep directory: {plan.run_dir}")
     return 0 if any(r.passed for r in rows) else 1

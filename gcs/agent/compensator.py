@@ -22,7 +22,6 @@ from gcs.control.tsmc import TsmcGains
 from gcs.scenario.model import DelayCompensation
 
 from .neighbours import NeighbourInputs
-from .vehicle_view import VehicleView
 
 MAX_COMMANDS = 512  # setpoints remembered (5 s at 100 Hz: far beyond any horizon we predict over)
 
@@ -45,37 +44,33 @@ class Compensator:
         self.horizons_ms: deque[float] = deque(maxlen=360_000)
         self.degraded_ticks = 0
 
-    def uplink_delay(self, view: VehicleView) -> float:
-        rtt = view.timesync.rtt_s
-        return 0.5 * rtt if rtt is not None else 0.0
-
-    def own_state(self, view: VehicleView, now: float) -> Compensated:
-        """The vehicle's (p, v) at the effect time of this tick's setpoint."""
-        assert view.p is not None and view.v is not None
-        t_sample = view.sample_time
+    def own_state(self, p_s: np.ndarray, v_s: np.ndarray, t_sample: float | None, now: float,
+                  uplink_s: float) -> Compensated:
+        """The vehicle's (p, v) at the effect time of this tick's setpoint, from the sample (p_s, v_s)
+        the vehicle took at t_sample (local time; None: unknown, no prediction)."""
         if not self.spec.enabled or t_sample is None:
-            return Compensated(view.p, view.v, 0.0, 0.0, 1.0)
-        lead = self.uplink_delay(view)
+            return Compensated(p_s, v_s, 0.0, 0.0, 1.0)
+        lead = uplink_s
         t_effect = now + lead
         if self.filter is None:
             self.filter = at_rest(t_sample)
         self.filter = advance(self.filter, t_sample, self.commands, self.params)
         while len(self.commands) > 1 and self.commands[1].t_apply <= t_sample:
             self.commands.popleft()  # applied before the sample: already in the measurement
-        p, v = predict(split3(view.p), split3(view.v), self.filter, t_effect, self.commands, self.params)
+        p, v = predict(split3(p_s), split3(v_s), self.filter, t_effect, self.commands, self.params)
         horizon = max(0.0, t_effect - t_sample)
         self.horizons_ms.append(horizon * 1e3)
         scale = gain_scale(horizon, self.spec.covered_s, self.spec.gain_floor)
         self.degraded_ticks += scale < 1.0
         return Compensated(np.array(p), np.array(v), horizon, lead, scale)
 
-    def sent(self, now: float, view: VehicleView, force_n: np.ndarray) -> None:
+    def sent(self, now: float, uplink_s: float, force_n: np.ndarray, v: np.ndarray) -> None:
         """A setpoint left now: it acts from now + the uplink delay (eq. 2 gives its acceleration)."""
-        if not self.spec.enabled or view.v is None:
+        if not self.spec.enabled:
             return
         m = self.model
-        accel = commanded_accel_c(split3(force_n), split3(view.v), m.mass_kg, m.drag_ns_per_m, m.gravity_mps2)
-        self.commands.append(Command(now + self.uplink_delay(view), accel))
+        accel = commanded_accel_c(split3(force_n), split3(v), m.mass_kg, m.drag_ns_per_m, m.gravity_mps2)
+        self.commands.append(Command(now + uplink_s, accel))
 
     def leader(self, ls: LeaderState, now_wall: float) -> tuple[np.ndarray, np.ndarray]:
         """(p0, v0) carried forward by the sample's age along u0 (eq. 5)."""

@@ -138,7 +138,8 @@ class Agent:
             log.warning("%s", line)
         nbr = self.comp.neighbours(nbr, wall)
         p0, v0, b, leader_fresh = self._leader(now, wall)
-        own = self.comp.own_state(v, now)  # the state when this tick's setpoint takes effect
+        uplink = self._uplink_delay()
+        own = self.comp.own_state(v.p, v.v, v.sample_time, now, uplink)  # the state when this setpoint acts
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
         p_hat_now = self.p_hat
@@ -157,6 +158,10 @@ class Agent:
         self.rec.row(AgentRow(
             wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, engaged, v.p, v.v,
             p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, period_ms, nbr.n_fresh, leader_fresh))
+
+    def _uplink_delay(self) -> float:
+        """Half the median TIMESYNC round trip: how long a setpoint takes to reach the vehicle."""
+        return 0.5 * (self.view.timesync.rtt_s or 0.0)
 
     def _state_age(self, now: float) -> float:
         """Since the vehicle took the sample (TIMESYNC), or since it arrived before the clocks are synced."""
@@ -204,7 +209,7 @@ class Agent:
         else:
             eta_d, thrust = sp.eta_d, float(sp.thrust)
         self.client.setpoint(now, eta_d, thrust)
-        self.comp.sent(now, v, sp.force_n)
+        self.comp.sent(now, self._uplink_delay(), sp.force_n, v.v)
         self.stats.state_age_ms.append(self._state_age(now) * 1000.0)
         if engaged:
             self.hover_estimate = hover_thrust_update(self.hover_estimate, thrust, v.v, v.eta)

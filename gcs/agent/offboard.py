@@ -45,6 +45,8 @@ def _set_mode(mode: Px4Mode, armed: bool) -> Command:
 
 
 ARM = Command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+REQUEST_HEARTBEAT = Command(mavlink2.MAV_CMD_REQUEST_MESSAGE,
+                            (float(mavlink2.MAVLINK_MSG_ID_HEARTBEAT), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -72,10 +74,13 @@ class OffboardSequencer:
     _last_sent: float | None = None
     _attempts: int = 0
     _safety_mode: Px4Mode = Px4Mode.HOLD
+    _heartbeats_at_entry: int = 0  # a mode change is judged on heartbeats received in this phase only
 
-    def _enter(self, phase: Phase, now: float) -> None:
+    def _enter(self, phase: Phase, now: float, view: VehicleView | None = None) -> None:
         log.info("phase %s -> %s", self.phase.value, phase.value)
         self.phase, self._phase_since, self._last_sent, self._attempts = phase, now, None, 0
+        if view is not None:
+            self._heartbeats_at_entry = view.heartbeat_count
 
     def _fail(self, now: float, why: str) -> None:
         self.failure = why
@@ -121,6 +126,7 @@ class OffboardSequencer:
             return
         log.warning("link outage: %s; no setpoints until it is back", reason)
         self._enter(Phase.OUTAGE, now)
+        self._heartbeats_at_entry = -1  # unknown: taken at the first update
 
     def _note(self, **kw: float) -> None:
         last = self.outages[-1]
@@ -141,11 +147,11 @@ class OffboardSequencer:
                 return []
             return self._retry(now, ARM, "arm", view)
         if self.phase is Phase.ENGAGING:
-            if view.mode is Px4Mode.OFFBOARD and view.armed:
-                if self.outages and self.outages[-1].resumed is None:
+            if (view.mode is Px4Mode.OFFBOARD or self._acknowledged(view, mavlink2.MAV_CMD_DO_SET_MODE)) and view.armed:
+                if self.resuming:
                     self._note(resumed=now)
                     log.info("re-engaged %.1f s after the outage began", now - self.outages[-1].start)
-                self._enter(Phase.FLYING, now)
+                self._enter(Phase.FLYING, now, view)  # OFFBOARD acknowledged (as MAVSDK's offboard.start)
                 return []
             if not view.armed:
                 self._enter(Phase.ARMING, now)
@@ -171,34 +177,47 @@ class OffboardSequencer:
             return self._retry(now, _set_mode(Px4Mode.LAND, True), "enter LAND", view)
         return []
 
+    def _acknowledged(self, view: VehicleView, command: int) -> bool:
+        ack = view.acks.get(command)
+        return (self._last_sent is not None and ack is not None and ack[0] == mavlink2.MAV_RESULT_ACCEPTED
+                and ack[1] >= self._last_sent)
+
     def _flying(self, now: float, view: VehicleView) -> list[Command]:
-        if view.mode is Px4Mode.OFFBOARD or view.mode_streak < MODE_CHANGE_HEARTBEATS:
+        fresh = view.heartbeat_count - self._heartbeats_at_entry
+        if view.mode is Px4Mode.OFFBOARD or min(fresh, view.mode_streak) < MODE_CHANGE_HEARTBEATS:
             return []
         if view.mode is Px4Mode.HOLD and view.system_status == mavlink2.MAV_STATE_CRITICAL:
             # PX4's offboard-loss failsafe (COM_OBL_RC_ACT Hold): our setpoints stopped reaching it
             self.outages.append(Outage(now, link_back=now, vehicle_hold=now))
             log.warning("the vehicle failed over to HOLD (offboard loss): our setpoints did not reach it")
-            self._enter(Phase.OUTAGE, now)
+            self._enter(Phase.OUTAGE, now, view)
+            self._heartbeats_at_entry -= 1  # the heartbeat just seen is after the outage: its mode is current
             return []
         self._fail(now, f"vehicle left OFFBOARD (mode {view.mode.name if view.mode else 'unknown'})")
         return []
 
     def _outage(self, now: float, view: VehicleView, link_ok: bool) -> list[Command]:
-        if view.mode is Px4Mode.HOLD:
-            self._note(vehicle_hold=now)
+        if self._heartbeats_at_entry < 0:
+            self._heartbeats_at_entry = view.heartbeat_count
         if not link_ok:
             return []
         self._note(link_back=now)
+        if view.heartbeat_count == self._heartbeats_at_entry:
+            # its last word on the mode predates the outage: ask for a HEARTBEAT now (PX4 answers
+            # REQUEST_MESSAGE for any message) rather than wait up to a second for the next
+            return self._retry(now, REQUEST_HEARTBEAT, "send a HEARTBEAT after the outage", view)
+        if view.mode is Px4Mode.HOLD:
+            self._note(vehicle_hold=now)
         if not view.armed:
             self._fail(now, "the vehicle disarmed during the link outage")
             return []
         if view.mode is Px4Mode.OFFBOARD:  # shorter than the vehicle's timeout: it never failed over
             self._note(resumed=now)
-            self._enter(Phase.FLYING, now)
+            self._enter(Phase.FLYING, now, view)
             return []
         if self.resume == "auto" and view.mode is Px4Mode.HOLD:
             log.info("link back: prestream, then OFFBOARD again")
-            self._enter(Phase.PRESTREAM, now)
+            self._enter(Phase.PRESTREAM, now, view)
         return []
 
     @property

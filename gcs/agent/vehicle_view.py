@@ -32,6 +32,7 @@ class VehicleView:
     autopilot: int | None = None
     mode: Px4Mode | None = None
     mode_streak: int = 0  # consecutive heartbeats reporting this mode
+    heartbeat_count: int = 0
     armed: bool = False
     system_status: int = 0
     landed_state: int = mavlink2.MAV_LANDED_STATE_UNDEFINED
@@ -68,6 +69,7 @@ def _heartbeat(v: VehicleView, m, now: float) -> None:
     mode = Px4Mode.from_custom_mode(m.custom_mode) if m.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
     v.mode_streak = v.mode_streak + 1 if mode is v.mode else 1
     v.mode = mode
+    v.heartbeat_count += 1
     v.system_status = m.system_status
 
 

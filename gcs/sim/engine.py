@@ -20,25 +20,15 @@ from gcs.control.formation import FormationParams, formation_tick
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step_c
 from gcs.control.graph import Graph
 from gcs.control.numerics import split3
-from gcs.errors import InputError
 from gcs.scenario.model import Scenario, ScenarioError, VehicleSpec
 from gcs.scenario.topology import TopologyDoc, apply_edit, build
+
+from .impaired import _Impaired
+from .wire import SimLinks
 
 # Up to this many agents of one vehicle type, a Python loop over agents on floats beats one call on
 # arrays of shape (n,) (numpy's per-call cost); measured with bench/bench_sim.py, see _Group.
 FLOAT_LOOP_MAX_AGENTS = 16
-
-
-@dataclass(frozen=True)
-class LinkModel:
-    delay_s: float = 0.0  # setpoint path: agent -> vehicle
-    loss: float = 0.0  # probability that one setpoint or one estimate message is lost
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not (self.delay_s >= 0 and 0 <= self.loss < 1):
-            raise InputError(f"the link model needs a delay >= 0 and a loss in [0, 1), got {self.delay_s * 1e3:g} ms "
-                             f"and {self.loss:g}")
 
 
 @dataclass(frozen=True)
@@ -52,6 +42,8 @@ class SimResult:
     eta_d: np.ndarray
     thrust: np.ndarray  # (T, N)
     p0: np.ndarray  # (T, 3)
+    t_state: np.ndarray  # (T, N) when the state each agent used was sampled (t itself on a clean link)
+    link_stats: dict  # per emulated link direction: sent, lost, ...
 
 
 class _Group:
@@ -111,11 +103,11 @@ def _groups(scenario: Scenario) -> list[tuple[np.ndarray, object]]:
     return [(np.array(ix), spec) for spec, ix in specs.items()]
 
 
-def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel()) -> SimResult:
+def simulate(scenario: Scenario, duration_s: float) -> SimResult:
     groups = _groups(scenario)
     physics_hz = {g[1].physics_hz for g in groups}
     if len(physics_hz) != 1:
-        raise ValueError("gcs sim needs one physics rate for all vehicles")
+        raise ScenarioError(f"{scenario.source}: gcs sim needs one physics_hz for all vehicles, got {sorted(physics_hz)}")
     physics_dt = 1.0 / physics_hz.pop()
     c = scenario.control
     ctrl_every = max(1, round(1.0 / (c.rate_hz * physics_dt)))
@@ -125,10 +117,9 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
     schedule = _schedule(scenario)
     graph = scenario.topology
     nbr_idx, nbr_w = graph.neighbour_table()
-    b = graph.b
-    rng = np.random.default_rng(link.seed)
     noise = _Noise(scenario)
-    delay_steps = int(round(link.delay_s / physics_dt))
+    wire = SimLinks(scenario)
+    impaired = _Impaired(scenario, wire, dt_ctrl)
 
     form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl) for _, s in groups]
     vehicles = [_Group(ix, s, scenario.spawns, c.yaw_rad) for ix, s in groups]
@@ -140,15 +131,15 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
         return out
 
     p_hat, v_hat = scenario.spawns.copy(), np.zeros((n, 3))
-    pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()  # what the neighbours last received
+    pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()  # what clean edges deliver: last tick's estimates
     eta_sp = np.zeros((n, 3))
     eta_sp[:, 2] = c.yaw_rad
     thrust_sp = np.zeros(n)
-    pipeline: list[tuple[np.ndarray, np.ndarray]] = []  # delayed setpoints, oldest first
 
     n_ticks = int(round(duration_s / dt_ctrl))
     rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "eta", "eta_d")}
     rec_thrust, rec_p0, rec_t = np.zeros((n_ticks, n)), np.zeros((n_ticks, 3)), np.zeros(n_ticks)
+    rec_t_state = np.zeros((n_ticks, n))
     traj = scenario.leader.trajectory
     engaged = np.ones(n, dtype=bool)
     step = 0
@@ -157,39 +148,46 @@ def simulate(scenario: Scenario, duration_s: float, link: LinkModel = LinkModel(
         while schedule and t >= schedule[0][0]:
             graph = schedule.pop(0)[1]
             nbr_idx, nbr_w = graph.neighbour_table()
-            b = graph.b
         p0, v0, _ = traj.sample(t)
-        p, v = noise.apply(gather("p"), gather("v"))
+        # what each controller sees: its vehicle's telemetry, its neighbours' estimates, the leader
+        p_seen, v_seen = noise.apply(gather("p"), gather("v"))
+        p_in, v_in, t_state, lead = p_seen.copy(), v_seen.copy(), np.full(n, t), np.zeros(n)
+        nb_p, nb_v = pub_p_hat[nbr_idx], pub_v_hat[nbr_idx]
+        b, lp0, lv0 = graph.b.copy(), np.tile(p0, (n, 1)), np.tile(v0, (n, 1))
+        w = impaired.observe(t, p_seen, v_seen, p_in, v_in, t_state, lead, nb_p, nb_v, nbr_idx, nbr_w, b, lp0, lv0,
+                             graph, traj)
         new_p_hat, new_v_hat = np.zeros((n, 3)), np.zeros((n, 3))
-        new_eta, new_thrust = np.zeros((n, 3)), np.zeros(n)
+        new_eta, new_thrust, force = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
         for (ix, _), fp in zip(groups, form):
             ph, vh, sp = formation_tick(
-                p[ix], v[ix], p_hat[ix], v_hat[ix], f[ix], pub_p_hat[nbr_idx[ix]], pub_v_hat[nbr_idx[ix]],
-                f[nbr_idx[ix]], nbr_w[ix], b[ix], p0, v0, engaged[ix], fp)
-            new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix] = ph, vh, sp.eta_d, sp.thrust
-        rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k] = p, v, p_hat, v_hat
+                p_in[ix], v_in[ix], p_hat[ix], v_hat[ix], f[ix], nb_p[ix], nb_v[ix], f[nbr_idx[ix]], w[ix], b[ix],
+                lp0[ix], lv0[ix], engaged[ix], fp, lead[ix])
+            new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix], force[ix] = ph, vh, sp.eta_d, sp.thrust, sp.force_n
+        # the agents record the sample they used (the delayed one on an emulated link)
+        p_rec, v_rec = (impaired.p_view, impaired.v_view) if impaired.mav else (p_seen, v_seen)
+        rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k] = p_rec, v_rec, p_hat, v_hat
         rec["eta"][k], rec["eta_d"][k], rec_thrust[k], rec_p0[k], rec_t[k] = gather("eta"), new_eta, new_thrust, p0, t
+        rec_t_state[k] = t_state
         p_hat, v_hat = new_p_hat, new_v_hat
-        delivered = rng.random(n) >= link.loss if link.loss > 0 else np.ones(n, dtype=bool)
-        pub_p_hat[delivered], pub_v_hat[delivered] = p_hat[delivered], v_hat[delivered]
-        sp_ok = rng.random(n) >= link.loss if link.loss > 0 else np.ones(n, dtype=bool)
-        pipeline.append((np.where(sp_ok[:, None], new_eta, np.nan), np.where(sp_ok, new_thrust, np.nan)))
+        pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()
+        impaired.publish(t, p_hat, v_hat, graph)
+        # setpoints: on a clean link they act at once; on an emulated one when they arrive
+        clean = ~impaired.up_mask
+        eta_sp[clean], thrust_sp[clean] = new_eta[clean], new_thrust[clean]
+        impaired.send_setpoints(t, new_eta, new_thrust, force, v_in)
+        for g in vehicles:
+            g.command(eta_sp[g.ix], thrust_sp[g.ix])
         tick_end = step + ctrl_every
         while step < tick_end:
-            # a setpoint reaches the vehicle delay_steps after it was sent (zero-order hold otherwise)
-            if pipeline and step >= _due_at(pipeline, k, ctrl_every, delay_steps):
-                eta_new, thr_new = pipeline.pop(0)
-                ok = ~np.isnan(thr_new)
-                eta_sp[ok], thrust_sp[ok] = eta_new[ok], thr_new[ok]
+            if impaired.arrive(step * physics_dt, eta_sp, thrust_sp):
                 for g in vehicles:
                     g.command(eta_sp[g.ix], thrust_sp[g.ix])
-            n_steps = tick_end - step  # up to the end of the tick or the next setpoint, at most one per step
-            if pipeline:
-                n_steps = max(1, min(n_steps, _due_at(pipeline, k, ctrl_every, delay_steps) - step))
+            upto = min(tick_end, impaired.next_arrival_step(physics_dt, step + 1))
             for g in vehicles:
-                g.step(n_steps)
-            step += n_steps
-    return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust, rec_p0)
+                g.step(upto - step)
+            step = upto
+    return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust,
+                     rec_p0, rec_t_state, wire.stats())
 
 
 def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:
@@ -219,10 +217,3 @@ class _Noise:
             return p, v
         return (p + self.sigma_p * self.rng.standard_normal(p.shape),
                 v + self.sigma_v * self.rng.standard_normal(v.shape))
-
-
-def _due_at(pipeline: list, tick: int, ctrl_every: int, delay_steps: int) -> int:
-    """The physics step at which the oldest queued setpoint is due: it was sent at the start of its
-    tick and arrives delay_steps later."""
-    sent_tick = tick - (len(pipeline) - 1)
-    return sent_tick * ctrl_every + delay_steps

@@ -10,7 +10,7 @@ from gcs.report.records import AgentTable, agent_csv_path, write_facts, write_ta
 from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 
-from .engine import LinkModel, SimResult, simulate
+from .engine import SimResult, simulate
 
 SIM_EPOCH = 0.0  # sim time is written as wall time; the synchronised start and OFFBOARD are both at 0
 FLYING = ("flying", "OFFBOARD")  # the sim's agents fly from t = 0, in OFFBOARD, armed and engaged
@@ -22,11 +22,11 @@ def agent_table(scenario: Scenario, result: SimResult, i: int) -> AgentTable:
     aid = scenario.agents[i].id
     t = result.t + SIM_EPOCH
     return AgentTable(
-        t_wall=t, t_state=t, phase=np.full(n_t, FLYING[0]), mode=np.full(n_t, FLYING[1]),
+        t_wall=t, t_state=result.t_state[:, i] + SIM_EPOCH, phase=np.full(n_t, FLYING[0]), mode=np.full(n_t, FLYING[1]),
         armed=np.ones(n_t, dtype=bool), engaged=np.ones(n_t, dtype=bool),
         p=result.p[:, i], v=result.v[:, i], p_hat=result.p_hat[:, i], v_hat=result.v_hat[:, i],
         eta=result.eta[:, i], eta_d=result.eta_d[:, i], thrust=result.thrust[:, i],
-        state_age_ms=np.zeros(n_t), period_ms=np.full(n_t, period_ms),
+        state_age_ms=(result.t - result.t_state[:, i]) * 1e3, period_ms=np.full(n_t, period_ms),
         n_neighbours_fresh=np.full(n_t, len(scenario.topology.in_neighbours(aid))),
         leader_fresh=np.full(n_t, scenario.topology.pin(aid) > 0))
 
@@ -39,16 +39,18 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
         write_facts(run_dir, a.id, {
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
             "dropped_messages": 0, "stale_neighbour_events": 0, "loop_hz": 1000.0 / period_ms,
-            "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms, "state_age_p99_ms": 0.0})
+            "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms,
+            "state_age_p50_ms": float(np.percentile((result.t - result.t_state[:, i]) * 1e3, 50)),
+            "state_age_p99_ms": float(np.percentile((result.t - result.t_state[:, i]) * 1e3, 99))})
 
 
-def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, link: LinkModel, config: str | None = None,
+def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, config: str | None = None,
             overrides: tuple[str, ...] = ()) -> dict:
-    result = simulate(scenario, duration_s, link)
+    result = simulate(scenario, duration_s)
     write_run_dir(scenario, result, run_dir)
     if config is not None:  # the file as given plus the overrides, as `gcs up` records them
         (run_dir / "scenario.yaml").write_text(Path(config).read_text())
         (run_dir / "meta.json").write_text(json.dumps({"t0_wall": SIM_EPOCH, "config": config, "overrides": list(overrides)}))
-    return summarise(scenario, run_dir, SIM_EPOCH, extra={"engine": "sim", "duration_s": duration_s,
-                                                         "link": {"delay_s": link.delay_s, "loss": link.loss, "seed": link.seed},
-                                                         "run_dir": str(run_dir)})
+    return summarise(scenario, run_dir, SIM_EPOCH, extra={
+        "engine": "sim", "duration_s": duration_s, "links": scenario.links.as_dict(scenario.ids),
+        "link_stats": result.link_stats, "run_dir": str(run_dir)})

@@ -21,7 +21,6 @@ from gcs.errors import InputError
 from gcs.scenario import Scenario, ScenarioError, load_scenario
 from gcs.scenario.loader import apply_overrides
 
-from .engine import LinkModel
 from .run import run_sim
 
 log = logging.getLogger(__name__)
@@ -116,7 +115,9 @@ def point_dir_name(index: int, axes: tuple[SweepAxis, ...], values: tuple[str, .
     return f"{index:03d}_{_UNSAFE_DIR_CHARS.sub('-', label)}"
 
 
-def plan_sweep(config: str, specs: Iterable[str], duration_s: float | None, run_dir: Path) -> SweepPlan:
+def plan_sweep(config: str, specs: Iterable[str], duration_s: float | None, run_dir: Path,
+               fixed: tuple[str, ...] = ()) -> SweepPlan:
+    """`fixed`: overrides applied at every point (e.g. the link shorthands)."""
     """Every grid point parsed and validated; ScenarioError (naming the point) or SweepError otherwise."""
     axes = parse_axes(specs)
     if duration_s is not None and not duration_s > 0:
@@ -124,7 +125,7 @@ def plan_sweep(config: str, specs: Iterable[str], duration_s: float | None, run_
     raw: Any = None
     points = []
     for index, values in enumerate(itertools.product(*(a.values for a in axes))):
-        overrides = tuple(f"{a.key}={v}" for a, v in zip(axes, values))
+        overrides = fixed + tuple(f"{a.key}={v}" for a, v in zip(axes, values))
         try:
             scenario = load_scenario(config, overrides)
         except ScenarioError as exc:
@@ -155,7 +156,7 @@ def sweep_row(point: SweepPoint, summary: dict[str, Any]) -> SweepRow:
     )
 
 
-def run_sweep(plan: SweepPlan, link: LinkModel = LinkModel()) -> list[SweepRow]:
+def run_sweep(plan: SweepPlan) -> list[SweepRow]:
     """Run every point in order; sweep.csv / sweep.json are rewritten after each, so a stopped sweep keeps its rows."""
     plan.run_dir.mkdir(parents=True, exist_ok=True)
     rows: list[SweepRow] = []
@@ -164,9 +165,9 @@ def run_sweep(plan: SweepPlan, link: LinkModel = LinkModel()) -> list[SweepRow]:
         (point.run_dir / SCENARIO_FILE).write_text(point.scenario_yaml)
         duration = plan.duration_s if plan.duration_s is not None else point.scenario.duration_s
         log.info("point %d/%d: %s", point.index + 1, len(plan.points), ", ".join(point.overrides))
-        summary = run_sim(point.scenario, duration, point.run_dir, link)
+        summary = run_sim(point.scenario, duration, point.run_dir)
         rows.append(sweep_row(point, summary))
-        write_results(plan, link, rows)
+        write_results(plan, rows)
     return rows
 
 
@@ -175,7 +176,7 @@ def _row_dict(axes: tuple[SweepAxis, ...], row: SweepRow) -> dict[str, Any]:
             **{m: getattr(row, m) for m in METRIC_COLUMNS}, "passed": row.passed, "run_dir": str(row.run_dir)}
 
 
-def write_results(plan: SweepPlan, link: LinkModel, rows: list[SweepRow]) -> None:
+def write_results(plan: SweepPlan, rows: list[SweepRow]) -> None:
     dicts = [_row_dict(plan.axes, r) for r in rows]
     header = ["index", *(a.key for a in plan.axes), *METRIC_COLUMNS, "passed", "run_dir"]
     with (plan.run_dir / SWEEP_CSV).open("w", newline="") as fh:
@@ -185,7 +186,7 @@ def write_results(plan: SweepPlan, link: LinkModel, rows: list[SweepRow]) -> Non
     (plan.run_dir / SWEEP_JSON).write_text(json.dumps({
         "config": plan.config,
         "duration_s": plan.duration_s,
-        "link": {"delay_s": link.delay_s, "loss": link.loss, "seed": link.seed},
+        "links": plan.points[0].scenario.links.as_dict(plan.points[0].scenario.ids) if plan.points else {},
         "axes": {a.key: [yaml.safe_load(v) for v in a.values] for a in plan.axes},
         "points": dicts,
     }, indent=2, default=str))

@@ -51,27 +51,37 @@ def test_gives_up_after_max_attempts():
     assert seq.phase is Phase.FAILED and "arm" in seq.failure
 
 
+def heartbeat(v, mode, status=mavlink2.MAV_STATE_ACTIVE):
+    """The view after one more HEARTBEAT reporting `mode` (what VehicleView's handler does)."""
+    v.mode_streak = v.mode_streak + 1 if mode is v.mode else 1
+    v.mode, v.system_status = mode, status
+    v.heartbeat_count += 1
+
+
 def test_leaving_offboard_in_flight_is_a_failure_once_it_persists():
     seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
-    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5, system_status=mavlink2.MAV_STATE_ACTIVE)
+    v = view(armed=True)
+    heartbeat(v, Px4Mode.OFFBOARD)
     seq.update(0.0, v)
     seq.update(0.1, v)
     assert seq.engaged
-    v.mode, v.mode_streak = Px4Mode.POSCTL, 1  # one heartbeat says so: not yet
+    heartbeat(v, Px4Mode.POSCTL)  # one heartbeat says so: not yet
     seq.update(0.2, v)
     assert seq.engaged
-    v.mode_streak = 2  # the next one too: an operator took over
+    heartbeat(v, Px4Mode.POSCTL)  # the next one too: an operator took over
     seq.update(1.2, v)
     assert seq.phase is Phase.FAILED and "POSCTL" in seq.failure
 
 
 def test_an_offboard_loss_failsafe_is_an_outage_and_the_agent_resumes():
     seq = OffboardSequencer(prestream_s=1.0, land_timeout_s=5.0)
-    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5)
+    v = view(armed=True)
+    heartbeat(v, Px4Mode.OFFBOARD)
     for t in (0.0, 1.0, 1.1):
         seq.update(t, v)
     assert seq.engaged
-    v.mode, v.mode_streak, v.system_status = Px4Mode.HOLD, 2, mavlink2.MAV_STATE_CRITICAL  # PX4's failsafe
+    heartbeat(v, Px4Mode.HOLD, mavlink2.MAV_STATE_CRITICAL)  # PX4's failsafe
+    heartbeat(v, Px4Mode.HOLD, mavlink2.MAV_STATE_CRITICAL)
     seq.update(2.0, v, link_ok=True)
     assert seq.phase is Phase.OUTAGE and not seq.streaming and len(seq.outages) == 1
     seq.update(2.1, v, link_ok=True)
@@ -79,22 +89,41 @@ def test_an_offboard_loss_failsafe_is_an_outage_and_the_agent_resumes():
     seq.update(3.2, v)
     (cmd,) = seq.update(3.3, v)
     assert cmd.command == mavlink2.MAV_CMD_DO_SET_MODE and cmd.params[1:3] == (6.0, 0.0)
-    v.mode, v.mode_streak = Px4Mode.OFFBOARD, 1
+    v.acks[mavlink2.MAV_CMD_DO_SET_MODE] = (mavlink2.MAV_RESULT_ACCEPTED, 3.35)  # the ACK is enough
     seq.update(3.4, v)
     assert seq.engaged and seq.outages[0].resumed == 3.4
+    heartbeat(v, Px4Mode.HOLD, mavlink2.MAV_STATE_CRITICAL)  # a stale report from before the switch
+    seq.update(3.5, v)
+    assert seq.engaged
 
 
-def test_a_silent_link_is_an_outage_and_hold_policy_leaves_the_vehicle_holding():
+def test_after_a_silent_link_the_mode_is_asked_for_and_hold_policy_leaves_the_vehicle_holding():
     seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0, resume="hold")
-    v = view(armed=True, mode=Px4Mode.OFFBOARD, mode_streak=5)
+    v = view(armed=True)
+    heartbeat(v, Px4Mode.OFFBOARD)
     seq.update(0.0, v)
     seq.update(0.1, v)
     seq.link_lost(0.6, "nothing from the vehicle")
     assert seq.phase is Phase.OUTAGE and seq.outages[0].start == 0.6
-    v.mode = Px4Mode.HOLD
     assert seq.update(1.7, v, link_ok=False) == []
-    seq.update(2.7, v, link_ok=True)
-    assert seq.phase is Phase.OUTAGE and seq.outages[0].link_back == 2.7 and seq.outages[0].vehicle_hold == 1.7
+    (ask,) = seq.update(2.7, v, link_ok=True)  # back, but its last HEARTBEAT predates the outage
+    assert ask.command == mavlink2.MAV_CMD_REQUEST_MESSAGE and ask.params[0] == mavlink2.MAVLINK_MSG_ID_HEARTBEAT
+    heartbeat(v, Px4Mode.HOLD, mavlink2.MAV_STATE_CRITICAL)
+    seq.update(2.8, v, link_ok=True)
+    assert seq.phase is Phase.OUTAGE and seq.outages[0].link_back == 2.7 and seq.outages[0].vehicle_hold == 2.8
+
+
+def test_a_short_outage_resumes_at_once_if_the_vehicle_never_left_offboard():
+    seq = OffboardSequencer(prestream_s=0.0, land_timeout_s=5.0)
+    v = view(armed=True)
+    heartbeat(v, Px4Mode.OFFBOARD)
+    seq.update(0.0, v)
+    seq.update(0.1, v)
+    seq.link_lost(0.6, "nothing from the vehicle")
+    seq.update(0.7, v, link_ok=False)
+    heartbeat(v, Px4Mode.OFFBOARD)
+    seq.update(0.9, v, link_ok=True)
+    assert seq.engaged and seq.outages[0].resumed == 0.9
 
 
 def test_an_acknowledged_command_is_not_sent_again_while_its_effect_is_awaited():

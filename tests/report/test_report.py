@@ -14,7 +14,6 @@ from gcs.report.figures import FIGURES, INSTALL_HINT, PlotDependencyError, posit
 from gcs.report.run_data import ReportError, load_run, load_scenario_of_run
 from gcs.report.summary import format_table
 from gcs.scenario import load_scenario
-from gcs.sim.engine import LinkModel
 from gcs.sim.run import run_sim
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
@@ -28,7 +27,7 @@ needs_matplotlib = pytest.mark.skipif(importlib.util.find_spec("matplotlib") is 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")
-    run_sim(load_scenario(CONFIG), DURATION_S, d, LinkModel(), str(CONFIG))
+    run_sim(load_scenario(CONFIG), DURATION_S, d, str(CONFIG))
     return d
 
 
