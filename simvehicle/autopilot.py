@@ -1,5 +1,5 @@
 """What the inner loop tracks in each mode: the offboard setpoint, or the vehicle's own small position
-controller for HOLD, LAND and TAKEOFF (the project's position TSMC, eq. 15, through eq. 19). Pure."""
+controller for HOLD, LAND, TAKEOFF and MISSION (the project's position TSMC, eq. 15, through eq. 19). Pure."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -62,4 +62,4 @@ def mode_command(fsm: FlightState, body: RigidBodyState, params: AutopilotParams
         p_ref = np.array([target[0], target[1], body.p[2]])
         v_ref = np.array([0.0, 0.0, -fsm.behaviour.land_speed_mps])
         return position_command(body, p_ref, v_ref, fsm.mode_yaw_rad, params)
-    return position_command(body, target, np.zeros(3), fsm.mode_yaw_rad, params)
+    return position_command(body, target, fsm.mode_velocity_mps, fsm.mode_yaw_rad, params)  # HOLD, TAKEOFF, MISSION

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
+from dataclasses import dataclass
 from typing import Callable
 
 from gcs.mavlink.codec import MavCodec
@@ -23,9 +24,13 @@ from gcs.mavlink.px4 import (
 )
 from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
-from .params import Facts, param_list, set_param
+from .ftp import FtpServer
+from .mission import MissionStore, MissionTransfer
+from .param_protocol import ParamLink
+from .params import ParamStore
 from .state import FlightState, SetpointRejected, parse_attitude_target
-from .telemetry import ENCODERS, Identity, Snapshot, StreamScheduler
+from .streams import ENCODERS, LINK_MODES, StreamScheduler
+from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -37,28 +42,42 @@ def _finite_int(x: float, default: int = -1) -> int:
     return int(round(x)) if math.isfinite(x) else default
 
 
+@dataclass
+class VehicleContext:
+    """What one vehicle's links share: who it is, its state machine, parameters, mission, telemetry and replay
+    guard. Per-link protocol state (stream rates, a parameter list being sent, an upload, FTP sessions) stays
+    in each `MavlinkServer`."""
+
+    identity: Identity
+    fsm: FlightState
+    params: ParamStore
+    missions: MissionStore
+    snapshot: Callable[[], Snapshot]
+    replay: ReplayGuard
+
+
 class MavlinkServer:
     def __init__(
         self,
         endpoints: VehicleEndpoints,
-        identity: Identity,
-        fsm: FlightState,
-        facts: Facts,
-        snapshot: Callable[[], Snapshot],
+        vehicle: VehicleContext,
         now: float,
         transport: Transport,
-        replay: ReplayGuard,
-        rates_hz: dict[int, float] | None = None,
+        link_mode: str = "onboard",
         link_id: int = 0,
         on_signing_key: Callable[[bytes | None], None] | None = None,
     ) -> None:
-        self.ep, self.identity, self.fsm, self.facts, self.snapshot = endpoints, identity, fsm, facts, snapshot
+        self.ep, self.vehicle = endpoints, vehicle
+        self.identity, self.fsm, self.snapshot = vehicle.identity, vehicle.fsm, vehicle.snapshot
         self.transport = transport
         self.codec = MavCodec(endpoints.system_id, endpoints.component_id, stream=not transport.datagram)
         self.mav = self.codec.mav  # message builders
-        self.replay = replay  # one replay guard per vehicle, shared by all its links
+        self.replay = vehicle.replay  # one replay guard per vehicle, shared by all its links
         self.link_id = link_id
-        self.streams = StreamScheduler(now, rates_hz)
+        self.streams = StreamScheduler(now, LINK_MODES[link_mode])
+        self.param_link = ParamLink(vehicle.params)
+        self.mission = MissionTransfer(vehicle.missions, link_id, endpoints.system_id, endpoints.component_id)
+        self.ftp = FtpServer(vehicle.params.typed)
         # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
         self._on_signing_key = on_signing_key or self.use_signing_key
         self.rejected: Counter[str] = Counter()
@@ -73,18 +92,21 @@ class MavlinkServer:
             "SET_MODE": self._on_set_mode,
             "PING": self._on_ping,
             "TIMESYNC": self._on_timesync,
-            "PARAM_REQUEST_LIST": self._on_param_request_list,
-            "PARAM_REQUEST_READ": self._on_param_request_read,
-            "PARAM_SET": self._on_param_set,
-            "MISSION_REQUEST_LIST": self._on_mission_request_list,
-            "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+            "PARAM_REQUEST_LIST": self._on_param,
+            "PARAM_REQUEST_READ": self._on_param,
+            "PARAM_SET": self._on_param,
+            "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SETUP_SIGNING": self._on_setup_signing,
+            **{kind: self._on_mission for kind in (
+                "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
+                "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK", "MISSION_SET_CURRENT")},
         }
         self._commands: dict[int, Callable[[float, tuple[float, ...]], tuple[int, list[int]]]] = {
             mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
             mavlink2.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
             mavlink2.MAV_CMD_NAV_LAND: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.LAND), []),
             mavlink2.MAV_CMD_NAV_TAKEOFF: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.TAKEOFF), []),
+            mavlink2.MAV_CMD_MISSION_START: self._cmd_mission_start,
             mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
             mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
             mavlink2.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
@@ -153,6 +175,9 @@ class MavlinkServer:
     def _on_set_attitude_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=True):
             self.ignored["SET_ATTITUDE_TARGET(other)"] += 1
+            return
+        if not self.fsm.behaviour.accept_setpoints:  # MAV_FWDEXTSP = 0
+            self.ignored["SET_ATTITUDE_TARGET(MAV_FWDEXTSP=0)"] += 1
             return
         try:
             self.fsm.on_setpoint(parse_attitude_target(msg.type_mask, msg.q, msg.thrust, now))
@@ -234,44 +259,46 @@ class MavlinkServer:
     def snapshot_time_ns(self, now: float) -> int:
         return int((now - self.fsm.boot_s) * 1e9)
 
-    def _on_param_request_list(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
-            for index in range(len(self._params())):
-                self._send_param(index)
-
-    def _on_param_request_read(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+    def _on_param(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
             return
-        index = msg.param_index if msg.param_index >= 0 else self._param_index(msg.param_id)
-        if 0 <= index < len(self._params()):
-            self._send_param(index)
+        before = self.param_link.refused
+        replies, changed = self.param_link.handle(msg, self.mav)
+        if self.param_link.refused != before:
+            self._reject("bad_param", self.param_link.last_refusal)
+        if changed:
+            self.fsm.behaviour = self.vehicle.params.behaviour
+        for reply in replies:
+            self.send(reply)
 
-    def _on_param_set(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+    def _on_ftp(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=True):
             return
-        index = self._param_index(msg.param_id)
-        if index < 0:
+        for payload in self.ftp.handle(now, bytes(msg.payload)):
+            self.send(self.mav.file_transfer_protocol_encode(target_network=0, target_system=msg.get_srcSystem(),
+                                                             target_component=msg.get_srcComponent(),
+                                                             payload=list(payload)))
+
+    def _on_mission(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self.mission.for_us(msg):
             return
-        updated = set_param(self.fsm.behaviour, msg.param_id, msg.param_value)
-        if updated is not None:
-            self.fsm.behaviour = updated
-            log.info("parameter %s set to %g", msg.param_id, msg.param_value)
-        else:
-            self._reject("bad_param", f"PARAM_SET {msg.param_id}={msg.param_value} refused")
-        self._send_param(index)
+        for reply in self.mission.handle(now, msg, self.mav):
+            self.send(reply)
 
-    def _on_mission_request_list(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
-            self.send(self.mav.mission_count_encode(target_system=msg.get_srcSystem(),
-                                                        target_component=msg.get_srcComponent(), count=0,
-                                                        mission_type=msg.mission_type))
-
-    def _on_mission_clear_all(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
-            self.send(self.mav.mission_ack_encode(target_system=msg.get_srcSystem(),
-                                                      target_component=msg.get_srcComponent(),
-                                                      type=mavlink2.MAV_MISSION_ACCEPTED,
-                                                      mission_type=msg.mission_type))
+    def _cmd_mission_start(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
+        """MAV_CMD_MISSION_START: from item param1 (if valid), arm if needed, then MISSION (PX4 Commander)."""
+        missions = self.vehicle.missions
+        if not missions.items:
+            return mavlink2.MAV_RESULT_DENIED, []
+        first = p[0]
+        if math.isfinite(first) and first >= 0:
+            if not missions.set_current(int(first)):
+                return mavlink2.MAV_RESULT_DENIED, []
+        if self.fsm.request_mode(now, Px4Mode.MISSION) != mavlink2.MAV_RESULT_ACCEPTED:
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, []
+        if self.fsm.request_arm(now, True) != mavlink2.MAV_RESULT_ACCEPTED:
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, []
+        return mavlink2.MAV_RESULT_ACCEPTED, [mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT]
 
     def use_signing_key(self, key: bytes | None) -> None:
         """Sign on this link and refuse unsigned or wrongly signed frames (None: signing off)."""
@@ -293,25 +320,20 @@ class MavlinkServer:
             self.replay.timestamp = max(self.replay.timestamp, msg.initial_timestamp)
             self._on_signing_key(key)
 
-    def _params(self) -> list[tuple[str, float]]:
-        return param_list(self.fsm.behaviour, self.facts)
-
-    def _param_index(self, name: str) -> int:
-        names = [n for n, _ in self._params()]
-        return names.index(name) if name in names else -1
-
-    def _send_param(self, index: int) -> None:
-        params = self._params()
-        name, value = params[index]
-        self.send(self.mav.param_value_encode(param_id=name.encode(), param_value=value,
-                                                  param_type=mavlink2.MAV_PARAM_TYPE_REAL32,
-                                                  param_count=len(params), param_index=index))
-
     # --- writer ---------------------------------------------------------------------------------
-    def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = ()) -> None:
-        """Streams whose deadline has passed, and the STATUSTEXTs the vehicle has to say (on every link)."""
-        for severity, text in texts:
+    def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = (),
+                 reached: tuple[int, ...] = ()) -> None:
+        """Streams whose deadline has passed, the STATUSTEXTs the vehicle has to say and the mission items it
+        reached (on every link), and this link's pending protocol traffic (a parameter list, re-requests)."""
+        for severity, text in (*texts, *self.mission.outbox):
             self.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
+        self.mission.outbox.clear()
+        for seq in reached:
+            self.send(self.mav.mission_item_reached_encode(seq=seq))
+        if reached:
+            self._send_now(mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT)  # PX4 sends it at once on a change
+        for msg in self.param_link.due(self.mav) + self.mission.tick(now, self.fsm.behaviour.mission_retry_s, self.mav):
+            self.send(msg)
         due = self.streams.due(now, early_s)
         if due:
             snap = self.snapshot()

@@ -16,7 +16,9 @@ from gcs.errors import SwarmlinkError
 from gcs.mavlink.px4 import THRUST_BODY_SET, Px4Mode, mavlink2
 from gcs.scenario.model import VehicleSpec
 
-SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF)
+from .mission_flight import MissionRunner
+
+SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION)
 QUAT_NORM_TOL = 1e-3
 
 _ROLL_PITCH_RATE_IGNORE = (
@@ -26,26 +28,41 @@ _ROLL_PITCH_RATE_IGNORE = (
 
 @dataclass(frozen=True)
 class Behaviour:
-    """The PX4 parameters the sim honours (names in comments); PARAM_SET may replace some."""
+    """What the vehicle's PX4 parameters mean (names in comments; `params.behaviour_of` maps them)."""
 
     offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
     offboard_loss_action: Px4Mode = Px4Mode.HOLD  # COM_OBL_RC_ACT: 5 Hold, 4 Land
-    disarm_after_land_s: float = 2.0  # COM_DISARM_LAND
-    disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT
-    gcs_loss_timeout_s: float = 10.0  # COM_DL_LOSS_T (NAV_DLL_ACT 0: report only)
+    disarm_after_land_s: float = 2.0  # COM_DISARM_LAND (inf: never)
+    disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT (inf: never)
+    gcs_loss_timeout_s: float = 10.0  # COM_DL_LOSS_T
+    gcs_loss_action: Px4Mode | None = None  # NAV_DLL_ACT: 0 none, 1 Hold, 3 Land
+    gcs_loss_spares_offboard: bool = False  # COM_DLL_EXCEPT bit 2
     land_speed_mps: float = 0.7  # MPC_LAND_SPEED
     takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT
+    takeoff_speed_mps: float = 1.5  # MPC_TKO_SPEED
+    armable: bool = True  # COM_ARMABLE
+    accept_setpoints: bool = True  # MAV_FWDEXTSP
+    cruise_speed_mps: float = 5.0  # MPC_XY_CRUISE (missions)
+    climb_speed_mps: float = 3.0  # MPC_Z_V_AUTO_UP
+    descent_speed_mps: float = 1.5  # MPC_Z_V_AUTO_DN
+    acceptance_radius_m: float = 10.0  # NAV_ACC_RAD
+    altitude_radius_m: float = 0.8  # NAV_MC_ALT_RAD
+    mission_retry_s: float = 0.25  # MAV_MIS_RETRY_T
     land_detect_s: float = 0.3  # continuous ground contact before "landed"
 
     def __post_init__(self) -> None:
         for name in ("offboard_loss_timeout_s", "disarm_preflight_s", "gcs_loss_timeout_s", "land_speed_mps",
-                     "takeoff_alt_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                     "takeoff_alt_m", "takeoff_speed_mps", "cruise_speed_mps", "climb_speed_mps",
+                     "descent_speed_mps", "acceptance_radius_m", "altitude_radius_m", "mission_retry_s"):
+            value = getattr(self, name)
+            if not (value > 0 and not math.isnan(value)):
+                raise ValueError(f"{name} must be > 0, got {value}")
         if not (self.disarm_after_land_s >= 0 and self.land_detect_s >= 0):
             raise ValueError("disarm_after_land_s and land_detect_s must be >= 0")
         if self.offboard_loss_action not in (Px4Mode.HOLD, Px4Mode.LAND):
             raise ValueError(f"offboard_loss_action must be HOLD or LAND, got {self.offboard_loss_action}")
+        if self.gcs_loss_action not in (None, Px4Mode.HOLD, Px4Mode.LAND):
+            raise ValueError(f"gcs_loss_action must be None, HOLD or LAND, got {self.gcs_loss_action}")
 
     @classmethod
     def from_spec(cls, spec: VehicleSpec) -> "Behaviour":
@@ -105,10 +122,12 @@ class FlightState:
     took_off: bool = False
     setpoint: AttitudeSetpoint | None = None
     mode_target_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, where HOLD/LAND/TAKEOFF aim
+    mode_velocity_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, the target's velocity
     mode_yaw_rad: float = 0.0
     mode_entered_landed: bool = True
     gcs_lost: bool = False
     outbox: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text) for STATUSTEXT
+    mission: MissionRunner | None = None  # MISSION mode flies it (the vehicle's stored mission)
     _p: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _yaw: float = 0.0
     _contact_since: float | None = None
@@ -139,6 +158,9 @@ class FlightState:
         if arm:
             if self.armed:
                 return mavlink2.MAV_RESULT_ACCEPTED
+            if not force and not self.behaviour.armable:
+                self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Arming denied: COM_ARMABLE is 0")
+                return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
             if not force and self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
                 self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Arming denied: no offboard signal")
                 return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
@@ -160,6 +182,9 @@ class FlightState:
         """DO_SET_MODE (§3.4, §3.5.3) -> MAV_RESULT. Disarmed, every supported mode is accepted."""
         if mode not in SUPPORTED_MODES:
             return mavlink2.MAV_RESULT_DENIED
+        if mode == Px4Mode.MISSION and (self.mission is None or not self.mission.ready):
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Mission rejected: no valid mission")
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
         if self.armed and mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
             self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not available")
             return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
@@ -186,6 +211,11 @@ class FlightState:
         if self._gcs_seen_at is not None and not self.gcs_lost and now - self._gcs_seen_at > b.gcs_loss_timeout_s:
             self.gcs_lost = True
             self._say(mavlink2.MAV_SEVERITY_WARNING, "GCS connection lost")
+            spared = b.gcs_loss_spares_offboard and self.mode == Px4Mode.OFFBOARD
+            if b.gcs_loss_action is not None and self.armed and not self.landed and not spared:
+                self._enter(b.gcs_loss_action)  # NAV_DLL_ACT
+                self.failsafe = True
+                self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"GCS connection lost, failsafe: {b.gcs_loss_action.name}")
         if not self.armed:
             return
         if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
@@ -194,6 +224,12 @@ class FlightState:
             self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Offboard loss, failsafe: {b.offboard_loss_action.name}")
         elif self.mode == Px4Mode.TAKEOFF and self._p[2] >= self.mode_target_m[2] - 0.1:
             self._enter(Px4Mode.HOLD)
+        elif self.mode == Px4Mode.MISSION and self.mission is not None:
+            g = self.mission.guide(now, self._p, b.cruise_speed_mps, b.climb_speed_mps, b.descent_speed_mps,
+                                   b.takeoff_speed_mps, b.acceptance_radius_m, b.altitude_radius_m)
+            self.mode_target_m, self.mode_velocity_mps = g.p_ref, g.v_ref
+            if g.yaw_rad is not None:
+                self.mode_yaw_rad = g.yaw_rad
         if self.mode == Px4Mode.LAND and self.landed and (self.took_off or now - self._armed_at > b.land_detect_s):
             self._disarm("Landing detected, disarmed")
         elif self.landed and self.took_off and now - max(self._landed_at, self._armed_at) >= b.disarm_after_land_s:
@@ -242,8 +278,11 @@ class FlightState:
         self.mode_target_m = self._p.copy()
         if mode == Px4Mode.TAKEOFF:
             self.mode_target_m[2] += self.behaviour.takeoff_alt_m
+        self.mode_velocity_mps = np.zeros(3)
         self.mode_yaw_rad = self._yaw
         self.mode_entered_landed = self.landed
+        if mode == Px4Mode.MISSION and self.mission is not None and self.armed:
+            self.mission.start(self._p, self.landed, self.behaviour.takeoff_alt_m)
 
     def _disarm(self, why: str) -> None:
         self.armed, self.failsafe = False, False

@@ -1,9 +1,9 @@
-"""Telemetry: what the vehicle publishes (a snapshot in wire frames), the message encoders, and the
-per-message interval scheduler that MAV_CMD_SET_MESSAGE_INTERVAL adjusts. Sans-IO."""
+"""Telemetry: what the vehicle publishes (a snapshot in wire frames) and the encoders of its state streams
+(the sensor, estimator and time streams are in `sensors`; the scheduler in `streams`). Sans-IO."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -23,34 +23,24 @@ FLIGHT_SW_VERSION = (1, 14, 0)  # reported as PX4 v1.14.0, official; the behavio
 BATTERY_CELLS = 4
 BATTERY_CELL_MV = 4050  # constant: the sim has no battery model
 
-# PX4 onboard-link defaults (§6.1), except ATTITUDE at 50 Hz (not 100), GLOBAL_POSITION_INT and ATTITUDE_TARGET
-# at 10 Hz (not 50) and LOCAL_POSITION_NED at 50 Hz (not 30), to keep one vehicle cheap; all adjustable.
-DEFAULT_RATES_HZ: dict[int, float] = {
-    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
-    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
-    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 50.0,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
-    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
-    mavlink2.MAVLINK_MSG_ID_ALTITUDE: 10.0,
-    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
-    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-}
-# The second MAVLink instance toward a ground station (PX4's "normal" mode link to 14550): low rates.
-GCS_LINK_RATES_HZ: dict[int, float] = {
-    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 5.0,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 10.0,
-    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
-    mavlink2.MAVLINK_MSG_ID_ALTITUDE: 1.0,
-    mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
-    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-}
-MAX_RATE_HZ = 1000.0
+# What this vehicle advertises: PX4's set without geofence and rally points, which it does not implement.
+CAPABILITIES = PX4_CAPABILITIES & ~(mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                                    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+UINT16_MAX = 0xFFFF
+
+
+@dataclass(frozen=True)
+class MissionStatus:
+    """MISSION_CURRENT's fields (PX4 `MavlinkMissionManager::send_mission_current`)."""
+
+    seq: int = 0
+    total: int = UINT16_MAX  # UINT16_MAX: no mission
+    state: int = mavlink2.MISSION_STATE_NO_MISSION
+    mode: int = 0  # 1: in mission mode, 2: suspended
+
+
+def _no_target() -> np.ndarray:
+    return np.full(3, np.nan)
 
 
 @dataclass(frozen=True)
@@ -77,6 +67,12 @@ class Snapshot:
     landed_state: int
     errors_comm: int
     load_permille: int
+    time_unix_usec: int = 0  # wall clock (UTC), for SYSTEM_TIME and GPS_RAW_INT
+    target_p_ned_m: np.ndarray = field(default_factory=_no_target)  # the autopilot's position target, NaN when it has none (offboard)
+    target_v_ned_mps: np.ndarray = field(default_factory=_no_target)
+    target_euler_ned_rad: np.ndarray = field(default_factory=_no_target)  # the attitude setpoint as roll, pitch, yaw
+    specific_force_frd_mps2: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))  # what an IMU measures
+    mission: MissionStatus = field(default_factory=MissionStatus)
 
 
 @dataclass(frozen=True)
@@ -167,13 +163,13 @@ def home_position(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -> "mav
 def autopilot_version(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -> "mavlink2.MAVLink_message":
     major, minor, patch = FLIGHT_SW_VERSION
     return mav.autopilot_version_encode(
-        capabilities=PX4_CAPABILITIES, flight_sw_version=(major << 24) | (minor << 16) | (patch << 8) | 255,
+        capabilities=CAPABILITIES, flight_sw_version=(major << 24) | (minor << 16) | (patch << 8) | 255,
         middleware_sw_version=0, os_sw_version=0, board_version=0,
         flight_custom_version=[patch, minor, major, 0, 0, 0, 0, 0], middleware_custom_version=[0] * 8,
         os_custom_version=[0] * 8, vendor_id=0, product_id=0, uid=ident.endpoints.system_id)
 
 
-ENCODERS: dict[int, Encoder] = {
+CORE_ENCODERS: dict[int, Encoder] = {
     mavlink2.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
@@ -191,55 +187,3 @@ ENCODERS: dict[int, Encoder] = {
 
 def _clip_i16(x: float) -> int:
     return int(max(-32768, min(32767, round(x))))
-
-
-class StreamScheduler:
-    """Per-message intervals on fixed deadlines (next += interval), resynchronised if far behind."""
-
-    def __init__(self, now: float, rates_hz: dict[int, float] | None = None) -> None:
-        self._defaults = dict(DEFAULT_RATES_HZ if rates_hz is None else rates_hz)
-        self._interval: dict[int, float] = {m: 1.0 / hz for m, hz in self._defaults.items()}
-        self._next: dict[int, float] = {m: now for m in self._interval}
-
-    def set_interval(self, now: float, msg_id: int, interval_us: float) -> bool:
-        """MAV_CMD_SET_MESSAGE_INTERVAL semantics: > 0 us interval, -1 disable, 0 default. False if unknown."""
-        if msg_id not in ENCODERS or not math.isfinite(interval_us):
-            return False
-        if interval_us < 0:
-            self._interval.pop(msg_id, None)
-            self._next.pop(msg_id, None)
-            return True
-        if interval_us == 0:
-            if msg_id not in self._defaults:
-                self._interval.pop(msg_id, None)
-                self._next.pop(msg_id, None)
-                return True
-            interval = 1.0 / self._defaults[msg_id]
-        else:
-            interval = max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ)
-        self._interval[msg_id] = interval
-        self._next[msg_id] = now
-        return True
-
-    def interval_us(self, msg_id: int) -> int:
-        """For MESSAGE_INTERVAL: the interval in us, -1 if disabled, 0 if not available."""
-        if msg_id not in ENCODERS:
-            return 0
-        iv = self._interval.get(msg_id)
-        return -1 if iv is None else round(iv * 1e6)
-
-    def due(self, now: float, early_s: float = 0.0) -> list[int]:
-        """Streams due by `now + early_s`: a loop that wakes every W seconds passes W / 2, so each
-        message goes out at the wake nearest its deadline (not the next one: a 10 ms stream on a 5 ms
-        wake grid would otherwise flip between 5 and 15 ms intervals on the slightest jitter)."""
-        out = []
-        for msg_id, t in self._next.items():
-            if t <= now + early_s:
-                out.append(msg_id)
-                iv = self._interval[msg_id]
-                t += iv
-                self._next[msg_id] = t if t > now - iv else now + iv
-        return out
-
-    def next_due(self) -> float:
-        return min(self._next.values(), default=math.inf)

@@ -26,17 +26,19 @@ from gcs.control.frames import (
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
 from gcs.control.numerics import split3
 from gcs.mavlink.endpoint import EndpointError, Transport
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, VehicleEndpoints, vehicle_endpoints
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, VehicleEndpoints
 from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
 from gcs.mavlink.udp import PeerPolicy, UdpTransport
 from gcs.runtime import Clock, SystemClock
 from gcs.scenario.model import AgentSpec, Scenario
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
-from .params import Facts
-from .server import MavlinkServer
+from .mission import MissionStore
+from .mission_flight import Geo, MissionRunner
+from .params import BootValues, ParamStore
+from .server import MavlinkServer, VehicleContext
 from .state import Behaviour, FlightState
-from .telemetry import GCS_LINK_RATES_HZ, Identity, Snapshot
+from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -109,32 +111,38 @@ class SimVehicle:
         self._inner_c = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
         self.inner: InnerLoopState = self._inner_c.to_state()
         self.boot_s = now
-        self.fsm = FlightState(Behaviour.from_spec(spec), boot_s=now)
-        self.fsm.update(now, True, self.spawn, 0.0)
-        self.command: InnerCommand = idle(0.0)
-        self._command_at = -np.inf
-        self.endpoints = vehicle_endpoints(agent.id, scenario.mavlink.host, scenario.mavlink.vehicle_base_port,
-                                           scenario.mavlink.gcs_base_port)
+        self.wall0 = time.time() if wall is None else wall
+        self.endpoints = scenario.endpoints(agent.id)
         h = scenario.home
         identity = Identity(self.endpoints, *enu_offset_to_geodetic(self.spawn, h.lat_deg, h.lon_deg, h.alt_m))
         self.home = h
-        facts = Facts(self.endpoints.system_id, spec.model.hover_thrust)
-        self.replay = ReplayGuard(timestamp=signing_timestamp(time.time() if wall is None else wall))
-        self.server = MavlinkServer(self.endpoints, identity, self.fsm, facts, self.snapshot, now,
-                                    transports(self.endpoints), self.replay, on_signing_key=self._use_signing_key)
+        filt = spec.command_filter
+        self.px4_params = ParamStore(BootValues(
+            system_id=self.endpoints.system_id, hover_thrust=spec.model.hover_thrust,
+            max_tilt_deg=float(np.degrees(scenario.control.limits.max_tilt_rad)),
+            max_rate_deg_s=tuple(float(np.degrees(r)) for r in filt.max_rate_rad_s), behaviour=Behaviour.from_spec(spec)))
+        self.missions = MissionStore()
+        self.fsm = FlightState(self.px4_params.behaviour, boot_s=now,
+                               mission=MissionRunner(self.missions, Geo(h.lat_deg, h.lon_deg, h.alt_m, identity.home_alt_m)))
+        self.fsm.update(now, True, self.spawn, 0.0)
+        self.command: InnerCommand = idle(0.0)
+        self._command_at = -np.inf
+        self.replay = ReplayGuard(timestamp=signing_timestamp(self.wall0))
+        self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay)
+        self.server = MavlinkServer(self.endpoints, self.context, now, transports(self.endpoints),
+                                    on_signing_key=self._use_signing_key)
         self.servers = [self.server]
         m = scenario.mavlink
         if m.gcs_link:  # PX4's second MAVLink instance: listens on 18570 + i, sends to 14550
-            self.gcs_endpoints = replace(self.endpoints, vehicle_port=m.gcs_link_base_port + self.endpoints.instance,
+            self.gcs_endpoints = replace(self.endpoints, vehicle_port=scenario.gcs_link_port(agent.id),
                                          gcs_port=m.gcs_link_remote_port)
             try:
                 gcs_transport = transports(self.gcs_endpoints)
             except EndpointError as exc:  # auxiliary, as PX4's extra instances: fly on without it
                 log.warning("no GCS link: %s", exc)
             else:
-                self.servers.append(MavlinkServer(self.gcs_endpoints, identity, self.fsm, facts, self.snapshot, now,
-                                                  gcs_transport, self.replay, rates_hz=GCS_LINK_RATES_HZ, link_id=1,
-                                                  on_signing_key=self._use_signing_key))
+                self.servers.append(MavlinkServer(self.gcs_endpoints, self.context, now, gcs_transport,
+                                                  link_mode="normal", link_id=1, on_signing_key=self._use_signing_key))
         if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
             self._use_signing_key(load_key(m.signing))
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
@@ -182,10 +190,15 @@ class SimVehicle:
         self._update_load(now)
         texts = tuple(self.fsm.outbox)
         self.fsm.outbox.clear()
+        reached = tuple(self.fsm.mission.reached) if self.fsm.mission is not None else ()
+        if reached:
+            self.fsm.mission.reached.clear()
         for severity, text in texts:
             log.info("STATUSTEXT: %s", text)
+        for seq in reached:
+            log.info("mission item %d reached", seq)
         for server in self.servers:
-            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts)
+            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached)
 
     def _update_command(self, now: float) -> None:
         autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
@@ -220,6 +233,11 @@ class SimVehicle:
         lat, lon, alt = enu_offset_to_geodetic(p, self.home.lat_deg, self.home.lon_deg, self.home.alt_m)
         elapsed = self._now - self.boot_s
         fsm, cmd = self.fsm, self.command
+        tracking = fsm.armed and fsm.mode != Px4Mode.OFFBOARD and not fsm.ground_idle
+        target_p = enu_to_ned(fsm.mode_target_m - self.spawn) if tracking else np.full(3, np.nan)
+        target_v = enu_to_ned(fsm.mode_velocity_mps) if tracking else np.full(3, np.nan)
+        f_up = self.model.gravity_mps2 if self.contact else cmd.thrust_n / self.model.mass_kg
+        mission = fsm.mission.status(fsm.mode == Px4Mode.MISSION) if fsm.mission is not None else None
         return Snapshot(
             time_boot_ms=int(elapsed * 1e3) & 0xFFFFFFFF,
             time_usec=int(elapsed * 1e6),
@@ -241,6 +259,12 @@ class SimVehicle:
             landed_state=fsm.landed_state,
             errors_comm=sum(server.rejected_total for server in self.servers),
             load_permille=self.load_permille,
+            time_unix_usec=int((self.wall0 + elapsed) * 1e6),
+            target_p_ned_m=target_p,
+            target_v_ned_mps=target_v,
+            target_euler_ned_rad=euler_enu_to_ned(cmd.eta_sp_rad),
+            specific_force_frd_mps2=np.array([0.0, 0.0, -f_up]),  # along body z only: the sim has no drag model here
+            **({"mission": mission} if mission is not None else {}),
         )
 
     def close(self) -> None:

@@ -10,7 +10,7 @@ from gcs.bus.session import open_session, session_spec_for
 from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.endpoint import Endpoint, parse_endpoint
 from gcs.mavlink.link import MavlinkLink, TlogWriter
-from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, vehicle_endpoints
+from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER
 from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.runtime import StopFlag, SystemClock
@@ -25,7 +25,7 @@ def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -
     """The agent's MAVLink endpoint: the scenario's connection string, or PX4 SITL's ports."""
     spec = scenario.agent(agent_id)
     m = scenario.mavlink
-    ep = vehicle_endpoints(agent_id, m.host, m.vehicle_base_port, m.gcs_base_port)
+    ep = scenario.endpoints(agent_id)
     endpoint = parse_endpoint(spec.link.connection) if spec.link.connection else Endpoint("udpin", m.host, ep.gcs_port)
     default_remote = None if spec.link.connection else (m.host, ep.vehicle_port)
     signing = new_signing(load_key(m.signing), GCS_SYSTEM_ID, SystemClock().wall()) if m.signing.enabled else None

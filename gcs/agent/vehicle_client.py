@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, MESSAGE_INTERVAL_DISABLE_US, mavlink2
+from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, MESSAGE_INTERVAL_DISABLE_US, ONBOARD_STREAM_RATES_HZ, mavlink2
 
 from .offboard import Command
 from .ports import VehicleLink
@@ -19,12 +19,20 @@ STATE_STREAM = {  # the position source of each swarm-frame mode
     "origin": mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     "global": mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
 }
-# Streams this onboard link does not use are switched off: less to encode on the vehicle, less to parse here.
-UNUSED_STREAMS = (
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-    mavlink2.MAVLINK_MSG_ID_ALTITUDE,
+# What the agent reads besides its position stream (COMMAND_ACK and STATUSTEXT are not streams).
+CONSUMED_STREAMS = (
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    mavlink2.MAVLINK_MSG_ID_TIMESYNC,
 )
+
+
+def unused_streams(frame: str) -> tuple[int, ...]:
+    """Every stream PX4's onboard link sends by default that this agent does not read: switched off, so the
+    vehicle encodes and the agent parses only what it uses."""
+    keep = {*CONSUMED_STREAMS, *STATE_STREAM.values()}
+    return tuple(m for m in ONBOARD_STREAM_RATES_HZ if m not in keep)
 
 
 class VehicleClient:
@@ -59,7 +67,7 @@ class VehicleClient:
             self.set_interval(msg_id, telemetry_hz if name == frame else None)
         self.set_interval(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ATTITUDE_LOG_HZ)
         self.set_interval(mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, SYS_STATE_HZ)
-        for msg_id in UNUSED_STREAMS:
+        for msg_id in unused_streams(frame):
             self.set_interval(msg_id, None)
 
     def setpoint(self, now: float, eta_d: np.ndarray, thrust: float) -> None:

@@ -21,10 +21,11 @@ ATTITUDE_THRUST_TYPE_MASK = (
 )
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET, absent from pymavlink's bundled common.xml
 
-# PX4's AUTOPILOT_VERSION capabilities (Mavlink::send_autopilot_capabilities): 58607.
+# PX4's AUTOPILOT_VERSION capabilities (Mavlink::send_autopilot_capabilities), less FLIGHT_TERMINATION: 58623.
 PX4_CAPABILITIES = (
     mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE  # INT32 values travel as their 4 bytes in the float
     | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | mavlink2.MAV_PROTOCOL_CAPABILITY_FTP
@@ -91,6 +92,37 @@ PX4_GCS_LINK_BASE_PORT = 18570
 QGC_PORT = 14550
 
 
+# The streams PX4 sends by default (`mavlink_main.cpp` `streams_mode_onboard[]` / `streams_mode_normal[]`,
+# main 2025/26), in Hz, for the messages this project's vehicle implements; HEARTBEAT and MISSION_CURRENT are
+# PX4's always-on 1 Hz. PX4's "unlimited" GPS_RAW_INT (every GPS update) is the simulated GPS's 10 Hz.
+# The agent switches off every onboard stream it does not consume (gcs.agent.vehicle_client).
+_M = mavlink2
+ONBOARD_STREAM_RATES_HZ: dict[int, float] = {
+    _M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, _M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    _M.MAVLINK_MSG_ID_TIMESYNC: 10.0, _M.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0, _M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+    _M.MAVLINK_MSG_ID_ATTITUDE: 100.0, _M.MAVLINK_MSG_ID_ALTITUDE: 10.0, _M.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+    _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0, _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    _M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, _M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 1.0,
+    _M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0, _M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+    _M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1.0, _M.MAVLINK_MSG_ID_GPS_RAW_INT: 10.0, _M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    _M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 10.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
+    _M.MAVLINK_MSG_ID_RC_CHANNELS: 20.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
+    _M.MAVLINK_MSG_ID_SYS_STATUS: 5.0, _M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0, _M.MAVLINK_MSG_ID_VFR_HUD: 10.0,
+    _M.MAVLINK_MSG_ID_VIBRATION: 0.5,
+}
+NORMAL_STREAM_RATES_HZ: dict[int, float] = {  # no TIMESYNC, SYSTEM_TIME, HIGHRES_IMU or ODOMETRY on a GCS link
+    _M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, _M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    _M.MAVLINK_MSG_ID_ALTITUDE: 1.0, _M.MAVLINK_MSG_ID_ATTITUDE: 15.0, _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
+    _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 2.0, _M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    _M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 0.5, _M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    _M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0, _M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1.0,
+    _M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0, _M.MAVLINK_MSG_ID_HOME_POSITION: 0.5, _M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0,
+    _M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 1.5,
+    _M.MAVLINK_MSG_ID_RC_CHANNELS: 5.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 1.0,
+    _M.MAVLINK_MSG_ID_SYS_STATUS: 1.0, _M.MAVLINK_MSG_ID_VFR_HUD: 4.0, _M.MAVLINK_MSG_ID_VIBRATION: 0.1,
+}
+
+
 @dataclass(frozen=True)
 class VehicleEndpoints:
     """One vehicle's MAVLink identity and ports (PX4 SITL onboard link convention)."""
@@ -103,20 +135,22 @@ class VehicleEndpoints:
     gcs_port: int  # the vehicle sends here, where its controller listens (PX4: 14540 + i)
 
 
-def vehicle_endpoints(agent_id: int, host: str, vehicle_base_port: int, gcs_base_port: int) -> VehicleEndpoints:
-    """Agent id (1-based) -> PX4 instance i = id - 1, sysid i + 1, ports base + i (no cap at 10)."""
-    instance = agent_id - 1
+def vehicle_endpoints(system_id: int, instance: int, host: str, vehicle_base_port: int, gcs_base_port: int,
+                      vehicle_port: int | None = None, gcs_port: int | None = None) -> VehicleEndpoints:
+    """PX4 instance i (the agent's position in the list) -> ports base + i unless given (no cap at 10);
+    the system id is the agent id."""
     return VehicleEndpoints(
         instance=instance,
-        system_id=agent_id,
+        system_id=system_id,
         component_id=MAV_COMP_ID_AUTOPILOT1,
         host=host,
-        vehicle_port=vehicle_base_port + instance,
-        gcs_port=gcs_base_port + instance,
+        vehicle_port=vehicle_base_port + instance if vehicle_port is None else vehicle_port,
+        gcs_port=gcs_base_port + instance if gcs_port is None else gcs_port,
     )
 
 
 MAX_VEHICLE_SYSTEM_ID = 254  # 255 is what QGroundControl uses
+INSTANCE_PORT_STRIDE = 100  # swarm instance K moves every port of the swarm by K * 100 (`gcs up --instance K`)
 
 
 def swarm_wire_problems(n_agents: int, vehicle_base_port: int, gcs_base_port: int) -> list[str]:

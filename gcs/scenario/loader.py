@@ -8,9 +8,9 @@ from typing import Any, Iterable
 import yaml
 
 from gcs.control.quadrotor import QuadrotorParams
-from gcs.mavlink.px4 import swarm_wire_problems
+from gcs.mavlink.px4 import MAX_VEHICLE_SYSTEM_ID, swarm_wire_problems
 
-from . import sections
+from . import instances, sections
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node
 
@@ -54,20 +54,40 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     criteria = sections.criteria(top.node("criteria"))
     home = sections.home(top.node("home"))
     schedule = sections.schedule(top, topology)
+    instance = top.integer("instance", 0, min_value=0, max_value=instances.MAX_INSTANCE)
+    if instance:
+        mavlink, zenoh = instances.shift_mavlink(mavlink, instance), instances.shift_zenoh(zenoh, instance)
+        agents = [instances.shift_agent(a, instance) for a in agents]
     swarm_id = top.string("swarm_id", name)
     if any(c in swarm_id for c in "/*?#$ "):
         top.fail(f"expected a Zenoh key chunk (no / * ? # $ or spaces), got {swarm_id!r}", "swarm_id")
     scenario = Scenario(
         name=name, source=source, swarm_id=swarm_id, duration_s=top.number("duration_s", 30.0, positive=True),
         agents=tuple(agents), topology=topology, leader=leader, control=control, mavlink=mavlink, zenoh=zenoh,
-        criteria=criteria, home=home, topology_schedule=schedule)
+        criteria=criteria, home=home, topology_schedule=schedule, swarm_instance=instance)
     top.finish()
     return scenario
+
+
+MAX_PROBLEMS = 5
 
 
 def check_flyable(scenario: Scenario) -> None:
     """Limits that apply when the swarm runs as MAVLink processes (not to `gcs sim`)."""
     problems = swarm_wire_problems(scenario.n, scenario.mavlink.vehicle_base_port, scenario.mavlink.gcs_base_port)
+    too_big = [i for i in scenario.ids if i > MAX_VEHICLE_SYSTEM_ID]
+    if too_big and scenario.n <= MAX_VEHICLE_SYSTEM_ID:
+        problems.append(f"agent ids {too_big[:5]} are not MAVLink system ids (1..{MAX_VEHICLE_SYSTEM_ID})")
+    bound: dict[int, str] = {}
+    for a in scenario.agents:
+        ep = scenario.endpoints(a.id)
+        ports = {ep.vehicle_port: f"agent {a.id}'s vehicle port", ep.gcs_port: f"agent {a.id}'s agent port"}
+        if scenario.mavlink.gcs_link:
+            ports[scenario.gcs_link_port(a.id)] = f"agent {a.id}'s GCS link port"
+        for port, what in ports.items():
+            if port in bound and len(problems) < MAX_PROBLEMS:
+                problems.append(f"UDP port {port} is both {bound[port]} and {what}")
+            bound.setdefault(port, what)
     if problems:
         raise ScenarioError(f"{scenario.source}: mavlink: " + "; ".join(problems))
 

@@ -18,6 +18,8 @@ from gcs.mavlink.px4 import (
     PX4_ONBOARD_GCS_BASE_PORT,
     PX4_ONBOARD_VEHICLE_BASE_PORT,
     QGC_PORT,
+    VehicleEndpoints,
+    vehicle_endpoints,
 )
 from gcs.errors import InputError
 from gcs.mavlink.signing import SigningSpec
@@ -83,11 +85,14 @@ class AgentLink:
     connection: str | None = None  # None: the PX4 SITL convention from the mavlink ports
     target_system: int | None = None  # None: the agent id
     target_component: int = 1
+    vehicle_port: int | None = None  # None: mavlink.vehicle_base_port + instance index
+    gcs_port: int | None = None  # None: mavlink.gcs_base_port + instance index
+    gcs_link_port: int | None = None  # None: mavlink.gcs_link_base_port + instance index
 
 
 @dataclass(frozen=True)
 class AgentSpec:
-    id: int  # 1-based agent id; MAVLink instance = id - 1
+    id: int  # the vehicle's MAVLink system id (1-254); PX4 instance index = position in the agents list
     offset_m: tuple[float, float, float]  # f_i, desired deviation from the leader (Def. 1)
     spawn_m: tuple[float, float, float]  # world ENU spawn point = origin of its LOCAL_POSITION_NED
     vehicle: VehicleSpec
@@ -169,6 +174,7 @@ class Scenario:
     criteria: Criteria
     home: Home
     topology_schedule: tuple[ScheduledChange, ...] = ()
+    swarm_instance: int = 0  # swarm instance K: every port above is already moved by K * INSTANCE_PORT_STRIDE
 
     @property
     def n(self) -> int:
@@ -177,6 +183,21 @@ class Scenario:
     @property
     def ids(self) -> tuple[int, ...]:
         return tuple(a.id for a in self.agents)
+
+    def instance_index(self, agent_id: int) -> int:
+        """PX4's instance index of an agent: its position in the agents list (ports follow it)."""
+        return self.ids.index(self.agent(agent_id).id)
+
+    def endpoints(self, agent_id: int) -> VehicleEndpoints:
+        """The agent's vehicle on the onboard link: sysid = agent id, ports by instance unless given."""
+        m, link = self.mavlink, self.agent(agent_id).link
+        return vehicle_endpoints(agent_id, self.instance_index(agent_id), m.host, m.vehicle_base_port, m.gcs_base_port,
+                                 link.vehicle_port, link.gcs_port)
+
+    def gcs_link_port(self, agent_id: int) -> int:
+        """Where the vehicle's GCS link listens (PX4: 18570 + i)."""
+        given = self.agent(agent_id).link.gcs_link_port
+        return self.mavlink.gcs_link_base_port + self.instance_index(agent_id) if given is None else given
 
     def agent(self, agent_id: int) -> AgentSpec:
         for a in self.agents:

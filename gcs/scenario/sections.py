@@ -124,8 +124,10 @@ def _agent_link(n: Node) -> AgentLink:
     target = n.raw("target_system", None)
     if target is not None:
         target = n.integer("target_system", min_value=1, max_value=254)
+    ports = {key: n.integer(key, None, min_value=1024, max_value=65535) if n.raw(key, None) is not None else None
+             for key in ("vehicle_port", "gcs_port", "gcs_link_port")}
     link = AgentLink(connection=conn, target_system=target,
-                     target_component=n.integer("target_component", 1, min_value=0, max_value=255))
+                     target_component=n.integer("target_component", 1, min_value=0, max_value=255), **ports)
     n.finish()
     return link
 
@@ -316,12 +318,12 @@ def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_s
     agents_raw = top.raw("agents")
     if not isinstance(agents_raw, list) or not agents_raw:
         top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
-    out = []
+    out: list[AgentSpec] = []
     for k, entry in enumerate(agents_raw):
         an = Node(entry, f"agents[{k}]", top.source)
-        aid = an.integer("id", min_value=1)
-        if aid != k + 1:
-            an.fail(f"agent ids must be 1..N in order; expected {k + 1}, got {aid}", "id")
+        aid = an.integer("id", min_value=1)  # the vehicle's MAVLink system id (1-254 to fly: loader.check_flyable)
+        if any(a.id == aid for a in out):
+            an.fail(f"agent id {aid} is used twice (ids are the vehicles' system ids: unique)", "id")
         offset = an.vector("offset_m")
         default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
         spawn = an.vector("spawn_m", default_spawn)

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, mavlink2
-from simvehicle.params import Facts, param_list, set_param
 from simvehicle.state import Behaviour, FlightState, SetpointRejected, parse_attitude_target
-from simvehicle.telemetry import StreamScheduler
+from simvehicle.streams import StreamScheduler
 
 ACC, TMP, DEN = mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, mavlink2.MAV_RESULT_DENIED
 LEVEL = (1.0, 0.0, 0.0, 0.0)
@@ -168,17 +167,8 @@ def test_setpoint_quaternion_maps_to_enu_euler() -> None:
     np.testing.assert_allclose(np.linalg.norm(sp.q_ned_frd), 1.0)
 
 
-def test_params_round_trip_through_behaviour() -> None:
-    b = Behaviour()
-    names = dict(param_list(b, Facts(system_id=3, hover_thrust=0.5)))
-    assert names["MAV_SYS_ID"] == 3 and names["COM_OF_LOSS_T"] == 1.0 and names["COM_OBL_RC_ACT"] == 5
-    assert set_param(b, "COM_OBL_RC_ACT", 4).offboard_loss_action == Px4Mode.LAND
-    assert set_param(b, "COM_OF_LOSS_T", 0.5).offboard_loss_timeout_s == 0.5
-    assert set_param(b, "COM_OF_LOSS_T", -1) is None and set_param(b, "MAV_SYS_ID", 9) is None
-
-
 def test_stream_scheduler_rates_and_intervals() -> None:
-    sched = StreamScheduler(0.0)
+    sched = StreamScheduler(0.0, {mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0, mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0})
     lpn = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
     counts: dict[int, int] = {}
     for k in range(1000):  # 2 s at a 2 ms wake
