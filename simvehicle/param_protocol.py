@@ -22,7 +22,8 @@ log = logging.getLogger(__name__)
 
 M = mavlink2
 BURST = 20
-HASH_INDEX = -1  # pymavlink shows it as 65535
+HASH_INDEX = -1  # PX4's param_index of _HASH_CHECK; PARAM_VALUE.param_index is a uint16, so 65535 on the wire
+HASH_WIRE_INDEX = 0xFFFF
 
 
 def _name(param_id: str | bytes) -> str:
@@ -66,7 +67,7 @@ class ParamLink:
         if index == HASH_INDEX:
             return mav.param_value_encode(param_id=HASH_CHECK.encode(), param_value=self.store.hash_wire(),
                                           param_type=M.MAV_PARAM_TYPE_UINT32, param_count=self.store.count,
-                                          param_index=HASH_INDEX)
+                                          param_index=HASH_WIRE_INDEX)
         name, value, ptype = self.store.wire(index)
         return mav.param_value_encode(param_id=name.encode(), param_value=value, param_type=ptype,
                                       param_count=self.store.count, param_index=index)
