@@ -14,6 +14,7 @@ from .agent.process import run_agent
 from .bus.router import RouterSpec, run_router
 from .errors import SwarmlinkError
 from .launcher import default_run_dir, run_up
+from .portcheck import check_ports_free
 from .leader import run_leader
 from .report.cli_report import run_report
 from .report.summary import format_table
@@ -56,12 +57,17 @@ def _up_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="scenario YAML file")
     p.add_argument("--duration", type=float, default=None, help="flight time after the synchronised start (s)")
     p.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
+    p.add_argument("--instance", type=int, default=None, metavar="K",
+                   help="swarm instance: move every port of the swarm (UDP and Zenoh) by K * 100, "
+                        "so swarms run side by side (overrides the scenario's `instance`)")
     _set(p)
 
 
 def _up(args: argparse.Namespace, stop: StopFlag) -> int:
-    scenario = preflight(args.config, args.overrides, every_role=True)
-    return run_up(scenario, args.config, tuple(args.overrides), args.duration, args.run_dir, stop)
+    overrides = tuple(args.overrides) + ((f"instance={args.instance}",) if args.instance is not None else ())
+    scenario = preflight(args.config, overrides, every_role=True)
+    check_ports_free(scenario)
+    return run_up(scenario, args.config, overrides, args.duration, args.run_dir, stop)
 
 
 def _agent_args(p: argparse.ArgumentParser) -> None:

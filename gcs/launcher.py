@@ -110,7 +110,9 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             next_status = launched
             while not stop.is_set():
                 now = time.monotonic()
-                crash = [(n, c) for n, c in sup.crashed() if not n.startswith("agent-")]
+                # Before the synchronised start any child that dies fails the run at once (a bind error, a bad
+                # key); after it, an agent may be lost and rejoined while its vehicle holds.
+                crash = [(n, c) for n, c in sup.crashed() if t0 is None or not n.startswith("agent-")]
                 if crash:
                     for name, code in crash:
                         log.error("%s exited unexpectedly (code %s); the end of its log:\n%s", name, code,

@@ -13,6 +13,7 @@ from typing import Protocol
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
+PARENT_POLL_S = 0.5
 
 
 class Clock(Protocol):
@@ -52,20 +53,32 @@ def setup_logging(level: str = "INFO", name: str = "") -> None:
     )
 
 
-def die_with_parent() -> None:
-    """If started by the launcher, get SIGTERM when it dies (Linux), and exit if it is already gone."""
+def die_with_parent(poll_s: float = PARENT_POLL_S) -> None:
+    """If started by the launcher, get SIGTERM when it dies, and exit if it is already gone. Linux: the kernel
+    sends it (PR_SET_PDEATHSIG); elsewhere (macOS, Windows) a daemon thread watches the parent id and sends it."""
     want = os.environ.get(PARENT_PID_ENV)
     if not want:
         return
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-        except OSError:
-            logging.getLogger(__name__).warning("prctl(PR_SET_PDEATHSIG) unavailable")
     if str(os.getppid()) != want:
         logging.getLogger(__name__).error("launcher (pid %s) is gone; exiting", want)
         sys.exit(1)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM) == 0:
+                return
+        except (OSError, AttributeError):
+            pass
+        logging.getLogger(__name__).warning("prctl(PR_SET_PDEATHSIG) unavailable; watching the launcher instead")
+    threading.Thread(target=_watch_parent, args=(want, poll_s), name="parent-watchdog", daemon=True).start()
+
+
+def _watch_parent(parent_pid: str, poll_s: float) -> None:
+    """Re-parenting (to init or a subreaper) means the launcher died: stop like on SIGTERM."""
+    while str(os.getppid()) == parent_pid:
+        time.sleep(poll_s)
+    logging.getLogger(__name__).error("launcher (pid %s) is gone; stopping", parent_pid)
+    os.kill(os.getpid(), signal.SIGTERM)
 
 
 class StopFlag:

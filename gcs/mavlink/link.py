@@ -7,6 +7,7 @@ by pymavlink's mavlogdump.py and MAVExplorer.
 """
 from __future__ import annotations
 
+import io
 import select
 import struct
 import time
@@ -21,6 +22,7 @@ from .px4 import mavlink2
 
 _TLOG_STAMP = struct.Struct(">Q")
 TLOG_BUFFER_BYTES = 1 << 16
+POLL_S = 0.001  # how often a transport that select() cannot watch is read
 
 
 @dataclass
@@ -106,7 +108,11 @@ class MavlinkLink:
 
     def wait(self, timeout_s: float) -> bool:
         """Block until input is waiting or the timeout passes (the loop's only sleep)."""
-        ready, _, _ = select.select([self.transport], [], [], max(0.0, timeout_s))
+        try:
+            ready, _, _ = select.select([self.transport], [], [], max(0.0, timeout_s))
+        except (OSError, ValueError, io.UnsupportedOperation):  # not selectable (a serial port on Windows): poll
+            time.sleep(min(max(0.0, timeout_s), POLL_S))
+            return True
         return bool(ready)
 
     def close(self) -> None:

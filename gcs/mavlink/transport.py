@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import os
 import socket
-import termios
-import tty
+
+import serial
 
 from .endpoint import Address, Endpoint, EndpointError, Transport
 from .udp import UdpTransport
 
 READ_BYTES = 65535
-SERIAL_READ_BYTES = 4096
+SERIAL_WRITE_TIMEOUT_S = 0.05
 TCP_CONNECT_TIMEOUT_S = 5.0
 TCP_SEND_TIMEOUT_S = 0.05
 
@@ -76,61 +76,46 @@ class TcpTransport:
 
 
 class SerialTransport:
-    """A POSIX serial device in raw mode (termios), non-blocking."""
+    """A serial device through pyserial (what pymavlink uses), non-blocking; Linux, macOS and Windows."""
 
     datagram = False
 
     def __init__(self, ep: Endpoint) -> None:
         self.description = str(ep)
         self.errors = 0
-        speed = getattr(termios, f"B{ep.baud}", None)
-        if speed is None:
-            raise EndpointError(f"{ep}: unsupported baud rate {ep.baud}")
         try:
-            self._fd = os.open(ep.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        except OSError as exc:
-            raise EndpointError(f"{ep}: cannot open serial device: {exc.strerror} (is it plugged in, and yours?)") from exc
-        try:
-            tty.setraw(self._fd)
-            attrs = termios.tcgetattr(self._fd)
-            attrs[4] = attrs[5] = speed
-            termios.tcsetattr(self._fd, termios.TCSANOW, attrs)
-        except termios.error as exc:
-            os.close(self._fd)
-            raise EndpointError(f"{ep}: not a serial device: {exc}") from exc
+            self._port = serial.Serial(ep.device, ep.baud, timeout=0, write_timeout=SERIAL_WRITE_TIMEOUT_S,
+                                       exclusive=True if os.name == "posix" else None)
+        except ValueError as exc:  # pyserial: a baud rate or setting it cannot use
+            raise EndpointError(f"{ep}: unsupported serial setting: {exc}") from exc
+        except serial.SerialException as exc:
+            raise EndpointError(f"{ep}: cannot open serial device: {exc} (is it plugged in, and yours?)") from exc
 
     def fileno(self) -> int:
-        return self._fd
+        """For select() on POSIX; Windows serial ports cannot be selected (MavlinkLink.wait then polls)."""
+        return self._port.fileno()
 
     def send(self, data: bytes) -> None:
-        view = memoryview(data)
         try:
-            while view:  # a serial port may take a frame in pieces
-                view = view[os.write(self._fd, view):]
-        except BlockingIOError:
+            self._port.write(data)
+        except serial.SerialTimeoutException:
             self.errors += 1  # the port's buffer is full: this frame is dropped
-        except OSError:  # unplugged (EIO): counted; the telemetry watchdog takes over
+        except (serial.SerialException, OSError):  # unplugged: counted; the telemetry watchdog takes over
             self.errors += 1
 
     def recv(self) -> list[tuple[bytes, object]]:
-        out: list[tuple[bytes, object]] = []
-        while True:
-            try:
-                data = os.read(self._fd, SERIAL_READ_BYTES)
-            except BlockingIOError:
-                return out
-            except OSError:
-                self.errors += 1
-                return out
-            if not data:
-                return out
-            out.append((data, None))
+        try:
+            data = self._port.read(max(self._port.in_waiting, 1))
+        except (serial.SerialException, OSError):
+            self.errors += 1
+            return []
+        return [(data, None)] if data else []
 
     def reply_to(self, source: object) -> None:
         pass
 
     def close(self) -> None:
-        os.close(self._fd)
+        self._port.close()
 
 
 def open_transport(ep: Endpoint, default_remote: Address | None = None) -> Transport:
