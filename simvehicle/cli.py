@@ -17,7 +17,7 @@ log = logging.getLogger("simvehicle")
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simvehicle", description="One PX4-like SITL quadrotor over MAVLink 2 / UDP.")
     p.add_argument("--config", required=True, help="scenario YAML file")
-    p.add_argument("--id", type=int, required=True, help="agent id (1-based); PX4 instance = id - 1")
+    p.add_argument("--id", type=int, required=True, help="agent id = the vehicle's MAVLink system id; PX4 instance = its position in the agents list")
     p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a scenario key (value parsed as YAML); repeatable")
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])

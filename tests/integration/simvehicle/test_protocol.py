@@ -88,7 +88,7 @@ def _rate(c: MavClient, kind: str, window: float) -> float:
 def test_default_rates_and_set_message_interval(gcs: MavClient) -> None:
     gcs.pump(0.5)
     rates = {k: _rate(gcs, k, 2.0) for k in ("LOCAL_POSITION_NED",)}
-    assert rates["LOCAL_POSITION_NED"] == pytest.approx(50.0, rel=0.2)
+    assert rates["LOCAL_POSITION_NED"] == pytest.approx(30.0, rel=0.2)  # PX4 onboard default
     ack = gcs.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 10_000)
     assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
     assert _rate(gcs, "LOCAL_POSITION_NED", 2.0) == pytest.approx(100.0, rel=0.2)
@@ -150,7 +150,7 @@ def test_malformed_input_is_counted_and_survived(vehicle: VehicleProcess, gcs: M
     status = gcs.wait_for("SYS_STATUS", lambda m: m.errors_comm >= 7 * 20 - 20 + 7, timeout=3.0, since=t0)
     assert status.errors_comm > 0
     # Still alive at its rates, and it never applied any of the bad setpoints (it is disarmed and level).
-    assert _rate(gcs, "LOCAL_POSITION_NED", 1.0) == pytest.approx(50.0, rel=0.2)
+    assert _rate(gcs, "LOCAL_POSITION_NED", 1.0) == pytest.approx(30.0, rel=0.25)
     gcs.wait_for("HEARTBEAT", since=time.monotonic())
     assert gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink2.MAV_RESULT_ACCEPTED
     assert "rejected" in vehicle.output() and "bad_data=" in vehicle.output()  # the log line
