@@ -14,6 +14,7 @@ from .agent.process import run_agent
 from .bus.router import RouterSpec, run_router
 from .errors import SwarmlinkError
 from .launcher import default_run_dir, run_up
+from .portcheck import check_ports_free
 from .leader import run_leader
 from .links.relay import run_relay
 from .report.cli_report import run_report
@@ -67,12 +68,17 @@ def _up_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="flight time after the synchronised start (s)")
     p.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
     _link_flags(p)
+    p.add_argument("--instance", type=int, default=None, metavar="K",
+                   help="swarm instance: move every port of the swarm (UDP and Zenoh) by K * 100, "
+                        "so swarms run side by side (overrides the scenario's `instance`)")
     _set(p)
 
 
 def _up(args: argparse.Namespace, stop: StopFlag) -> int:
-    overrides = (*args.overrides, *_link_overrides(args))
+    overrides = (*args.overrides, *_link_overrides(args)) + (
+        (f"instance={args.instance}",) if args.instance is not None else ())
     scenario = preflight(args.config, overrides, every_role=True)
+    check_ports_free(scenario)
     return run_up(scenario, args.config, overrides, args.duration, args.run_dir, stop)
 
 

@@ -83,7 +83,7 @@ def test_heartbeat_and_telemetry_from_boot(bench: Bench) -> None:
     lp = bench.last("LOCAL_POSITION_NED")
     assert (lp.x, lp.y, lp.z) == (0.0, 0.0, 0.0)  # origin at the spawn point
     rate = sum(1 for t, m in bench.heard if m.get_type() == "LOCAL_POSITION_NED" and t > 0.1) / 1.0
-    assert rate == pytest.approx(50.0, rel=0.05)
+    assert rate == pytest.approx(30.0, rel=0.05)  # PX4 onboard default (mavlink_main.cpp)
 
 
 def test_arm_is_acknowledged_to_the_sender(bench: Bench) -> None:
