@@ -128,6 +128,10 @@ class OffboardSequencer:
         self._enter(Phase.OUTAGE, now)
         self._heartbeats_at_entry = -1  # unknown: taken at the first update
 
+    def _resumed(self, now: float) -> None:
+        self._note(resumed=now)
+        log.info("re-engaged %.1f s after the outage began", now - self.outages[-1].start)
+
     def _note(self, **kw: float) -> None:
         last = self.outages[-1]
         self.outages[-1] = Outage(**{**vars(last), **{k: v for k, v in kw.items() if getattr(last, k) is None}})
@@ -149,8 +153,7 @@ class OffboardSequencer:
         if self.phase is Phase.ENGAGING:
             if (view.mode is Px4Mode.OFFBOARD or self._acknowledged(view, mavlink2.MAV_CMD_DO_SET_MODE)) and view.armed:
                 if self.resuming:
-                    self._note(resumed=now)
-                    log.info("re-engaged %.1f s after the outage began", now - self.outages[-1].start)
+                    self._resumed(now)
                 self._enter(Phase.FLYING, now, view)  # OFFBOARD acknowledged (as MAVSDK's offboard.start)
                 return []
             if not view.armed:
@@ -212,7 +215,7 @@ class OffboardSequencer:
             self._fail(now, "the vehicle disarmed during the link outage")
             return []
         if view.mode is Px4Mode.OFFBOARD:  # shorter than the vehicle's timeout: it never failed over
-            self._note(resumed=now)
+            self._resumed(now)
             self._enter(Phase.FLYING, now, view)
             return []
         if self.resume == "auto" and view.mode is Px4Mode.HOLD:

@@ -156,9 +156,9 @@ def test_a_signed_swarm_in_the_global_frame_flies(tmp_path, launch, monkeypatch)
     assert "bad_signature" not in (run_dir / "logs" / "vehicle-1.log").read_text()
 
 
-def test_an_agent_whose_telemetry_freezes_stops_streaming_and_holds(tmp_path, launch):
+def test_an_agent_whose_vehicle_link_goes_silent_stops_streaming_and_resumes(tmp_path, launch):
     """A vehicle link that goes silent (the process is frozen, not gone): the agent must not keep flying
-    on frozen state. It stops streaming and commands HOLD; the vehicle fails over on its own."""
+    on frozen state. It stops streaming (an outage); when the vehicle is back it re-engages on its own."""
     cfg = scenario_copy(tmp_path)
     run_dir = tmp_path / "run"
     p = launch("up", str(cfg), "--duration", "8", "--run-dir", str(run_dir), marker=str(cfg))
@@ -167,13 +167,16 @@ def test_an_agent_whose_telemetry_freezes_stops_streaming_and_holds(tmp_path, la
     (pid,) = [q for q in processes_mentioning(str(cfg)) if "simvehicle" in _cmd(q) and "--id 2" in _cmd(q)]
     os.kill(pid, signal.SIGSTOP)
     try:
-        assert wait_for(lambda: "no position telemetry" in "".join(_log_lines(logs / "agent-2.log")), 3)
+        assert wait_for(lambda: "link outage" in "".join(_log_lines(logs / "agent-2.log")), 3)
+        time.sleep(1.5)  # frozen for longer than COM_OF_LOSS_T: the vehicle will fail over when it runs again
     finally:
         os.kill(pid, signal.SIGCONT)
+    assert wait_for(lambda: "re-engaged" in "".join(_log_lines(logs / "agent-2.log")), 10)
     out, _ = p.communicate(timeout=90)
     summary = json.loads((run_dir / "summary.json").read_text())
     by_id = {a["id"]: a for a in summary["agents"]}
-    assert "no position telemetry" in by_id[2]["failure"]
+    [outage] = by_id[2]["outages"]
+    assert outage["resumed"] is not None and outage["resumed"] > outage["start"] and by_id[2]["failure"] is None
     assert by_id[1]["final_phase"] == "done" and by_id[2]["final_phase"] == "done"  # all landed in the end
     assert processes_mentioning(str(cfg)) == []
 
