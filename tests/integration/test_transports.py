@@ -23,6 +23,15 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def _read_stream(t, n: int, timeout: float = 1.0) -> bytes:
+    got = b""
+    end = time.monotonic() + timeout
+    while len(got) < n and time.monotonic() < end:
+        got += b"".join(d for d, _ in t.recv())
+        time.sleep(0.002)
+    return got
+
+
 def _wait_recv(t, timeout=1.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -76,7 +85,7 @@ def test_serial_transport_on_a_pseudo_terminal():
     t = SerialTransport(parse_endpoint(f"{os.ttyname(slave)},921600"))
     try:
         os.write(master, _mavlink_frame())
-        assert b"".join(d for d, _ in _wait_recv(t)) == _mavlink_frame()
+        assert _read_stream(t, len(_mavlink_frame())) == _mavlink_frame()  # a byte stream: it may come in pieces
         t.send(b"ok")
         time.sleep(0.05)
         assert os.read(master, 10) == b"ok"
