@@ -141,17 +141,24 @@ def _router_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="where to listen, e.g. tcp/0.0.0.0:7447 or tls/0.0.0.0:7447 (repeatable)")
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="other routers (repeatable)")
-    p.add_argument("--acl", action="store_true", help="enforce: each agent may publish only its own keys")
-    p.add_argument("--users-file", default=None, help="user:password lines that may log in (Zenoh dictionary_file)")
+    p.add_argument("--acl", action="store_true",
+                   help="access control by role: default deny; each role only its own keys; only cli proposes")
+    p.add_argument("--users-file", default=None,
+                   help="user:password lines that may log in (Zenoh dictionary_file); also this router's own login")
+    p.add_argument("--name", default="router",
+                   help="this router's login in the users file: router or router-<name> (default router)")
     p.add_argument("--tls-cert", default=None, help="this router's TLS certificate (PEM)")
     p.add_argument("--tls-key", default=None, help="this router's TLS private key (PEM)")
+    p.add_argument("--mtls", action="store_true",
+                   help="mutual TLS: require client certificates signed by zenoh.tls_root_ca (with --acl: CN = login)")
     _set(p)
 
 
 def _router(args: argparse.Namespace, stop: StopFlag) -> int:
     scenario = preflight(args.config, args.overrides, flies=False)
     spec = RouterSpec(listen=tuple(args.listen) or (f"tcp/127.0.0.1:{ZENOH_DEFAULT_PORT}",), connect=tuple(args.connect),
-                      acl=args.acl, users_file=args.users_file, tls_cert=args.tls_cert, tls_key=args.tls_key)
+                      acl=args.acl, users_file=args.users_file, tls_cert=args.tls_cert, tls_key=args.tls_key,
+                      mtls=args.mtls, name=args.name)
     return run_router(scenario, spec, stop)
 
 

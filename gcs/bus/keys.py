@@ -62,19 +62,22 @@ def alive_of_kind(swarm_id: str, kind: str) -> str:
     return f"{root(swarm_id)}/alive/{kind}/*"
 
 
+def _is_id(chunk: str) -> bool:
+    return chunk.isascii() and chunk.isdigit() and len(chunk) <= 6
+
+
 def parse_alive(key: str) -> tuple[str, int] | None:
     """(kind, id) of a liveliness key .../alive/<kind>/<id>, else None."""
     parts = key.split("/")
-    if len(parts) < 2 or parts[-2] not in ("agent", "vehicle", "leader") or not parts[-1].isdigit():
+    if len(parts) < 2 or parts[-2] not in ("agent", "vehicle", "leader") or not _is_id(parts[-1]):
         return None
     return parts[-2], int(parts[-1])
 
 
 def agent_of(key: str) -> int | None:
-    """The sending agent's id of a key .../agent/<id>/...: the only place a sender id comes from."""
+    """The sending agent's id of a key .../agent/<id>/<leaf>: the only place a sender id comes from.
+    Read from the end, so a swarm id that contains `agent` cannot shift it; a wildcard gives None."""
     parts = key.split("/")
-    try:
-        k = parts.index("agent")
-    except ValueError:
+    if len(parts) < 3 or parts[-3] != "agent" or not _is_id(parts[-2]):
         return None
-    return int(parts[k + 1]) if k + 1 < len(parts) and parts[k + 1].isdigit() else None
+    return int(parts[-2])

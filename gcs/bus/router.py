@@ -1,15 +1,22 @@
 """`gcs router`: a Zenoh session in router mode (what zenohd does, without plugins), with optional
-TLS, user/password login and the swarm's access-control rules."""
+TLS (and mutual TLS), user/password login and the swarm's access-control rules by role.
+
+With a users file the router also logs in itself, as `--name` (`router` or `router-<name>`) with that
+user's password from the same file, so routers that all require logins can mesh; the ACL trusts the
+router users it finds there with forwarded traffic (see `acl`)."""
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from gcs.runtime import StopFlag
+from gcs.scenario.credentials import read_credentials
 from gcs.scenario.model import Scenario
 
-from .security import SecurityError, acl_config, tls_client_settings, tls_listener_settings
+from .acl import ROUTER_USER, acl_config, is_router_user
+from .security import SecurityError, mtls_listener_settings, tls_client_settings, tls_connect_identity, tls_listener_settings
 from .session import SessionSpec, open_session
 
 log = logging.getLogger(__name__)
@@ -24,26 +31,52 @@ class RouterSpec:
     users_file: str | None = None
     tls_cert: str | None = None
     tls_key: str | None = None
+    mtls: bool = False  # require a client certificate signed by the scenario's zenoh.tls_root_ca
+    name: str = ROUTER_USER  # this router's login (and, with mTLS, its certificate's common name)
+
+
+def _login(spec: RouterSpec) -> tuple[list[tuple[str, Any]], tuple[str, ...]]:
+    """This router's usrpwd settings and every router user of the users file."""
+    if spec.users_file is None:
+        return [], ()
+    path = Path(spec.users_file).expanduser()
+    if not path.is_file():
+        raise SecurityError(f"users file {spec.users_file} does not exist")
+    users = read_credentials(str(path))
+    routers = tuple(sorted(u for u in users if is_router_user(u)))
+    settings: list[tuple[str, Any]] = [("transport/auth/usrpwd/dictionary_file", str(path))]
+    if spec.name in users:
+        settings += [("transport/auth/usrpwd/user", spec.name), ("transport/auth/usrpwd/password", users[spec.name])]
+    elif spec.connect:
+        raise SecurityError(f"users file {spec.users_file} has no entry for this router ({spec.name!r}): "
+                            f"add `{spec.name}:<password>` so it can log in to the routers it connects to")
+    return settings, routers
 
 
 def router_session_spec(scenario: Scenario, spec: RouterSpec) -> SessionSpec:
+    if not is_router_user(spec.name):
+        raise SecurityError(f"router name {spec.name!r}: expected {ROUTER_USER!r} or {ROUTER_USER}-<name>")
     extra = tls_listener_settings(spec.tls_cert, spec.tls_key) + tls_client_settings(scenario.zenoh.tls_root_ca)
-    if spec.users_file is not None:
-        if not Path(spec.users_file).expanduser().is_file():
-            raise SecurityError(f"users file {spec.users_file} does not exist")
-        extra.append(("transport/auth/usrpwd/dictionary_file", str(Path(spec.users_file).expanduser())))
+    if spec.mtls:
+        if scenario.zenoh.tls_root_ca is None:
+            raise SecurityError("--mtls needs zenoh.tls_root_ca in the scenario: the CA that signs every certificate")
+        if spec.tls_cert is None:
+            raise SecurityError("--mtls needs --tls-cert and --tls-key (this router's certificate)")
+        extra += mtls_listener_settings(scenario.zenoh.tls_root_ca) + tls_connect_identity(spec.tls_cert, spec.tls_key)
+    login, routers = _login(spec)
+    extra += login
     if spec.acl:
         if spec.users_file is None:
             raise SecurityError("--acl needs --users-file: the rules name the users that log in")
-        extra.append(("access_control", acl_config(scenario.swarm_id, scenario.n)))
+        extra.append(("access_control", acl_config(scenario.swarm_id, scenario.ids, routers or (spec.name,), spec.mtls)))
     return SessionSpec(mode="router", listen=spec.listen, connect=spec.connect, extra=tuple(extra))
 
 
 def run_router(scenario: Scenario, spec: RouterSpec, stop: StopFlag) -> int:
     with open_session(router_session_spec(scenario, spec)) as session:
-        log.info("router %s listening on %s%s%s", session.info.zid(), ", ".join(spec.listen),
+        log.info("router %s (%s) listening on %s%s%s%s", session.info.zid(), spec.name, ", ".join(spec.listen),
                  f", connected to {', '.join(spec.connect)}" if spec.connect else "",
-                 " with access control" if spec.acl else "")
+                 " with access control" if spec.acl else "", ", client certificates required" if spec.mtls else "")
         while not stop.is_set():
             stop.wait(POLL_S)
     return 0

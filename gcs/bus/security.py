@@ -1,8 +1,9 @@
-"""Zenoh's own security, configured from the scenario: TLS, user/password login, and router ACLs.
+"""Zenoh's own security, configured from the scenario: TLS (optionally mutual), and user/password login.
 
-Every process logs in as its role (`agent<i>`, `leader`, `launcher`, `cli`, `router`) with the
-password found for that user in the credentials file (`user:password` lines, the format of Zenoh's
-`dictionary_file`). With the ACL on, the router lets each agent publish only its own keys.
+Every process logs in as its role (`agent<i>`, `leader`, `launcher`, `cli`) with the password found
+for that user in the credentials file (`user:password` lines, the format of Zenoh's `dictionary_file`);
+with mutual TLS it also presents the certificate `zenoh.tls_cert` names for its role. The router's
+access control by role is in `acl`.
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from typing import Any
 from gcs.errors import InputError
 from gcs.scenario.credentials import password_of
 
-from . import keys
+ROLE_PLACEHOLDER = "{role}"
 
 
 class SecurityError(InputError):
@@ -26,6 +27,20 @@ def login_settings(credentials_file: str | None, user: str) -> list[tuple[str, A
     return [("transport/auth/usrpwd/user", user), ("transport/auth/usrpwd/password", password)]
 
 
+def peer_dictionary(credentials_file: str | None) -> list[tuple[str, Any]]:
+    """The logins a peer accepts on links opened towards it: those of the credentials file."""
+    if credentials_file is None:
+        return []
+    return [("transport/auth/usrpwd/dictionary_file", _existing(credentials_file, "zenoh credentials file"))]
+
+
+def _existing(path: str, what: str) -> str:
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise SecurityError(f"{what} {path} does not exist")
+    return str(p)
+
+
 def tls_client_settings(root_ca: str | None) -> list[tuple[str, Any]]:
     return [] if root_ca is None else [("transport/link/tls/root_ca_certificate", str(Path(root_ca).expanduser()))]
 
@@ -35,42 +50,26 @@ def tls_listener_settings(cert: str | None, key: str | None) -> list[tuple[str, 
         return []
     if cert is None or key is None:
         raise SecurityError("a TLS listener needs both a certificate and a private key")
-    return [("transport/link/tls/listen_certificate", str(Path(cert).expanduser())),
-            ("transport/link/tls/listen_private_key", str(Path(key).expanduser()))]
+    return [("transport/link/tls/listen_certificate", _existing(cert, "TLS certificate")),
+            ("transport/link/tls/listen_private_key", _existing(key, "TLS private key"))]
 
 
-_ALL_KINDS = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
-              "liveliness_query", "declare_liveliness_subscriber"]
-_READ_KINDS = ["declare_subscriber", "query", "liveliness_query", "declare_liveliness_subscriber"]
+def mtls_listener_settings(root_ca: str) -> list[tuple[str, Any]]:
+    """Require every TLS link opened towards this node to present a certificate signed by `root_ca`."""
+    return [("transport/link/tls/root_ca_certificate", _existing(root_ca, "TLS root CA")),
+            ("transport/link/tls/enable_mtls", True)]
 
 
-def acl_config(swarm_id: str, n_agents: int) -> dict[str, Any]:
-    """Router access control: deny by default; everyone may read the swarm; each role may write only
-    its own keys (agent i: swarm/<id>/agent/i/** and its liveliness tokens)."""
-    root = keys.root(swarm_id)
-    rules: list[dict[str, Any]] = [
-        {"id": "deliver", "permission": "allow", "flows": ["egress"], "messages": _ALL_KINDS, "key_exprs": [f"{root}/**"]},
-        {"id": "read", "permission": "allow", "flows": ["ingress"], "messages": _READ_KINDS, "key_exprs": [f"{root}/**"]},
-        {"id": "write-leader", "permission": "allow", "flows": ["ingress"], "messages": ["put", "liveliness_token"],
-         "key_exprs": [f"{root}/leader/**", f"{root}/alive/leader/**"]},
-        {"id": "write-launcher", "permission": "allow", "flows": ["ingress"],
-         "messages": ["put", "declare_queryable", "reply"],
-         "key_exprs": [keys.start(swarm_id), keys.command(swarm_id), keys.topology(swarm_id), f"{keys.topology(swarm_id)}/**"]},
-    ]
-    subjects: list[dict[str, Any]] = [
-        {"id": "leader", "usernames": ["leader"]},
-        {"id": "launcher", "usernames": ["launcher"]},
-        {"id": "everyone", "usernames": ["launcher", "leader", "cli", "router"] + [f"agent{i}" for i in range(1, n_agents + 1)]},
-    ]
-    policies: list[dict[str, Any]] = [
-        {"rules": ["deliver", "read"], "subjects": ["everyone"]},
-        {"rules": ["write-leader"], "subjects": ["leader"]},
-        {"rules": ["write-launcher"], "subjects": ["launcher"]},
-    ]
-    for i in range(1, n_agents + 1):
-        rules.append({"id": f"write-agent{i}", "permission": "allow", "flows": ["ingress"],
-                      "messages": ["put", "liveliness_token"],
-                      "key_exprs": [f"{root}/agent/{i}/**", f"{root}/alive/agent/{i}", f"{root}/alive/vehicle/{i}"]})
-        subjects.append({"id": f"agent{i}", "usernames": [f"agent{i}"]})
-        policies.append({"rules": [f"write-agent{i}"], "subjects": [f"agent{i}"]})
-    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+def tls_connect_identity(cert: str | None, key: str | None) -> list[tuple[str, Any]]:
+    """The client certificate this node presents on the TLS links it opens (mutual TLS)."""
+    if cert is None and key is None:
+        return []
+    if cert is None or key is None:
+        raise SecurityError("a TLS client certificate needs both zenoh.tls_cert and zenoh.tls_key")
+    return [("transport/link/tls/connect_certificate", _existing(cert, "TLS client certificate")),
+            ("transport/link/tls/connect_private_key", _existing(key, "TLS client private key"))]
+
+
+def for_role(template: str | None, role: str) -> str | None:
+    """A per-role path: `certs/{role}.pem` -> `certs/agent2.pem`."""
+    return None if template is None else template.replace(ROLE_PLACEHOLDER, role)

@@ -13,7 +13,7 @@ import zenoh
 
 from gcs.scenario.model import ZenohSpec
 
-from .security import login_settings, tls_client_settings
+from .security import for_role, login_settings, peer_dictionary, tls_client_settings, tls_connect_identity
 
 
 @dataclass(frozen=True)
@@ -30,12 +30,15 @@ def session_spec_for(spec: ZenohSpec, *, role: str, launcher: bool = False, conn
 
     peer mode: the launcher listens on the fixed port and every other process dials it (gossip then
     builds the mesh); client mode: every process, the launcher included, goes through the routers in
-    `connect` (this process's own, else the scenario's)."""
+    `connect` (this process's own, else the scenario's). With a credentials file a peer also accepts
+    only the logins it lists (Zenoh refuses every inbound link of a peer with a login but no dictionary)."""
     mode = mode or spec.mode
     routers = connect or spec.connect
-    extra = tuple(login_settings(spec.credentials_file, role) + tls_client_settings(spec.tls_root_ca))
+    extra = tuple(login_settings(spec.credentials_file, role) + tls_client_settings(spec.tls_root_ca)
+                  + tls_connect_identity(for_role(spec.tls_cert, role), for_role(spec.tls_key, role)))
     if mode == "client":
         return SessionSpec(mode="client", listen=(), connect=routers, extra=extra)
+    extra += tuple(peer_dictionary(spec.credentials_file))
     fixed = f"tcp/{spec.listen_host}:{spec.launcher_port}"
     if launcher:
         return SessionSpec(mode="peer", listen=(fixed,), connect=routers, extra=extra)

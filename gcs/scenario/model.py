@@ -136,6 +136,8 @@ class ZenohSpec:
     connect: tuple[str, ...] = ()  # router endpoints (client mode) or extra peers
     credentials_file: str | None = None  # user:password lines; each process logs in as its role
     tls_root_ca: str | None = None  # CA that signed the routers' certificates (tls/... endpoints)
+    tls_cert: str | None = None  # mutual TLS: each process's client certificate, `{role}` in the path
+    tls_key: str | None = None  # and its private key (e.g. certs/{role}.key)
 
 
 @dataclass(frozen=True)

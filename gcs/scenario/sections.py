@@ -286,7 +286,13 @@ def zenoh(zn: Node, agents: list[AgentSpec]) -> ZenohSpec:
         connect=endpoints(zn, "connect"),
         credentials_file=path(zn, "credentials_file"),
         tls_root_ca=path(zn, "tls_root_ca"),
+        tls_cert=path(zn, "tls_cert"),
+        tls_key=path(zn, "tls_key"),
     )
+    if (spec.tls_cert is None) != (spec.tls_key is None):
+        zn.fail("a client certificate needs both tls_cert and tls_key", "tls_cert" if spec.tls_cert is None else "tls_key")
+    if spec.tls_cert is not None and spec.tls_root_ca is None:
+        zn.fail("a client certificate needs tls_root_ca (the CA the routers' certificates are checked against)", "tls_root_ca")
     if spec.mode == "client" and not spec.connect and not any(a.zenoh_connect for a in agents):
         zn.fail("client mode needs router endpoints in zenoh.connect", "connect")
     zn.finish()

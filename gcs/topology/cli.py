@@ -11,6 +11,7 @@ import yaml
 import zenoh
 
 from gcs.bus import keys
+from gcs.bus.acl import OPERATOR
 from gcs.bus.messages import MessageError, Proposal, ProposalReply, TopologyStatus
 from gcs.bus.session import open_session, session_spec_for
 from gcs.errors import SwarmlinkError
@@ -44,8 +45,9 @@ def scenario_named_by(path: Path) -> Path | None:
     return (path.parent / ref).resolve() if isinstance(ref, str) else None
 
 
-def _query(session: zenoh.Session, key: str, payload: bytes | None = None) -> bytes:
-    for reply in session.get(key, payload=payload, timeout=QUERY_TIMEOUT_S):
+def _query(session: zenoh.Session, key: str, payload: bytes | None = None, attachment: bytes | None = None) -> bytes:
+    # with the router's access control on, a refused query ends at once with no reply (as if nobody served it)
+    for reply in session.get(key, payload=payload, attachment=attachment, timeout=QUERY_TIMEOUT_S):
         if reply.ok is not None:
             return reply.ok.payload.to_bytes()
     raise SwarmUnreachable(f"no answer on {key} within {QUERY_TIMEOUT_S:.0f} s: is `gcs up` running for this scenario?")
@@ -74,14 +76,19 @@ def show(scenario: Scenario, out: TextIO = sys.stdout) -> int:
 
 
 def submit(session: zenoh.Session, scenario: Scenario, edit: dict, force: bool) -> ProposalReply:
-    """Validate an edit against the current document, then ask the launcher to publish it."""
+    """Validate an edit against the current document, then ask the launcher to publish it, signed as the
+    operator when the scenario has a credentials file (the launcher refuses unsigned proposals then)."""
     current = query_status(session, scenario)
     try:
         build(apply_edit(current.doc, edit), scenario.ids, version=current.doc.version + 1, force=force)
     except TopologyError as exc:
         return ProposalReply(False, error=str(exc))
+    payload = Proposal(edit, force).encode()
+    password = password_of(scenario.zenoh.credentials_file, OPERATOR)
+    token = None if password is None else sign(payload, swarm_id=scenario.swarm_id, user=OPERATOR, password=password,
+                                               now_wall_s=time.time()).encode()
     try:
-        return ProposalReply.decode(_query(session, keys.topology_propose(scenario.swarm_id), Proposal(edit, force).encode()))
+        return ProposalReply.decode(_query(session, keys.topology_propose(scenario.swarm_id), payload, token))
     except MessageError as exc:
         raise SwarmUnreachable(f"the launcher's reply does not decode: {exc}") from exc
 

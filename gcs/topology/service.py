@@ -1,7 +1,8 @@
 """The launcher's side of runtime topology and membership, on Zenoh primitives only.
 
 - `swarm/<id>/topology`: queryable (current document, for late joiners) and publisher (each new version).
-- `swarm/<id>/topology/propose`: queryable; a proposed edit is validated, versioned and published.
+- `swarm/<id>/topology/propose`: queryable; a proposed edit is authenticated (`auth`: only the operator,
+  checked by its signature, never by anything Zenoh reports), validated, versioned and published.
 - `swarm/<id>/topology/status`: queryable; the document, the version each agent acknowledged, who is alive.
 - `swarm/<id>/agent/*/topology_ack` and liveliness tokens `swarm/<id>/alive/<kind>/<id>` are tracked.
 """
@@ -16,10 +17,14 @@ import zenoh
 
 from gcs.bus import keys
 from gcs.bus.messages import MessageError, Proposal, ProposalReply, TopologyAck, TopologyStatus
+from gcs.scenario.credentials import read_credentials
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import MAX_DOCUMENT_BYTES, TopologyDoc, TopologyError, apply_edit, build
 
+from .auth import ProposalRefused, ProposalVerifier
+
 log = logging.getLogger(__name__)
+LOGGED_REFUSALS = 5  # the first refused proposals are logged as warnings; the rest are counted
 
 
 @dataclass
@@ -71,6 +76,9 @@ class TopologyService:
         self.changes: list[Change] = [Change(1, time.time())]
         self.applied: dict[int, int] = {}  # agent id -> version it runs
         self.rejected = 0
+        self.unauthorised = 0  # of which refused for who sent them
+        creds = scenario.zenoh.credentials_file
+        self.verifier = ProposalVerifier(sid, read_credentials(creds) if creds is not None else None)
         self.membership = Membership(session, sid)
         self._pub = session.declare_publisher(keys.topology(sid), congestion_control=zenoh.CongestionControl.BLOCK)
         self._get = session.declare_queryable(keys.topology(sid), self._on_get, complete=True)
@@ -145,12 +153,22 @@ class TopologyService:
                 if query.payload is None or len(query.payload) > MAX_DOCUMENT_BYTES:
                     raise TopologyError("expected a proposal {\"edit\": {...}, \"force\": bool} within "
                                         f"{MAX_DOCUMENT_BYTES} bytes")
-                proposal = Proposal.decode(query.payload.to_bytes())
+                payload = query.payload.to_bytes()
+                token = query.attachment.to_bytes() if query.attachment is not None else None
+                user = self.verifier.verify(payload, token, time.time())  # before the payload is decoded
+                proposal = Proposal.decode(payload)
+                if proposal.force:
+                    self.verifier.check_force(user)
                 change = self.publish_edit(proposal.edit, proposal.force)
                 reply = ProposalReply(True, change.version, change.published_wall, self.doc.forced, self.doc.cut_off())
-            except (TopologyError, MessageError) as exc:  # never crash here
+            except (TopologyError, MessageError, ProposalRefused) as exc:  # never crash here
+                refused = isinstance(exc, ProposalRefused)
                 with self._lock:
                     self.rejected += 1
+                    self.unauthorised += refused
+                    logged = refused and self.unauthorised <= LOGGED_REFUSALS
+                if logged:
+                    log.warning("refused a topology proposal: %s", exc)
                 reply = ProposalReply(False, error=str(exc)[:500])
             query.reply(keys.topology_propose(self.sc.swarm_id), reply.encode())
 
