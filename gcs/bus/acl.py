@@ -95,7 +95,8 @@ def acl_config(swarm_id: str, ids: tuple[int, ...], routers: tuple[str, ...] = (
     """Zenoh's `access_control` section for a router of this swarm.
 
     Subjects are login names; with `mtls`, a subject must also present a client certificate whose
-    common name is that same name (Zenoh ANDs the attributes of one subject)."""
+    common name is that same name (Zenoh ANDs the attributes of one subject: measured, agent1's
+    certificate with agent2's login may write neither's keys)."""
     def subject(sid: str, users: list[str]) -> dict[str, Any]:
         d: dict[str, Any] = {"id": sid, "usernames": users}
         if mtls:
@@ -110,9 +111,12 @@ def acl_config(swarm_id: str, ids: tuple[int, ...], routers: tuple[str, ...] = (
         rules += own
         subjects.append(subject(role, [role]))
         policies.append({"rules": [r["id"] for r in own], "subjects": [role]})
-    if routers:  # another router forwards what its own ACL let in: the whole swarm, both ways
+    if routers:  # another router forwards what its own ACL let in: the whole swarm, both ways. A router
+        # that accepted the link knows the other by its login; the one that opened it knows the other only
+        # by its TLS certificate (Zenoh checks logins on the accepting side alone).
         root = f"{keys.root(swarm_id)}/**"
         rules += [_rule("router-in", "ingress", ALL_MESSAGES, (root,)), _rule("router-out", "egress", ALL_MESSAGES, (root,))]
         subjects.append(subject("routers", list(routers)))
-        policies.append({"rules": ["router-in", "router-out"], "subjects": ["routers"]})
+        subjects.append({"id": "routers-by-certificate", "cert_common_names": list(routers)})
+        policies.append({"rules": ["router-in", "router-out"], "subjects": ["routers", "routers-by-certificate"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}

@@ -2,8 +2,10 @@
 TLS (and mutual TLS), user/password login and the swarm's access-control rules by role.
 
 With a users file the router also logs in itself, as `--name` (`router` or `router-<name>`) with that
-user's password from the same file, so routers that all require logins can mesh; the ACL trusts the
-router users it finds there with forwarded traffic (see `acl`)."""
+user's password from the same file, so routers that all require logins can mesh. Zenoh checks a login
+only on the accepting side, so a router with an ACL connects to other routers over TLS and recognises
+them by their certificates' common names (measured: over tcp/ both ACLs refuse each other, 0 of 5).
+The ACL trusts the router users it finds in the users file with forwarded traffic (see `acl`)."""
 from __future__ import annotations
 
 import logging
@@ -68,6 +70,13 @@ def router_session_spec(scenario: Scenario, spec: RouterSpec) -> SessionSpec:
     if spec.acl:
         if spec.users_file is None:
             raise SecurityError("--acl needs --users-file: the rules name the users that log in")
+        plain = [e for e in spec.connect if not e.startswith("tls/")]
+        if plain:
+            raise SecurityError(
+                f"--acl with --connect {plain[0]}: Zenoh checks a login only on the side that accepts a link, so "
+                "this router could not tell the router it connects to from anyone else and its ACL would refuse "
+                "everything from it; connect over tls/ (the other router's certificate, CN router or router-<name>, "
+                "is checked against zenoh.tls_root_ca)")
         extra.append(("access_control", acl_config(scenario.swarm_id, scenario.ids, routers or (spec.name,), spec.mtls)))
     return SessionSpec(mode="router", listen=spec.listen, connect=spec.connect, extra=tuple(extra))
 

@@ -61,13 +61,15 @@ def mtls_listener_settings(root_ca: str) -> list[tuple[str, Any]]:
 
 
 def tls_connect_identity(cert: str | None, key: str | None) -> list[tuple[str, Any]]:
-    """The client certificate this node presents on the TLS links it opens (mutual TLS)."""
+    """The client certificate this node presents on the TLS links it opens (mutual TLS; Zenoh sends it
+    only with enable_mtls set on the connecting side too, measured)."""
     if cert is None and key is None:
         return []
     if cert is None or key is None:
         raise SecurityError("a TLS client certificate needs both zenoh.tls_cert and zenoh.tls_key")
     return [("transport/link/tls/connect_certificate", _existing(cert, "TLS client certificate")),
-            ("transport/link/tls/connect_private_key", _existing(key, "TLS client private key"))]
+            ("transport/link/tls/connect_private_key", _existing(key, "TLS client private key")),
+            ("transport/link/tls/enable_mtls", True)]
 
 
 def for_role(template: str | None, role: str) -> str | None:

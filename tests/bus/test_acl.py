@@ -39,12 +39,12 @@ def test_default_deny_and_every_role_has_a_subject() -> None:
     assert cfg["enabled"] and cfg["default_permission"] == "deny"
     assert all(r["permission"] == "allow" for r in cfg["rules"])
     names = {s["id"] for s in cfg["subjects"]}
-    assert names == {"launcher", "leader", "cli", "routers", *(f"agent{i}" for i in IDS)}
+    assert names == {"launcher", "leader", "cli", "routers", "routers-by-certificate", *(f"agent{i}" for i in IDS)}
 
 
 def test_no_role_may_write_a_key_it_does_not_own() -> None:
     cfg, owner = acl_config(SID, IDS), _owned_writes()
-    for subject in (s["id"] for s in cfg["subjects"] if s["id"] != "routers"):
+    for subject in (s["id"] for s in cfg["subjects"] if not s["id"].startswith("routers")):
         for rule in _role_rules(cfg, subject):
             if "ingress" not in rule["flows"] or not set(rule["messages"]) & set(WRITES):
                 continue
@@ -56,7 +56,7 @@ def test_no_role_may_write_a_key_it_does_not_own() -> None:
 def test_only_the_operator_may_query_the_propose_key_even_by_wildcard() -> None:
     cfg = acl_config(SID, IDS)
     propose = keys.topology_propose(SID)
-    for subject in (s["id"] for s in cfg["subjects"] if s["id"] != "routers"):
+    for subject in (s["id"] for s in cfg["subjects"] if not s["id"].startswith("routers")):
         for rule in _role_rules(cfg, subject):
             if "ingress" in rule["flows"] and "query" in rule["messages"]:
                 for expr in rule["key_exprs"]:
@@ -76,5 +76,8 @@ def test_routers_and_mtls_subjects() -> None:
     subjects = {s["id"]: s for s in cfg["subjects"]}
     assert subjects["routers"]["usernames"] == ["router-a", "router-b"]
     assert subjects["agent3"]["cert_common_names"] == ["agent3"]  # login AND certificate must both say agent3
-    assert "cert_common_names" not in {k for s in acl_config(SID, IDS)["subjects"] for k in s}
+    plain = {s["id"]: s for s in acl_config(SID, IDS)["subjects"]}
+    assert "cert_common_names" not in plain["agent3"]  # without mTLS a login is enough
+    # the router that opened a link knows the other router only by its TLS certificate
+    assert subjects["routers-by-certificate"] == {"id": "routers-by-certificate", "cert_common_names": ["router-a", "router-b"]}
     assert is_router_user("router") and is_router_user("router-b") and not is_router_user("routerb")
