@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import zenoh
+
 from . import keys
 
 OPERATOR = "cli"  # the one role that may propose (and force) topology changes
@@ -69,10 +71,19 @@ def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: tuple[str, ..
     return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": list(key_exprs)}
 
 
-def _grant_rules(role: str, g: Grants) -> list[dict[str, Any]]:
+def _subscriptions_to(published: tuple[str, ...], everyone: dict[str, Grants]) -> tuple[str, ...]:
+    """The subscriber declarations (any role's, wildcards included) that match these published keys."""
+    subs = {s for g in everyone.values() for s in g.subscribes}
+    return tuple(sorted(s for s in subs if any(zenoh.KeyExpr(s).intersects(zenoh.KeyExpr(p)) for p in published)))
+
+
+def _grant_rules(role: str, g: Grants, everyone: dict[str, Grants]) -> list[dict[str, Any]]:
     """Ingress: what the role may send; egress: what may be delivered to it (each for its own keys)."""
     parts = [
         ("put", "ingress", ["put"], g.publishes),
+        # a publisher sends only once told of a matching subscriber, and Zenoh matches the declaration's own
+        # key (`agent/*/topology_ack`) against the rule (measured: 0 delivered without this rule)
+        ("put-interest", "egress", ["declare_subscriber"], _subscriptions_to(g.publishes, everyone)),
         ("token", "ingress", ["liveliness_token"], g.tokens),
         ("serve-in", "ingress", ["declare_queryable", "reply"], g.serves),
         ("serve-out", "egress", ["query"], g.serves),
@@ -106,8 +117,9 @@ def acl_config(swarm_id: str, ids: tuple[int, ...], routers: tuple[str, ...] = (
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
-    for role, grants in role_grants(swarm_id, ids).items():
-        own = _grant_rules(role, grants)
+    everyone = role_grants(swarm_id, ids)
+    for role, grants in everyone.items():
+        own = _grant_rules(role, grants, everyone)
         rules += own
         subjects.append(subject(role, [role]))
         policies.append({"rules": [r["id"] for r in own], "subjects": [role]})

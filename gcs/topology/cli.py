@@ -15,8 +15,11 @@ from gcs.bus.acl import OPERATOR
 from gcs.bus.messages import MessageError, Proposal, ProposalReply, TopologyStatus
 from gcs.bus.session import open_session, session_spec_for
 from gcs.errors import SwarmlinkError
+from gcs.scenario.credentials import password_of
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import TopologyError, apply_edit, build, format_graph
+
+from .auth import sign
 
 log = logging.getLogger(__name__)
 QUERY_TIMEOUT_S = 2.0

@@ -81,3 +81,19 @@ def test_routers_and_mtls_subjects() -> None:
     # the router that opened a link knows the other router only by its TLS certificate
     assert subjects["routers-by-certificate"] == {"id": "routers-by-certificate", "cert_common_names": ["router-a", "router-b"]}
     assert is_router_user("router") and is_router_user("router-b") and not is_router_user("routerb")
+
+
+def test_publishers_are_told_of_every_matching_subscriber_even_a_wildcard_one() -> None:
+    """Zenoh publishers send only to subscribers they were told of; the launcher subscribes to
+    `agent/*/topology_ack`, so each agent must be told of that declaration, not only of concrete ones."""
+    cfg = acl_config(SID, IDS)
+    grants = role_grants(SID, IDS)
+    for role, g in grants.items():
+        told = [k for r in _role_rules(cfg, role) if "egress" in r["flows"] and "declare_subscriber" in r["messages"]
+                for k in r["key_exprs"]]
+        for other in grants.values():
+            for sub in other.subscribes:
+                if any(zenoh.KeyExpr(sub).intersects(zenoh.KeyExpr(p)) for p in g.publishes):
+                    assert any(zenoh.KeyExpr(k).includes(zenoh.KeyExpr(sub)) for k in told), (role, sub)
+    assert keys.topology_ack(SID, "*") in [k for r in _role_rules(cfg, "agent2") for k in r["key_exprs"]
+                                           if r["id"] == "agent2-put-interest"]

@@ -56,6 +56,50 @@ def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=N
     return path
 
 
+ROLES = ["launcher", "leader", "cli", "agent1", "agent2", "agent3", "agent4"]  # square4's logins
+
+
+def tcp_port() -> int:
+    return free_port_block(1, socket.SOCK_STREAM)
+
+
+def users_file(path: Path, names: list[str]) -> Path:
+    """A users/credentials file (`user:password` lines) where each user's password is `pw-<user>`."""
+    path.write_text("".join(f"{u}:pw-{u}\n" for u in names))
+    return path
+
+
+def start_router(cfg: Path, *args: str) -> subprocess.Popen:
+    """`gcs router` for this scenario; its log goes next to the scenario file."""
+    log = open(cfg.parent / f"router-{time.monotonic_ns()}.log", "w")
+    try:
+        return subprocess.Popen([sys.executable, "-m", "gcs", "router", "--config", str(cfg), *args], cwd=ROOT,
+                                stdout=log, stderr=subprocess.STDOUT, text=True)
+    finally:
+        log.close()
+
+
+def wait_listening(port: int, timeout: float = 10.0) -> None:
+    def up() -> bool:
+        with socket.socket() as s:
+            return s.connect_ex(("127.0.0.1", port)) == 0
+    assert wait_for(up, timeout), f"router not listening on {port}"
+
+
+@pytest.fixture
+def routers():
+    """Router processes a test started; each is stopped at the end."""
+    procs: list[subprocess.Popen] = []
+    yield procs
+    for p in procs:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
 def processes_mentioning(text: str) -> list[int]:
     """PIDs whose command line contains `text` (to prove nothing was left behind)."""
     pids = []
