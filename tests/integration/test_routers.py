@@ -4,13 +4,21 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import yaml
+import zenoh
 
-from gcs.bus.session import SessionSpec, open_session
+from gcs.bus import keys
+from gcs.bus.messages import TopologyAck
+from gcs.bus.session import SessionSpec, open_session, session_spec_for
+from gcs.scenario import load_scenario
+from gcs.topology.cli import submit
+from gcs.topology.service import TopologyService
 
 from .conftest import (ROLES, ROOT, processes_mentioning, scenario_copy, start_router, tcp_port, users_file,
                        wait_for, wait_listening)
@@ -114,4 +122,65 @@ def test_tls_router_carries_data_only_for_clients_that_trust_its_ca(tmp_path, ro
         sub.undeclare()
     with pytest.raises(Exception):  # without the CA the router's certificate is not trusted
         with open_session(SessionSpec(mode="client", listen=(), connect=(f"tls/127.0.0.1:{port}",))):
+            pass
+
+
+def test_mutual_tls_mesh_needs_a_certificate_matching_the_login(tmp_path, routers):
+    """Two routers with mTLS and ACLs: clients present `zenoh.tls_cert` for their role; a process
+    without a certificate cannot connect; agent1's certificate with agent2's login may write neither key."""
+    names = ROLES + ["router-a", "router-b"]
+    pki = make_pki(tmp_path / "pki", names)
+    users = users_file(tmp_path / "users.txt", names)
+    pa, pb = tcp_port(), tcp_port()
+    ea, eb = f"tls/localhost:{pa}", f"tls/localhost:{pb}"
+    cfg = scenario_copy(tmp_path, mutate=lambda raw: raw.update(zenoh={
+        "mode": "client", "connect": [ea], "credentials_file": str(users), "tls_root_ca": str(pki.ca),
+        "tls_cert": str(pki.dir / "{role}.pem"), "tls_key": str(pki.dir / "{role}.key")}))
+    sc = load_scenario(cfg)
+    sid = sc.swarm_id
+    for name, listen, more in (("router-a", ea, ()), ("router-b", eb, ("--connect", ea))):
+        routers.append(start_router(cfg, "--name", name, "--listen", listen, *more, "--acl", "--users-file", str(users),
+                                    "--mtls", "--tls-cert", str(pki.cert(name)), "--tls-key", str(pki.key(name))))
+        wait_listening(pa if name == "router-a" else pb)
+    on_b = replace(sc.zenoh, connect=(eb,))
+    got: list[int] = []
+    with open_session(session_spec_for(sc.zenoh, role="launcher")) as launcher, \
+            open_session(session_spec_for(sc.zenoh, role="agent2")) as a2, \
+            open_session(session_spec_for(on_b, role="agent1")) as a1, \
+            open_session(session_spec_for(on_b, role="cli")) as cli:
+        service = TopologyService(launcher, sc)
+        sub = a2.declare_subscriber(keys.estimate(sid, 1), lambda s: got.append(1))
+        try:
+            assert wait_for(lambda: (a1.put(keys.estimate(sid, 1), b"e"), bool(got))[1], 5)  # B -> A, by certificate
+            a1.put(keys.topology_ack(sid, 1), TopologyAck(1, 0.0).encode())
+            assert wait_for(lambda: service.applied.get(1) == 1, 3)
+            result: list = []
+            asker = threading.Thread(target=lambda: result.append(submit(cli, sc, {"leader": [3]}, False)))
+            asker.start()
+            assert wait_for(lambda: (service.poll(), bool(result))[1], 5)
+            asker.join()
+            assert result[0].ok and service.doc.version == 2  # a signed proposal across both routers
+            mixed = SessionSpec(mode="client", listen=(), connect=(eb,), extra=(
+                ("transport/auth/usrpwd/user", "agent2"), ("transport/auth/usrpwd/password", "pw-agent2"),
+                ("transport/link/tls/root_ca_certificate", str(pki.ca)),
+                ("transport/link/tls/connect_certificate", str(pki.cert("agent1"))),
+                ("transport/link/tls/connect_private_key", str(pki.key("agent1"))),
+                ("transport/link/tls/enable_mtls", True)))
+            with open_session(mixed) as m:
+                m.put(keys.estimate(sid, 1), b"mixed")
+                m.put(keys.topology_ack(sid, 2), TopologyAck(9, 0.0).encode())
+                n = len(got)
+                a1.put(keys.estimate(sid, 1), b"fence")
+                assert wait_for(lambda: len(got) > n, 3)
+                a1.put(keys.topology_ack(sid, 1), TopologyAck(2, 0.0).encode())
+                assert wait_for(lambda: service.applied.get(1) == 2, 3)
+            assert len(got) == n + 1 and 2 not in service.applied
+        finally:
+            sub.undeclare()
+            service.close()
+    no_cert = SessionSpec(mode="client", listen=(), connect=(ea,), extra=(
+        ("transport/auth/usrpwd/user", "agent2"), ("transport/auth/usrpwd/password", "pw-agent2"),
+        ("transport/link/tls/root_ca_certificate", str(pki.ca))))
+    with pytest.raises(zenoh.ZError):
+        with open_session(no_cert):
             pass
