@@ -5,6 +5,9 @@ once the fence has arrived, the forged action would have too."""
 from __future__ import annotations
 
 import hashlib
+import json
+import subprocess
+import sys
 import threading
 import time
 from contextlib import ExitStack
@@ -25,7 +28,7 @@ from gcs.topology.service import TopologyService
 
 from gcs.topology.cli import SwarmUnreachable
 
-from .conftest import ROLES, scenario_copy, start_router, tcp_port, users_file, wait_for, wait_listening
+from .conftest import ROLES, ROOT, scenario_copy, start_router, tcp_port, users_file, wait_for, wait_listening
 
 pytestmark = pytest.mark.integration
 FORGED_SEQ = 666_666
@@ -42,6 +45,13 @@ class Recorder:
 
     def has(self, pred) -> bool:
         return any(pred(k, kind, p) for k, kind, p in list(self.got))
+
+
+def _text(path) -> str:
+    try:
+        return path.read_text()
+    except OSError:
+        return ""
 
 
 def _estimate(seq: int) -> bytes:
@@ -329,3 +339,28 @@ def test_unauthorised_actions_are_all_refused(tmp_path, routers, capsys):
             print(f"  ACCEPTED: {name}")
     assert len(probes.results) >= 22
     assert probes.accepted == []
+
+
+def test_a_locked_down_single_machine_swarm_flies_and_takes_only_signed_changes(tmp_path, launch):
+    """Peer mode with a credentials file: every process logs in (the peers accept only those logins), and the
+    launcher publishes only proposals signed by the operator."""
+    users = users_file(tmp_path / "users.txt", ROLES)
+    cfg = scenario_copy(tmp_path, mutate=lambda raw: raw["zenoh"].update(credentials_file=str(users)))
+    sc = load_scenario(cfg)
+    run_dir = tmp_path / "run"
+    p = launch("up", str(cfg), "--duration", "8", "--run-dir", str(run_dir), marker=str(cfg))
+    log1 = run_dir / "logs" / "agent-1.log"
+    assert wait_for(lambda: "synchronised start" in _text(log1) or "formation control engaged" in _text(log1), 60)
+    with open_session(session_spec_for(sc.zenoh, role="agent1")) as a1:  # a logged-in agent, straight to the launcher
+        answers = _answers(a1, keys.topology_propose(sc.swarm_id), _proposal({"B": [0, 0, 0, 0]}, force=True))
+    refusal = ProposalReply.decode(answers[0])
+    assert not refusal.ok and "unsigned proposal" in refusal.error
+    moved = subprocess.run([sys.executable, "-m", "gcs", "topology", "set", "--leader", "3", "--config", str(cfg)],
+                           cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert moved.returncode == 0 and "published topology v2" in moved.stdout, moved.stdout + moved.stderr
+    out, err = p.communicate(timeout=120)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert p.returncode == 0, (out[-2000:], err[-2000:], summary["failures"])
+    assert all(a["steady_max_m"] < 0.1 for a in summary["agents"])
+    assert [c["version"] for c in summary["topology"]["changes"]] == [1, 2]
+    assert "refused a topology proposal: unsigned proposal" in out + err
