@@ -160,7 +160,7 @@ def run_relay(scenario: Scenario, stop: StopFlag, run_dir: Path | None) -> int:
     relay = Relay(scenario)
     log.info("relaying %d MAVLink links: %s", len(relay.paths), "; ".join(scenario.links.describe(scenario.ids)))
     try:
-        with open_session(session_spec_for(scenario.zenoh, role="launcher")) as session:
+        with open_session(session_spec_for(scenario.zenoh, role="relay")) as session:
             start: Latest[StartSignal] = Latest(session, keys.start(scenario.swarm_id), StartSignal.decode, START_MAX_BYTES)
             try:
                 while not stop.is_set():

@@ -17,7 +17,8 @@ def preflight(config: str, overrides: Iterable[str] = (), *, agent_id: int | Non
     """The scenario, checked; `zenoh_roles` (or, with every_role, the whole swarm's) must have credentials."""
     scenario = load_scenario(config, overrides)
     if every_role:
-        zenoh_roles = ("launcher", "leader", "cli", *(f"agent{i}" for i in scenario.ids))
+        zenoh_roles = ("launcher", "leader", "cli", *(f"agent{i}" for i in scenario.ids),
+                       *(("relay",) if scenario.links.mavlink_active else ()))
     if flies:
         check_flyable(scenario)
     if agent_id is not None:
