@@ -37,6 +37,11 @@ def swarm_ports(sc: Scenario) -> list[SwarmPort]:
             port = sc.gcs_link_port(a.id)
             out.append(SwarmPort(port, socket.SOCK_DGRAM, f"UDP port {port} (vehicle {a.id}'s GCS link)",
                                  "a PX4 SITL instance's GCS link or another swarm's vehicle"))
+    if sc.links.mavlink_active:  # behind the relay every agent listens on relay_base_port + i
+        for a in sc.agents:
+            port = sc.mavlink.relay_base_port + sc.instance_index(a.id)
+            out.append(SwarmPort(port, socket.SOCK_DGRAM, f"UDP port {port} (agent {a.id} behind the link relay)",
+                                 "another swarm's agent behind its relay (mavlink.relay_base_port)"))
     if sc.zenoh.mode == "peer":
         out.append(SwarmPort(sc.zenoh.launcher_port, socket.SOCK_STREAM,
                              f"TCP port {sc.zenoh.launcher_port} (Zenoh)", "zenohd or another swarm's launcher"))

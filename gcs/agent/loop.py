@@ -176,7 +176,7 @@ class Agent:
         age = now - v.state_at if v.state_at is not None else np.inf
         if age <= STATE_TIMEOUT_S:
             return True
-        silent = v.frame_at is None or now - v.frame_at > STATE_TIMEOUT_S
+        silent = v.frame_at is None or now - v.frame_at > STATE_TIMEOUT_S / 2  # other frames stopped too
         if silent:
             self.seq.link_lost(now, f"nothing from the vehicle for {age:.1f} s")
         elif self.seq.engaged:

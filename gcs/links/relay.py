@@ -25,7 +25,6 @@ from gcs.bus.latest import Latest
 from gcs.bus.messages import StartSignal
 from gcs.bus.session import open_session, session_spec_for
 from gcs.errors import InputError
-from gcs.mavlink.px4 import vehicle_endpoints
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
 
@@ -49,7 +48,7 @@ def relay_ports(scenario: Scenario) -> list[RelayPorts]:
     m = scenario.mavlink
     out = []
     for a in scenario.agents:
-        ep = vehicle_endpoints(a.id, m.host, m.vehicle_base_port, m.gcs_base_port)
+        ep = scenario.endpoints(a.id)
         out.append(RelayPorts(a.id, (m.host, ep.vehicle_port), (m.host, ep.gcs_port),
                               (m.host, m.relay_base_port + ep.instance)))
     return out

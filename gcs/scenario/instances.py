@@ -20,7 +20,8 @@ def _move(port: int | None, offset: int) -> int | None:
 def shift_mavlink(m: MavlinkSpec, k: int) -> MavlinkSpec:
     d = k * INSTANCE_PORT_STRIDE
     return replace(m, vehicle_base_port=m.vehicle_base_port + d, gcs_base_port=m.gcs_base_port + d,
-                   gcs_link_base_port=m.gcs_link_base_port + d, gcs_link_remote_port=m.gcs_link_remote_port + d)
+                   gcs_link_base_port=m.gcs_link_base_port + d, gcs_link_remote_port=m.gcs_link_remote_port + d,
+                   relay_base_port=m.relay_base_port + d)
 
 
 def shift_zenoh(z: ZenohSpec, k: int) -> ZenohSpec:
