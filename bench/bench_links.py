@@ -1,12 +1,18 @@
-"""Issue 5 figures: the cost of MAVLink 2 signing per message, and the latency a Zenoh router hop adds.
+"""Flying over real links (issue 10): real `gcs up` square4 flights through the emulated links of the
+`links:` section (the UDP relay and the agents' delay lines), compensation on and off, one row per agent;
+and (issue 5) the cost of MAVLink 2 signing per message and the latency a Zenoh router hop adds.
 
-    python bench/bench_links.py
-Prints medians; asserts nothing.
+    python bench/bench_links.py [--flights] [--duration 20] [--cases clean,30ms,...] [--only-flights]
+Prints the figures of each flight (and medians for the micro-benchmarks); asserts nothing.
 """
 from __future__ import annotations
 
+import argparse
 import hashlib
+import json
+import os
 import socket
+import tempfile
 import statistics
 import subprocess
 import sys
@@ -106,7 +112,74 @@ def router_hop() -> None:
         print(f"  {name:28s} p50 {statistics.median(lat):7.0f} us   p99 {q[98]:7.0f} us   ({len(lat)} samples at 200 Hz)")
 
 
+# name -> (overrides); "each way" = both directions of every agent's MAVLink link
+CASES: dict[str, tuple[str, ...]] = {
+    "clean": (),
+    "20% loss": ("links.mavlink.loss=0.2",),
+    "30 ms": ("links.mavlink.delay_ms=30",),
+    "60 ms": ("links.mavlink.delay_ms=60",),
+    "100 ms": ("links.mavlink.delay_ms=100",),
+    "30+-10 ms 10% bursty": ("links.mavlink.delay_ms=30", "links.mavlink.jitter_ms=10",
+                              "links.mavlink.burst={p_enter: 0.02, p_leave: 0.18, loss_in_burst: 1.0}"),
+    "50+-10 ms 10% loss": ("links.mavlink.delay_ms=50", "links.mavlink.jitter_ms=10", "links.mavlink.loss=0.1"),
+}
+COMPENSATION = {"on": (), "off": ("control.delay_compensation=off",)}
+
+
+def fly(overrides: tuple[str, ...], duration: float) -> dict:
+    """One real gcs up flight on ports of its own; its summary.json."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from integration.conftest import scenario_copy  # free ports, as the tests do
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-links-"))
+    cfg = scenario_copy(tmp)
+    sets = [x for o in overrides for x in ("--set", o)]
+    r = subprocess.run([sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration), "--run-dir",
+                        str(tmp / "run"), *sets], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                       timeout=duration + 120)
+    summary = tmp / "run" / "summary.json"
+    if not summary.exists():
+        raise RuntimeError(f"gcs up {' '.join(overrides)} wrote no summary (exit {r.returncode}): {r.stderr[-600:]}")
+    return json.loads(summary.read_text())
+
+
+def flights(cases: list[str], duration: float) -> None:
+    print(f"square4 over emulated MAVLink links, real gcs up flights of {duration:g} s, one row per agent "
+          f"(load average {os.getloadavg()[0]:.2f}); targets: 30 ms <= 5 cm / 2.5 s, 50+-10 ms + 10 % loss "
+          "<= 8 cm / 3 s, 100 ms <= 15 cm / 4 s")
+    head = (f"{'link':24s} {'comp':4s} {'id':>2} {'settle0.1_s':>11} {'steady_max_cm':>13} {'rtt_p50_ms':>10} "
+            f"{'age_p50_ms':>10} {'tele_loss':>9} {'sp_loss':>7} {'horizon_ms':>10} {'passed':>6}")
+    print(head)
+    for name in cases:
+        for comp, extra in COMPENSATION.items():
+            if name == "clean" and comp == "off":
+                continue
+            try:
+                s = fly(CASES[name] + extra, duration)
+            except (RuntimeError, subprocess.TimeoutExpired) as exc:
+                print(f"{name:24s} {comp:4s} flight failed: {exc}")
+                continue
+
+            def f(x, fmt):
+                return "-" if x is None else format(x, fmt)
+            for a in s["agents"]:
+                print(f"{name:24s} {comp:4s} {a['id']:>2} {f(a.get('settle_time_0p1_s'), '11.2f')} "
+                      f"{f(None if a.get('steady_max_m') is None else 100 * a['steady_max_m'], '13.1f')} "
+                      f"{f(a.get('rtt_p50_ms'), '10.1f')} {f(a.get('state_age_p50_ms'), '10.1f')} "
+                      f"{f(a.get('telemetry_loss'), '9.3f')} {f(a.get('setpoint_loss'), '7.3f')} "
+                      f"{f(a.get('prediction_horizon_p50_ms'), '10.1f')} {('yes' if s['passed'] else 'no'):>6}")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--cases", default=",".join(CASES), help=f"comma list of: {', '.join(CASES)}")
+    ap.add_argument("--only-flights", action="store_true", help="skip the signing and router micro-benchmarks")
+    args = ap.parse_args()
+    flights([c.strip() for c in args.cases.split(",") if c.strip()], args.duration)
+    if args.only_flights:
+        return
+    print()
     signing_cost()
     print("\nZenoh one-way latency on loopback (separate processes for the router):")
     router_hop()

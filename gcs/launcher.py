@@ -18,7 +18,7 @@ from .bus.session import open_session, session_spec_for
 from .control.formation import formation_error
 from .links.relay import agent_connection, relay_ports
 from .report.summary import format_table, summarise
-from .runtime import StopFlag
+from .runtime import WARNINGS, StopFlag
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
 from .supervisor import Supervisor, swarm_commands
@@ -84,6 +84,14 @@ class Monitor:
                         f"{rtt} {'v' + str(st.topology_version):>4}{notes}")
         if self.dropped:
             rows.append(f"{self.dropped} malformed status sample(s) dropped")
+        for i, st in statuses.items():
+            flood = {k: n for k, n in (st.warnings if st else {}).items() if n > WARNINGS.first}
+            if flood:
+                rows.append(f"agent {i}: {sum(flood.values())} warnings of {len(flood)} kind(s), only the first "
+                            f"{WARNINGS.first} of each logged (most: {max(flood, key=flood.get)[:70]})")
+        own = {k: n for k, n in WARNINGS.counts().items() if n > WARNINGS.first}
+        if own:
+            rows.append(f"launcher: {sum(own.values())} warnings of {len(own)} kind(s) only counted")
         rows += [f"emulated link: {line}" for line in self.sc.links.describe(self.sc.ids)]
         if topo:
             if topo.doc.forced:
@@ -170,6 +178,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                 log.error("agents still running %.0f s after the landing request", land_wait)
             agent_codes = {n: c for n, c in sup.returncodes().items() if n.startswith("agent")}
             topology_report = {"changes": topology.report(), "final": json.loads(topology.status().encode())}
+            monitor_dropped = monitor.dropped
         finally:
             sup.stop_all()
             start_pub.undeclare()
@@ -177,7 +186,8 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     summary = summarise(scenario, run_dir, t0, extra={
         "crashed": [n for n, _ in crash] + sorted(lost_agents), "agent_exit_codes": agent_codes,
         "duration_s": duration, "run_dir": str(run_dir), "topology": topology_report,
-        "links": scenario.links.as_dict(scenario.ids)})
+        "links": scenario.links.as_dict(scenario.ids), "launcher_warnings": WARNINGS.counts(),
+        "dropped_status_samples": monitor_dropped})
     out.write(format_table(summary) + "\n")
     out.write(f"run directory: {run_dir}\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": t0, "config": config, "overrides": list(overrides)}))

@@ -45,12 +45,47 @@ class SystemClock:
             time.sleep(delay)
 
 
+class RateLimitedWarnings(logging.Filter):
+    """The first few warnings of each kind (logger and message template) pass; the rest are counted, not
+    written: a flood of bad input can never fill the disk. The counts go to the live table and summary.json."""
+
+    def __init__(self, first: int = 3) -> None:
+        super().__init__()
+        self.first = first
+        self._seen: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def kind(record: logging.LogRecord) -> str:
+        return f"{record.name}: {str(record.msg)[:60]}"
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno < logging.WARNING:
+            return True
+        kind = self.kind(record)
+        with self._lock:
+            n = self._seen[kind] = self._seen.get(kind, 0) + 1
+        if n == self.first:
+            record.msg = f"{record.msg} (further warnings of this kind are only counted)"
+        return n <= self.first
+
+    def counts(self) -> dict[str, int]:
+        """Warnings of each kind so far (those written and those only counted)."""
+        with self._lock:
+            return dict(self._seen)
+
+
+WARNINGS = RateLimitedWarnings()  # the process's one filter, installed by setup_logging
+
+
 def setup_logging(level: str = "INFO", name: str = "") -> None:
     logging.basicConfig(
         level=getattr(logging, level.upper(), logging.INFO),
         format=f"%(asctime)s %(levelname)s {name + ' ' if name else ''}%(name)s: %(message)s",
         stream=sys.stderr,
     )
+    for handler in logging.getLogger().handlers:
+        handler.addFilter(WARNINGS)
 
 
 def die_with_parent(poll_s: float = PARENT_POLL_S) -> None:

@@ -19,7 +19,7 @@ from gcs.control.predictor import Command, FilterState, PredictorParams, advance
 from gcs.control.predictor import commanded_accel_c
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
-from gcs.scenario.model import DelayCompensation
+from gcs.scenario.model import DelayCompensation, VehicleSpec
 
 from .neighbours import NeighbourInputs
 
@@ -43,6 +43,13 @@ class Compensator:
         self.filter: FilterState | None = None
         self.horizons_ms: deque[float] = deque(maxlen=360_000)
         self.degraded_ticks = 0
+
+    @classmethod
+    def for_vehicle(cls, spec: DelayCompensation, vehicle: VehicleSpec) -> "Compensator":
+        """The predictor's bandwidth defaults to the vehicle's attitude command filter."""
+        if spec.bandwidth_rad_s is None:
+            spec = replace(spec, bandwidth_rad_s=vehicle.command_filter.natural_freq_rad_s)
+        return cls(spec, vehicle.model)
 
     def own_state(self, p_s: np.ndarray, v_s: np.ndarray, t_sample: float | None, now: float,
                   uplink_s: float) -> Compensated:

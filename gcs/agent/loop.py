@@ -20,9 +20,10 @@ from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.report.records import AgentRow
 from gcs.runtime import Clock
 from gcs.scenario.model import Scenario
-from gcs.scenario.topology import TopologyDoc, TopologyError
+from gcs.scenario.topology import TopologyDoc
 
 from .compensator import Compensator
+from .guard import HOLD_AFTER_S, SetpointGuard
 from .reporting import facts_of, status_of
 from .neighbours import NeighbourTable
 from .offboard import OffboardSequencer, Phase
@@ -59,19 +60,16 @@ class Agent:
         self.client = VehicleClient(link, clock.now())
         self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s,
                                      resume=c.resume)
-        comp = c.delay_compensation
-        if comp.bandwidth_rad_s is None:  # the vehicle's attitude command filter, from its spec
-            comp = replace(comp, bandwidth_rad_s=self.spec.vehicle.command_filter.natural_freq_rad_s)
-        self.comp = Compensator(comp, self.spec.vehicle.model)
+        self.comp = Compensator.for_vehicle(c.delay_compensation, self.spec.vehicle)
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()
+        self.guard = SetpointGuard((np.array([0.0, 0.0, c.yaw_rad]), c.limits.min_thrust_fraction))
         self.p_hat, self.v_hat = np.zeros(3), np.zeros(3)
         self.tx_seq = 0
         self.t0_wall: float | None = None
         self.engaged_wall: float | None = None
         self.hover_estimate: float | None = None
-        self.topology_drops = 0
         self.b_i = 0.0
         self.topo = TopologyDoc(0, scenario.topology)  # until the launcher's arrives
         self.apply_topology(self.topo)
@@ -89,16 +87,9 @@ class Agent:
             log.info("applied topology v%d: hears %s%s", doc.version, sorted(self.neighbours.weights) or "nobody",
                      " and the leader" if self.b_i > 0 else "")
 
-    def offer_topology(self, payload: bytes | None) -> None:
-        if payload is None:
-            return
-        try:
-            doc = TopologyDoc.from_json(payload, self.sc.ids)
-        except TopologyError as exc:
-            self.topology_drops += 1
-            log.warning("dropped topology document: %s", exc)
-            return
-        if doc.version > self.topo.version:
+    def offer_topology(self, doc: TopologyDoc | None) -> None:
+        """A newer valid document (decoded and validated on arrival, see TopologyReader) is applied now."""
+        if doc is not None and doc.version > self.topo.version:
             self.apply_topology(doc)
 
     # -- input ------------------------------------------------------------------------------------
@@ -119,9 +110,7 @@ class Agent:
     # -- the control tick -------------------------------------------------------------------------
     def tick(self, now: float, period_ms: float) -> None:
         self.serve(now)
-        self.client.heartbeat(now)
-        self.client.timesync(now, self.view)
-        self.client.service(now, self.view)
+        self.client.keep_up(now, self.view)  # HEARTBEAT, TIMESYNC, stream requests awaiting their ACK
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()
         self.offer_topology(self.bus.topology_update())
@@ -205,9 +194,12 @@ class Agent:
         # Until the synchronised start a landed vehicle idles, level, at minimum thrust; one already
         # in the air (an agent that rejoins) is held by the same law with the observer frozen.
         if not engaged and v.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND:
-            eta_d, thrust = np.array([0.0, 0.0, self.sc.control.yaw_rad]), self.sc.control.limits.min_thrust_fraction
+            eta_d, thrust = self.guard.fallback
         else:
             eta_d, thrust = sp.eta_d, float(sp.thrust)
+        eta_d, thrust, bad_s = self.guard.check(now, eta_d, thrust)  # never a non-finite setpoint
+        if bad_s > HOLD_AFTER_S:
+            self.seq.request_safety(now, Px4Mode.HOLD, f"no valid setpoint for {bad_s:.2f} s")
         self.client.setpoint(now, eta_d, thrust)
         self.comp.sent(now, self._uplink_delay(), sp.force_n, v.v)
         self.stats.state_age_ms.append(self._state_age(now) * 1000.0)
@@ -220,7 +212,7 @@ class Agent:
 
     @property
     def dropped(self) -> int:
-        return self.link.counters.dropped + self.bus.dropped + self.topology_drops
+        return self.link.counters.dropped + self.bus.dropped
 
     # -- the loop ---------------------------------------------------------------------------------
     def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:

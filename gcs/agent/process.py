@@ -6,6 +6,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from gcs.bus.agent_bus import AgentBus
+from gcs.bus.bounds import bounds_for
 from gcs.bus.session import open_session, session_spec_for
 from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.endpoint import Endpoint, parse_endpoint
@@ -15,6 +16,7 @@ from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.runtime import StopFlag, SystemClock
 from gcs.scenario.model import Scenario
+from gcs.scenario.topology import TopologyReader
 
 from .loop import Agent
 from .recorder import Recorder
@@ -44,7 +46,8 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
     with ExitStack() as stack:
         link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
         session = stack.enter_context(open_session(session_spec))
-        bus = AgentBus(session, scenario.swarm_id, agent_id, scenario.links)
+        topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer)
+        bus = AgentBus(session, scenario.swarm_id, agent_id, topology, scenario.links, bounds_for(scenario))
         stack.callback(bus.close)
         recorder = Recorder(run_dir, agent_id)
         stack.callback(recorder.close)

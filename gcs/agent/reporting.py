@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from gcs.bus.messages import AgentStatus
+from gcs.runtime import WARNINGS
 
 if TYPE_CHECKING:
     from .loop import Agent
@@ -19,7 +20,13 @@ def status_of(agent: "Agent", t_wall: float, gain_scale: float) -> AgentStatus:
         v=[float(x) for x in v.v] if v.v is not None else [], p_hat=[float(x) for x in agent.p_hat],
         engaged_t=agent.engaged_wall, loop_hz=hz, loop_period_p99_ms=p99,
         stale_neighbours=agent.neighbours.reported, dropped=agent.dropped, topology_version=agent.topo.version,
-        rtt_ms=None if rtt is None else rtt * 1e3, gain_scale=gain_scale, outages=len(agent.seq.outages))
+        rtt_ms=None if rtt is None else rtt * 1e3, gain_scale=gain_scale, outages=len(agent.seq.outages),
+        warnings=_top(WARNINGS.counts()))
+
+
+def _top(counts: dict[str, int], n: int = 8) -> dict[str, int]:
+    """The most frequent kinds (a status line stays small)."""
+    return dict(sorted(counts.items(), key=lambda kv: -kv[1])[:n])
 
 
 def facts_of(agent: "Agent") -> dict[str, Any]:
@@ -38,4 +45,5 @@ def facts_of(agent: "Agent") -> dict[str, Any]:
         "telemetry_loss": agent.link.counters.sequence.loss, "setpoint_loss": agent.view.uplink_loss,
         "stale_samples": agent.view.stale_samples, "outages": outages,
         "stream_request_retries": agent.client.request_retries, "stream_requests_pending": agent.client.requests_pending,
+        "warnings": WARNINGS.counts(), "setpoints_refused": agent.guard.refused,
     }

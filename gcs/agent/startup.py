@@ -27,9 +27,7 @@ def connect(agent: Agent, stopping: Callable[[], bool], where: str) -> None:
     target = link.target_system
     while not stopping():
         now = agent.clock.now()
-        agent.client.heartbeat(now)
-        agent.client.timesync(now, view)
-        agent.client.service(now, view)
+        agent.client.keep_up(now, view)
         if view.heartbeat_at is not None and not requested:
             agent.client.request_streams(c.frame, c.telemetry_hz)
             requested = True

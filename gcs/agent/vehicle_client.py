@@ -50,6 +50,12 @@ class VehicleClient:
         self._request_sent: float | None = None
         self.request_retries = 0
 
+    def keep_up(self, now: float, view: VehicleView) -> None:
+        """What the link needs every tick: our heartbeat, TIMESYNC, the next stream request."""
+        self.heartbeat(now)
+        self.timesync(now, view)
+        self.service(now, view)
+
     def heartbeat(self, now: float) -> None:
         """Our GCS HEARTBEAT, once a second (PX4 counts type GCS from any sysid as a ground station)."""
         if now - self._last_heartbeat < HEARTBEAT_PERIOD_S:

@@ -13,9 +13,10 @@ import zenoh
 from gcs.links.channel import Channel, link_seed
 from gcs.links.delayline import DelayLine
 from gcs.scenario.links import LEADER, LinksSpec
-from gcs.scenario.topology import MAX_DOCUMENT_BYTES
+from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 
 from . import keys
+from .bounds import Bounds
 from .latest import Fresh, Hold, Latest
 from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
 
@@ -26,9 +27,12 @@ START_MAX_BYTES = 256
 
 
 class AgentBus:
-    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, links: LinksSpec | None = None) -> None:
+    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader,
+                 links: LinksSpec | None = None, bounds: Bounds | None = None) -> None:
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
         self._links = links or LinksSpec()
+        self._decode_estimate = bounds.estimate if bounds is not None else Estimate.decode
+        self._decode_leader = bounds.leader if bounds is not None else LeaderState.decode
         self._pub_est = session.declare_publisher(keys.estimate(swarm_id, agent_id))
         self._pub_status = session.declare_publisher(keys.status(swarm_id, agent_id))
         self._pub_ack = session.declare_publisher(keys.topology_ack(swarm_id, agent_id))
@@ -36,7 +40,8 @@ class AgentBus:
         self._nbrs: dict[int, Latest[Estimate]] = {}
         self._leader: Latest[LeaderState] | None = None
         self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES)
-        self._topology: Latest[bytes] = Latest(session, keys.topology(swarm_id), bytes, MAX_DOCUMENT_BYTES)
+        self._read_topology = topology
+        self._topology: Latest[TopologyDoc] = Latest(session, keys.topology(swarm_id), topology, topology.max_bytes)
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
@@ -57,15 +62,19 @@ class AgentBus:
         with self._lock:
             return set(self.lost_agents)
 
-    def fetch_topology(self, timeout_s: float = TOPOLOGY_QUERY_TIMEOUT_S) -> bytes | None:
+    def fetch_topology(self, timeout_s: float = TOPOLOGY_QUERY_TIMEOUT_S) -> TopologyDoc | None:
         """The current topology document from whoever serves it (the launcher), or None."""
         for reply in self._s.get(keys.topology(self._sid), timeout=timeout_s):
-            if reply.ok is not None and len(reply.ok.payload) <= MAX_DOCUMENT_BYTES:
-                return reply.ok.payload.to_bytes()
+            if reply.ok is None:
+                continue
+            try:
+                return self._read_topology(reply.ok.payload.to_bytes())
+            except TopologyError as exc:
+                log.warning("dropped the served topology document: %s", exc)
         return None
 
-    def topology_update(self) -> bytes | None:
-        """The newest published topology document, once per new sample."""
+    def topology_update(self) -> TopologyDoc | None:
+        """The newest valid published topology document (decoded on arrival), once per new sample."""
         f = self._topology.take_new()
         return f.value if f is not None else None
 
@@ -85,10 +94,10 @@ class AgentBus:
         for j in set(self._nbrs) - neighbour_ids:
             self._nbrs.pop(j).close()
         for j in sorted(neighbour_ids - set(self._nbrs)):
-            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), Estimate.decode, CONTROL_PAYLOAD_MAX_BYTES,
-                                   hold=self._edge(j))
+            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), self._decode_estimate,
+                                   CONTROL_PAYLOAD_MAX_BYTES, hold=self._edge(j))
         if hears_leader and self._leader is None:
-            self._leader = Latest(self._s, keys.leader(self._sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES,
+            self._leader = Latest(self._s, keys.leader(self._sid), self._decode_leader, CONTROL_PAYLOAD_MAX_BYTES,
                                   hold=self._edge(LEADER))
         elif not hears_leader and self._leader is not None:
             self._leader.close()

@@ -13,6 +13,8 @@ from typing import Callable, Generic, Protocol, TypeVar
 
 import zenoh
 
+from gcs.errors import InputError
+
 from .messages import MessageError
 
 log = logging.getLogger(__name__)
@@ -57,7 +59,7 @@ class Latest(Generic[T]):
             if size > self._max_bytes:
                 raise MessageError(f"{size} bytes, more than the {self._max_bytes} this key carries")
             value = self._decode(sample.payload.to_bytes())
-        except (MessageError, ValueError, TypeError, OverflowError, RecursionError) as exc:
+        except (MessageError, InputError, ValueError, TypeError, OverflowError, RecursionError) as exc:
             self.dropped += 1
             if self.dropped <= LOGGED_DROPS:
                 log.warning("dropped a sample on %s: %s%s", self.key, str(exc)[:200],

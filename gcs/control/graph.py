@@ -187,3 +187,9 @@ class Graph:
 
     def messaging_matrix(self) -> np.ndarray:
         return messaging_matrix(self.w, self.b)
+
+    def euler_spectral_radius(self, gains: np.ndarray, dt: float) -> float:
+        """max |eig(I - dt K H)|, K = diag(gains) in row order: x' = -K H x (each consensus stage of eq. 8)
+        stepped by forward Euler at dt is stable iff this is < 1 (control notes: k lambda_max(H) dt < 2)."""
+        step = np.eye(self.n) - dt * np.asarray(gains, dtype=float)[:, None] * self.messaging_matrix()
+        return float(np.max(np.abs(np.linalg.eigvals(step)))) if self.n else 0.0

@@ -7,6 +7,7 @@ Every array may carry leading batch dimensions (one agent: (3,), a swarm: (N, 3)
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +20,9 @@ class ObserverGains:
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"observer gain {name} must be > 0, got {getattr(self, name)}")
+            k = getattr(self, name)
+            if not (math.isfinite(k) and k > 0):
+                raise ValueError(f"observer gain {name} must be a finite number > 0, got {k}")
 
 
 def disagreement(

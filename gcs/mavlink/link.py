@@ -1,13 +1,17 @@
 """The agent's MAVLink endpoint: a transport, the shared sans-IO codec, and a non-blocking reader.
 
 `poll()` drains everything waiting and returns the decoded messages from the target system; dropped
-frames are counted by reason, frames from other systems are counted and ignored. Every frame in and
+frames are counted by reason, frames from other systems are counted and ignored. The vehicle's source is
+locked at its first valid HEARTBEAT (a udpout link's is its configured remote from the start): frames from
+any other address are counted and ignored, so a spoofer can neither feed the controller nor redirect its
+setpoints. A locked source silent for `RELOCK_AFTER_S` may be replaced (a companion computer restarted). Every frame in and
 out can be recorded to a standard .tlog (8-byte big-endian microseconds, then the frame), readable
 by pymavlink's mavlogdump.py and MAVExplorer.
 """
 from __future__ import annotations
 
 import io
+import logging
 import select
 import struct
 import time
@@ -20,8 +24,10 @@ from .codec import DropReason, MavCodec, SequenceLoss
 from .endpoint import Transport
 from .px4 import mavlink2
 
+log = logging.getLogger(__name__)
 _TLOG_STAMP = struct.Struct(">Q")
 TLOG_BUFFER_BYTES = 1 << 16
+RELOCK_AFTER_S = 3.0
 POLL_S = 0.001  # how often a transport that select() cannot watch is read
 
 
@@ -30,6 +36,7 @@ class LinkCounters:
     received: int = 0
     sent: int = 0
     foreign: int = 0  # valid frames from another system id
+    foreign_source: int = 0  # valid frames from another address than the locked vehicle's
     dropped_by: Counter = field(default_factory=Counter)  # DropReason -> frames
     sequence: SequenceLoss = field(default_factory=SequenceLoss)  # the vehicle's frames lost on the way
 
@@ -43,6 +50,7 @@ class LinkCounters:
 
     def as_dict(self) -> dict[str, int]:
         return {"received": self.received, "sent": self.sent, "foreign": self.foreign,
+                "foreign_source": self.foreign_source,
                 "downlink_loss": self.sequence.loss, **{r.value: self.dropped_by[r] for r in DropReason}}
 
 
@@ -72,6 +80,11 @@ class MavlinkLink:
     target_component: int = mavlink2.MAV_COMP_ID_AUTOPILOT1
     tlog: TlogWriter | None = None
     counters: LinkCounters = field(default_factory=LinkCounters)
+    clock: Callable[[], float] = time.monotonic
+
+    def __post_init__(self) -> None:
+        self.source: object | None = getattr(self.transport, "expected_source", None)  # locked vehicle address
+        self._source_seen = -float("inf")
 
     def fileno(self) -> int:
         return self.transport.fileno()
@@ -88,15 +101,32 @@ class MavlinkLink:
         if self.tlog is not None:
             self.tlog.write(frame)
 
+    def _from_vehicle(self, msg: "mavlink2.MAVLink_message", source: object, now: float) -> bool:
+        if msg.get_srcSystem() != self.target_system:
+            self.counters.foreign += 1
+            return False
+        if source is None or source == self.source:
+            self._source_seen = now
+            return True
+        heartbeat = msg.get_msgId() == mavlink2.MAVLINK_MSG_ID_HEARTBEAT and msg.get_srcComponent() == self.target_component
+        if heartbeat and (self.source is None or now - self._source_seen > RELOCK_AFTER_S):
+            if self.source is not None:
+                log.warning("vehicle %d now speaks from %s (was %s, silent for %.1f s)", self.target_system, source,
+                            self.source, now - self._source_seen)
+            self.source, self._source_seen = source, now
+            return True
+        self.counters.foreign_source += 1
+        return False
+
     def poll(self) -> list["mavlink2.MAVLink_message"]:
         out: list[mavlink2.MAVLink_message] = []
+        now = self.clock()
         for data, source in self.transport.recv():
             decoded = self.codec.decode(data)
             self.counters.dropped_by.update(decoded.dropped)
             valid = False
             for msg in decoded.messages:
-                if msg.get_srcSystem() != self.target_system:
-                    self.counters.foreign += 1
+                if not self._from_vehicle(msg, source, now):
                     continue
                 self.counters.received += 1
                 self.counters.sequence.see(msg)

@@ -52,7 +52,16 @@ class UdpTransport:
         if ep.kind == "udpin":
             return cls((ep.host, ep.port), default_remote, PeerPolicy.FOLLOW, str(ep))
         local = ep.host if ep.host in ("127.0.0.1", "localhost") else "0.0.0.0"
-        return cls((local, 0), (ep.host, ep.port), PeerPolicy.FIXED, str(ep))
+        try:
+            host = socket.gethostbyname(ep.host)  # replies come from an address, not a name
+        except OSError as exc:
+            raise EndpointError(f"{ep}: cannot resolve {ep.host}: {exc}") from exc
+        return cls((local, 0), (host, ep.port), PeerPolicy.FIXED, str(ep))
+
+    @property
+    def expected_source(self) -> Address | None:
+        """Where the peer must speak from, when we know it in advance (udpout: the configured remote)."""
+        return self.remote if self.policy is PeerPolicy.FIXED else None
 
     @property
     def local_address(self) -> Address:

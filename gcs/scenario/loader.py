@@ -54,7 +54,7 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     zenoh = sections.zenoh(top.node("zenoh"), agents)
     criteria = sections.criteria(top.node("criteria"))
     home = sections.home(top.node("home"))
-    schedule = sections.schedule(top, topology)
+    schedule = sections.schedule(top, topology, control)
     links = parse_links(top.node("links"), topology.ids)
     instance = top.integer("instance", 0, min_value=0, max_value=instances.MAX_INSTANCE)
     if instance:

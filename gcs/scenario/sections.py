@@ -211,7 +211,7 @@ def topology_from_mapping(data: Any, ids: tuple[int, ...], source: str, path: st
     return graph
 
 
-def schedule(top: Node, graph: Graph) -> tuple[ScheduledChange, ...]:
+def schedule(top: Node, graph: Graph, control_spec: ControlSpec) -> tuple[ScheduledChange, ...]:
     """Scheduled topology edits, each checked in order as it will be published."""
     raw = top.raw("topology_schedule", [])
     if not isinstance(raw, list):
@@ -228,7 +228,8 @@ def schedule(top: Node, graph: Graph) -> tuple[ScheduledChange, ...]:
             en.fail(f"expected true or false, got {force!r}", "force")
         edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
         try:
-            doc = build_topology(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force)
+            doc = build_topology(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force,
+                                 dt_s=1.0 / control_spec.rate_hz, default_gains=control_spec.observer)
         except TopologyError as exc:
             en.fail(str(exc))
         out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))

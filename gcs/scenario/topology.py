@@ -17,6 +17,28 @@ from gcs.control.observer import ObserverGains
 from gcs.errors import InputError
 
 MAX_DOCUMENT_BYTES = 1 << 20  # a topology document larger than this is refused unparsed
+DOCUMENT_BASE_BYTES = 16 * 1024  # a swarm's document: this, plus room for a dense W in JSON
+DOCUMENT_BYTES_PER_ENTRY = 24
+
+
+def document_cap(n_agents: int) -> int:
+    """The largest topology document a swarm of n can mean (bounds the parse a hostile sample can cost)."""
+    return DOCUMENT_BASE_BYTES + DOCUMENT_BYTES_PER_ENTRY * n_agents * (n_agents + 2)
+
+
+class TopologyReader:
+    """Topology documents of one swarm decoded and validated for one control rate (the bus decodes with it,
+    in Zenoh's callback thread)."""
+
+    def __init__(self, ids: tuple[int, ...], dt_s: float | None = None, default_gains: ObserverGains | None = None):
+        self.ids, self.dt_s, self.default_gains = ids, dt_s, default_gains
+        self.max_bytes = document_cap(len(ids))
+
+    def __call__(self, payload: bytes) -> "TopologyDoc":
+        if len(payload) > self.max_bytes:
+            raise TopologyError(f"topology document of {len(payload)} bytes exceeds {self.max_bytes} for "
+                                f"{len(self.ids)} agents")
+        return TopologyDoc.from_json(payload, self.ids, self.dt_s, self.default_gains)
 EDIT_KEYS = frozenset({"W", "B", "observer_gains", "leader", "cut", "link"})
 
 
@@ -52,7 +74,8 @@ class TopologyDoc:
         return json.dumps(self.as_dict()).encode()
 
     @classmethod
-    def from_json(cls, payload: bytes | str, ids: tuple[int, ...]) -> "TopologyDoc":
+    def from_json(cls, payload: bytes | str, ids: tuple[int, ...], dt_s: float | None = None,
+                  default_gains: ObserverGains | None = None) -> "TopologyDoc":
         if len(payload) > MAX_DOCUMENT_BYTES:
             raise TopologyError(f"topology document of {len(payload)} bytes exceeds {MAX_DOCUMENT_BYTES}")
         try:
@@ -66,7 +89,8 @@ class TopologyDoc:
             raise TopologyError(f"version: expected a non-negative integer, got {version!r}")
         if "ids" in d and d["ids"] != list(ids):
             raise TopologyError(f"ids: the document is for agents {str(d['ids'])[:80]}, this swarm is {list(ids)}")
-        return build(d, ids, version=version, force=bool(d.get("forced", False)))
+        return build(d, ids, version=version, force=bool(d.get("forced", False)), dt_s=dt_s,
+                     default_gains=default_gains)
 
 
 def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
@@ -104,8 +128,11 @@ def _matrices(d: dict, default: Graph | None, n: int) -> tuple[np.ndarray, np.nd
     return w, b
 
 
-def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool) -> TopologyDoc:
-    """Validate W, B and gains; a graph without a spanning tree from the leader is refused unless forced."""
+def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool, dt_s: float | None = None,
+          default_gains: ObserverGains | None = None) -> TopologyDoc:
+    """Validate W, B and gains; a graph without a spanning tree from the leader is refused unless forced.
+    With the control period `dt_s`, observer gains that make eq. 8's forward-Euler step unstable on this
+    graph are refused too."""
     unknown = set(d) - {"version", "ids", "W", "B", "observer_gains", "forced", "scenario"}
     if unknown:
         raise TopologyError(f"unknown key(s) {sorted(unknown)} (expected W, B, observer_gains)")
@@ -117,7 +144,20 @@ def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool) -> Topolo
         raise TopologyError("; ".join(str(p) for p in hard))
     if problems and not force:
         raise TopologyError(f"{problems[0]} (use --force to publish anyway)")
-    return TopologyDoc(version, graph, _gains(d.get("observer_gains"), ids), forced=bool(problems))
+    gains = _gains(d.get("observer_gains"), ids)
+    if dt_s is not None and not problems:
+        _check_stable(graph, gains, default_gains or ObserverGains(), dt_s)
+    return TopologyDoc(version, graph, gains, forced=bool(problems))
+
+
+def _check_stable(graph: Graph, gains: dict[int, ObserverGains], default: ObserverGains, dt_s: float) -> None:
+    for stage in ("k1", "k2"):
+        k = np.array([getattr(gains.get(a, default), stage) for a in graph.ids])
+        rho = graph.euler_spectral_radius(k, dt_s)
+        if rho >= 1.0:
+            raise TopologyError(f"observer_gains: {stage} up to {k.max():g} is unstable on this graph at the "
+                                f"{1 / dt_s:g} Hz control rate (eq. 8 stepped by forward Euler: spectral radius "
+                                f"{rho:.3f} >= 1; keep k * lambda_max(H) * dt below 2)")
 
 
 def _row(aid: Any, doc: TopologyDoc, what: str) -> int:

@@ -197,7 +197,8 @@ def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:
         if "observer_gains" in change.edit:
             raise ScenarioError(f"{scenario.source}: topology_schedule[{k}].observer_gains: gcs sim runs one set of "
                                 "observer gains per vehicle type; per-agent gains need gcs up")
-        doc = build(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force)
+        doc = build(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force,
+                    dt_s=1.0 / scenario.control.rate_hz, default_gains=scenario.control.observer)
         out.append((change.at_s, doc.graph))
     return out
 

@@ -5,8 +5,6 @@ take the engine's vectorised path untouched."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-
 import numpy as np
 
 from gcs.agent.compensator import Compensator
@@ -34,8 +32,7 @@ class _Impaired:
         for i, a in enumerate(scenario.agents):
             spec = scenario.control.delay_compensation
             if spec.enabled and (i in self.mav or self.zenoh):
-                bw = spec.bandwidth_rad_s or a.vehicle.command_filter.natural_freq_rad_s
-                self.comps[i] = Compensator(replace(spec, bandwidth_rad_s=bw), a.vehicle.model)
+                self.comps[i] = Compensator.for_vehicle(spec, a.vehicle)
         self.p_view, self.v_view = np.zeros((n, 3)), np.zeros((n, 3))
         self.leader_dt = 1.0 / scenario.leader.rate_hz
         self.next_leader = 0.0

@@ -83,7 +83,8 @@ def submit(session: zenoh.Session, scenario: Scenario, edit: dict, force: bool) 
     operator when the scenario has a credentials file (the launcher refuses unsigned proposals then)."""
     current = query_status(session, scenario)
     try:
-        build(apply_edit(current.doc, edit), scenario.ids, version=current.doc.version + 1, force=force)
+        build(apply_edit(current.doc, edit), scenario.ids, version=current.doc.version + 1, force=force,
+              dt_s=1.0 / scenario.control.rate_hz, default_gains=scenario.control.observer)
     except TopologyError as exc:
         return ProposalReply(False, error=str(exc))
     payload = Proposal(edit, force).encode()

@@ -131,7 +131,8 @@ class TopologyService:
     def publish_edit(self, edit: dict, force: bool) -> Change:
         """Validate, version and publish an edit (raises TopologyError if refused)."""
         with self._lock:
-            new = build(apply_edit(self.doc, edit), self.sc.ids, version=self.doc.version + 1, force=force)
+            new = build(apply_edit(self.doc, edit), self.sc.ids, version=self.doc.version + 1, force=force,
+                        dt_s=1.0 / self.sc.control.rate_hz, default_gains=self.sc.control.observer)
             self.doc = new
             change = Change(new.version, time.time())
             self.changes.append(change)

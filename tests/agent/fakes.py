@@ -122,7 +122,7 @@ class FakeBus:
     estimates: dict[int, Fresh[Estimate] | None] = field(default_factory=dict)
     leader: Fresh[LeaderState] | None = None
     t0: float | None = None
-    topology: bytes | None = None
+    topology: object | None = None  # a TopologyDoc the bus decoded
     lost_ids: set[int] = field(default_factory=set)
     dropped: int = 0
     subscribed: tuple[set[int], bool] = (set(), False)
@@ -153,7 +153,7 @@ class FakeBus:
     def start_time(self) -> float | None:
         return self.t0
 
-    def topology_update(self) -> bytes | None:
+    def topology_update(self):
         doc, self.topology = self.topology, None
         return doc
 

@@ -114,13 +114,13 @@ def test_a_topology_change_is_applied_at_the_next_tick_boundary():
     assert bus.subscribed == ({2}, True)
     doc = build(apply_edit(TopologyDoc(1, sc.topology), {"leader": [3], "link": [[1, 3, 0.5]]}), sc.ids,
                 version=2, force=False)
-    bus.topology = doc.to_json()
+    bus.topology = doc  # decoded on arrival by the bus (TopologyReader)
     assert agent.topo.version == 0  # nothing changes between ticks
     agent.tick(clock.now(), 10.0)
     assert agent.topo.version == 2 and bus.acks[-1] == 2
     assert agent.neighbours.weights == {2: 1.0, 3: 0.5} and agent.b_i == 0.0
     assert bus.subscribed == ({2, 3}, False)  # re-declared: the leader is no longer heard
-    bus.topology = TopologyDoc(1, sc.topology).to_json()  # an older version is ignored
+    bus.topology = TopologyDoc(1, sc.topology)  # an older version is ignored
     agent.tick(clock.now(), 10.0)
     assert agent.topo.version == 2
 

@@ -47,6 +47,7 @@ def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=N
     raw["mavlink"]["gcs_base_port"] = free_port_block(n)
     raw["mavlink"]["gcs_link_base_port"] = free_port_block(n)
     raw["mavlink"]["gcs_link_remote_port"] = free_port_block(1)
+    raw["mavlink"]["relay_base_port"] = free_port_block(n)
     raw.setdefault("zenoh", {})["launcher_port"] = free_port_block(1, socket.SOCK_STREAM)
     raw["swarm_id"] = f"test{os.getpid()}x{time.monotonic_ns() % 10**6}"
     if mutate:

@@ -11,6 +11,7 @@ from gcs.bus import keys
 from gcs.bus.agent_bus import AgentBus
 from gcs.bus.messages import Estimate
 from gcs.bus.session import SessionSpec, open_session
+from gcs.scenario.topology import TopologyReader
 
 
 def _port() -> int:
@@ -34,7 +35,7 @@ def test_agent_receives_only_from_its_in_neighbours_and_follows_changes():
     peer = SessionSpec(listen=("tcp/127.0.0.1:0",), connect=(f"tcp/127.0.0.1:{port}",))
     with open_session(hub) as s_pub, open_session(peer) as s_agent:
         pubs = {j: s_pub.declare_publisher(keys.estimate("t", j)) for j in (2, 3)}
-        bus = AgentBus(s_agent, "t", 1)
+        bus = AgentBus(s_agent, "t", 1, TopologyReader((1, 2, 3)))
         bus.set_neighbours({2}, hears_leader=False)
         try:
             def send(seq):
@@ -66,7 +67,7 @@ def test_malformed_estimate_is_dropped_and_counted():
     port = _port()
     with open_session(SessionSpec(listen=(f"tcp/127.0.0.1:{port}",))) as s_pub, \
             open_session(SessionSpec(listen=("tcp/127.0.0.1:0",), connect=(f"tcp/127.0.0.1:{port}",))) as s_agent:
-        bus = AgentBus(s_agent, "t", 1)
+        bus = AgentBus(s_agent, "t", 1, TopologyReader((1, 2, 3)))
         bus.set_neighbours({2}, hears_leader=False)
         try:
             good = Estimate(1, 1.0, np.ones(3), np.zeros(3), np.zeros(3)).encode()

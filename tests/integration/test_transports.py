@@ -116,6 +116,13 @@ def test_a_stray_datagram_does_not_redirect_the_setpoints():
             assert link.poll() == []
             time.sleep(0.005)
         assert link.counters.dropped_by[DropReason.TRUNCATED] == 1 and link.counters.foreign == 1
+        for _ in range(20):  # a spoofer with the vehicle's own system id, from another address
+            stranger.sendto(_mavlink_frame(sysid=1), ("127.0.0.1", port))
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and link.counters.foreign_source < 20:
+            assert link.poll() == []  # nothing of it reaches the controller
+            time.sleep(0.005)
+        assert link.counters.foreign_source == 20 and link.source == vehicle.getsockname()
         link.send(link.mav.heartbeat_encode(6, 8, 0, 0, 4))
         assert vehicle.recvfrom(100)  # still addressed to the vehicle
         with pytest.raises(socket.timeout):
