@@ -21,7 +21,9 @@ from .report.cli_report import run_report
 from .report.summary import format_table
 from .runtime import StopFlag, die_with_parent, setup_logging
 from .scenario import load_scenario
-from .scenario.model import ZENOH_DEFAULT_PORT
+from .scenario.generate import SHAPES, GenerateError, TopologyRule
+from .scenario.model import ZENOH_DEFAULT_PORT, ScenarioError
+from .scenario.template import scenario_text
 from .scenario.preflight import preflight
 from .scenario.topology import TopologyError
 from .sim.run import run_sim
@@ -237,6 +239,36 @@ def _sweep(args: argparse.Namespace, stop: StopFlag) -> int:
     return 0 if any(r.passed for r in rows) else 1
 
 
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="scenario_cmd", required=True)
+    new = sub.add_parser("new", help="write a valid, commented scenario for N agents on a shape with a graph by rule")
+    new.add_argument("--agents", type=int, required=True, help="number of agents (ids 1..N)")
+    new.add_argument("--shape", choices=SHAPES, default="circle", help="where the slots lie (default circle)")
+    new.add_argument("--spacing", type=float, default=4.0, help="between neighbouring slots (m, default 4)")
+    new.add_argument("--topology", default="bidirectional-ring",
+                     help="ring | bidirectional-ring | k-nearest:K | complete (default bidirectional-ring)")
+    new.add_argument("--pins", default="1", help="agents that hear the leader, comma separated (default 1)")
+    new.add_argument("--name", default=None, help="scenario name (default: from the file name)")
+    new.add_argument("--min-separation", type=float, default=1.0, help="safety.min_separation_m (default 1)")
+    new.add_argument("-o", "--output", type=Path, required=True, help="the file to write")
+
+
+def _scenario(args: argparse.Namespace, stop: StopFlag) -> int:
+    try:
+        pins = tuple(int(x) for x in args.pins.split(",") if x.strip())
+        rule = TopologyRule.parse(args.topology, pins)
+        text = scenario_text(args.name or args.output.stem, args.agents, args.shape, args.spacing, rule,
+                             " ".join(sys.argv[1:]), args.min_separation)
+    except (GenerateError, ValueError) as exc:
+        raise ScenarioError(f"gcs scenario new: {exc}") from exc
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(text)
+    scenario = load_scenario(args.output)  # what was written is a valid scenario
+    print(f"wrote {args.output}: {scenario.n} agents, {len(scenario.topology.edges())} edges, "
+          f"pinned {list(rule.pins)}")
+    return 0
+
+
 @dataclass(frozen=True)
 class Subcommand:
     name: str
@@ -254,6 +286,8 @@ SUBCOMMANDS = (
     Subcommand("relay", "emulate the scenario's MAVLink links between vehicles and agents (gcs up starts it)",
                _relay_args, _relay),
     Subcommand("sim", "run the scenario in one process, faster than real time (no network)", _sim_args, _sim),
+    Subcommand("scenario", "generate scenarios (gcs scenario new --agents 32 --shape circle ...)", _scenario_args,
+               _scenario),
     Subcommand("report", "figures like the paper's (Figs. 2-4), observer and loop timing, into RUN_DIR/report/",
                _report_args, _report),
     Subcommand("sweep", "gcs sim over a grid of scenario overrides; one table of metrics per grid point",

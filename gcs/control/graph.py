@@ -188,6 +188,22 @@ class Graph:
     def messaging_matrix(self) -> np.ndarray:
         return messaging_matrix(self.w, self.b)
 
+    def euler_stable(self, gains: np.ndarray, dt: float) -> tuple[bool, float]:
+        """(stable, spectral radius or its bound) of x' = -K H x under forward Euler at dt, for a graph with a
+        spanning tree from the leader. Stable iff every eigenvalue lambda of K H lies strictly inside the disc
+        |1 - dt lambda| < 1. Gershgorin settles most graphs in O(N + E): each row's disc (centre
+        k_i (d_i + b_i), radius k_i d_i) inside the closed stability disc (|1 - dt c| + dt r <= 1) suffices,
+        since an unpinned row's disc touches it only at lambda = 0, which Assumption 1 excludes. Only when
+        that test fails is the exact spectrum computed."""
+        k = np.asarray(gains, dtype=float)
+        d = self.w.sum(axis=1)
+        centre, radius = k * (d + self.b), k * d
+        bound = float(np.max(np.abs(1.0 - dt * centre) + dt * radius)) if self.n else 0.0
+        if bound <= 1.0 + 1e-12:
+            return True, bound
+        rho = self.euler_spectral_radius(k, dt)
+        return rho < 1.0, rho
+
     def euler_spectral_radius(self, gains: np.ndarray, dt: float) -> float:
         """max |eig(I - dt K H)|, K = diag(gains) in row order: x' = -K H x (each consensus stage of eq. 8)
         stepped by forward Euler at dt is stable iff this is < 1 (control notes: k lambda_max(H) dt < 2)."""

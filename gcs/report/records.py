@@ -197,3 +197,56 @@ def write_facts(run_dir: Path, agent_id: int, facts: dict[str, Any]) -> None:
 
 def read_facts(run_dir: Path, agent_id: int) -> dict[str, Any]:
     return json.loads(agent_json_path(run_dir, agent_id).read_text())
+
+
+# -- a large swarm's records in one columnar file --------------------------------------------------------
+COLUMNAR_FILE = "agents.npz"
+COLUMNAR_MIN_AGENTS = 65  # from this many agents a run keeps one NumPy .npz instead of a CSV per agent
+FACTS_FILE = "agents.json"
+
+
+def write_run_records(run_dir: Path, tables: dict[int, AgentTable], facts: dict[int, dict[str, Any]]) -> None:
+    """Every agent's records (gcs sim): a CSV and a JSON per agent, or, for a large swarm, one agents.npz
+    (every field as a (T, N, ...) array, the ids alongside) and one agents.json."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if len(tables) < COLUMNAR_MIN_AGENTS:
+        for aid, table in tables.items():
+            write_table(agent_csv_path(run_dir, aid), table)
+            write_facts(run_dir, aid, facts[aid])
+        return
+    ids = list(tables)
+    columns = {name: np.stack([np.asarray(getattr(tables[a], name)) for a in ids], axis=1) for name, _ in SCHEMA}
+    np.savez_compressed(run_dir / COLUMNAR_FILE, ids=np.array(ids), **columns)
+    (run_dir / FACTS_FILE).write_text(json.dumps({str(a): facts[a] for a in ids}, default=str))
+
+
+class RunRecords:
+    """Reads a run directory's records, whichever form they take (per-agent CSV, or agents.npz)."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = Path(run_dir)
+        self._columns: dict[str, np.ndarray] | None = None
+        self._index: dict[int, int] = {}
+        self._facts: dict[str, Any] | None = None
+        npz = self.run_dir / COLUMNAR_FILE
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                self._columns = {k: data[k] for k in data.files}
+            self._index = {int(a): k for k, a in enumerate(self._columns["ids"])}
+            self._facts = json.loads((self.run_dir / FACTS_FILE).read_text())
+
+    def has(self, agent_id: int) -> bool:
+        if self._columns is not None:
+            return agent_id in self._index
+        return agent_csv_path(self.run_dir, agent_id).exists() and agent_json_path(self.run_dir, agent_id).exists()
+
+    def table(self, agent_id: int) -> AgentTable:
+        if self._columns is None:
+            return read_table(agent_csv_path(self.run_dir, agent_id))
+        k = self._index[agent_id]
+        return AgentTable(**{name: self._columns[name][:, k] for name, _ in SCHEMA})
+
+    def facts(self, agent_id: int) -> dict[str, Any]:
+        if self._facts is None:
+            return read_facts(self.run_dir, agent_id)
+        return self._facts[str(agent_id)]

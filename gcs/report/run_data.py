@@ -18,7 +18,7 @@ from gcs.control.frames import wrap_angle
 from gcs.errors import InputError
 from gcs.scenario import Scenario, ScenarioError, load_scenario
 
-from .records import AgentTable, agent_csv_path, read_table
+from .records import AgentTable, RunRecords
 
 log = logging.getLogger(__name__)
 
@@ -126,8 +126,8 @@ def load_run(run_dir: Path) -> RunData:
         raise ReportError(f"{run_dir}: not a run directory (no {SUMMARY_FILE}); write one with `gcs sim` or `gcs up`")
     summary = _read_json(summary_path)
     scenario = load_scenario_of_run(run_dir)
-    tables = {a.id: read_table(agent_csv_path(run_dir, a.id)) for a in scenario.agents
-              if agent_csv_path(run_dir, a.id).exists()}
+    records = RunRecords(run_dir)
+    tables = {a.id: records.table(a.id) for a in scenario.agents if records.has(a.id)}
     missing = tuple(a.id for a in scenario.agents if a.id not in tables)
     if missing:
         log.warning("%s: no CSV for agent(s) %s", run_dir, list(missing))

@@ -16,7 +16,7 @@ import numpy as np
 from gcs.control.formation import formation_error
 from gcs.scenario.model import Scenario
 
-from .records import AgentTable, agent_csv_path, agent_json_path, read_facts, read_table
+from .records import AgentTable, RunRecords
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
 
@@ -30,7 +30,17 @@ def settle_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | Non
 
 
 def leader_positions(scenario: Scenario, t_rel: np.ndarray) -> np.ndarray:
-    return np.array([scenario.leader.trajectory.sample(float(t))[0] for t in t_rel]).reshape(-1, 3)
+    """p0 at each time; the agents of a run share their time grids, so each distinct grid is sampled once."""
+    key = (id(scenario.leader.trajectory), t_rel.tobytes())
+    if key not in _P0_CACHE:
+        if len(_P0_CACHE) > P0_CACHE_SIZE:
+            _P0_CACHE.clear()
+        _P0_CACHE[key] = np.array([scenario.leader.trajectory.sample(float(t))[0] for t in t_rel]).reshape(-1, 3)
+    return _P0_CACHE[key]
+
+
+P0_CACHE_SIZE = 64
+_P0_CACHE: dict[tuple[int, bytes], np.ndarray] = {}
 
 
 def _field(threshold: float) -> str:
@@ -82,10 +92,10 @@ def check(scenario: Scenario, agent: dict[str, Any], settle: float | None) -> li
 
 def summarise(scenario: Scenario, run_dir: Path, t0_wall: float | None, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     agents, failures = [], {}
+    records = RunRecords(run_dir)
     for spec in scenario.agents:
-        csv_path, json_path = agent_csv_path(run_dir, spec.id), agent_json_path(run_dir, spec.id)
-        if csv_path.exists() and json_path.exists():
-            row, settle = agent_metrics(scenario, spec.id, read_table(csv_path), read_facts(run_dir, spec.id), t0_wall)
+        if records.has(spec.id):
+            row, settle = agent_metrics(scenario, spec.id, records.table(spec.id), records.facts(spec.id), t0_wall)
         else:
             row, settle = {"id": spec.id, "failure": "no data recorded"}, None
         agents.append(row)

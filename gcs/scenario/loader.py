@@ -5,15 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
 import yaml
 
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.mavlink.px4 import MAX_VEHICLE_SYSTEM_ID, swarm_wire_problems
 
-from . import instances, sections
+from . import graph_sections, instances, sections
 from .link_reader import parse_links
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node
+
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where installed: 10x faster on big swarms
 
 
 def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
@@ -47,14 +50,18 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
                         rate_hz=leader_n.number("rate_hz", 50.0, positive=True))
     leader_n.finish()
     p0_start, _, _ = leader.trajectory.sample(0.0)
-    agents = sections.agents(top, base_vehicle, sections.safety(top.node("safety"), SafetyLimits()), p0_start)
-    topology = sections.topology_from_mapping(top.raw("topology"), tuple(a.id for a in agents), source)
+    base_safety = sections.safety(top.node("safety"), SafetyLimits())
+    agents = sections.agents(top, base_vehicle, base_safety, p0_start)
+    graph_sections.check_separation(top, agents, base_safety.min_separation_m)
     control = sections.control(top.node("control"))
+    topology = graph_sections.topology_from_mapping(top.raw("topology"), tuple(a.id for a in agents), source,
+                                              offsets=np.array([a.offset_m for a in agents], dtype=float))
+    graph_sections.check_observer_stable(top, topology, control)
     mavlink = sections.mavlink(top.node("mavlink"))
     zenoh = sections.zenoh(top.node("zenoh"), agents)
     criteria = sections.criteria(top.node("criteria"))
     home = sections.home(top.node("home"))
-    schedule = sections.schedule(top, topology, control)
+    schedule = graph_sections.schedule(top, topology, control)
     links = parse_links(top.node("links"), topology.ids)
     instance = top.integer("instance", 0, min_value=0, max_value=instances.MAX_INSTANCE)
     if instance:
@@ -102,7 +109,7 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{source}: cannot read scenario file: {exc.strerror}") from exc
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=_SAFE_LOADER)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{source}: not valid YAML: {exc}") from exc
     if overrides:

@@ -79,6 +79,7 @@ class SafetyLimits:
     geofence_min_m: tuple[float, float, float] = (-100.0, -100.0, -1.0)
     geofence_max_m: tuple[float, float, float] = (100.0, 100.0, 50.0)
     action: str = "hold"  # hold | land
+    min_separation_m: float = 1.0  # no two formation slots (nor spawn points) closer than this
 
 
 @dataclass(frozen=True)

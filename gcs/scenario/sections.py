@@ -2,13 +2,11 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
 from gcs.control import trajectory as traj
 from gcs.control.attitude import CommandFilterParams
-from gcs.control.graph import Graph
 from gcs.control.observer import ObserverGains
 from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
@@ -26,12 +24,10 @@ from .model import (
     MavlinkSpec,
     NoiseSpec,
     SafetyLimits,
-    ScheduledChange,
     VehicleSpec,
     ZenohSpec,
 )
-from .reader import Node, boolean, build, endpoints, matrix, path
-from .topology import TopologyDoc, TopologyError, apply_edit, build as build_topology
+from .reader import Node, boolean, build, endpoints, path
 
 def _gains(parent: Node, key: str, default: TsmcGains) -> TsmcGains:
     n = parent.node(key)
@@ -145,6 +141,7 @@ def safety(n: Node, base: SafetyLimits) -> SafetyLimits:
         geofence_min_m=lo,
         geofence_max_m=hi,
         action=n.string("action", base.action, ("hold", "land")),
+        min_separation_m=n.number("min_separation_m", base.min_separation_m, min_value=0),
     )
     n.finish()
     return s
@@ -196,45 +193,6 @@ def trajectory(n: Node) -> traj.Trajectory:
         )
     n.finish()
     return t
-
-
-def topology_from_mapping(data: Any, ids: tuple[int, ...], source: str, path: str = "topology") -> Graph:
-    """Parse and validate {W, B} over the agent ids; shared by scenario files and runtime topology documents."""
-    n = Node(data, path, source)
-    w = matrix(n, "W", len(ids), len(ids))
-    b = matrix(n, "B", len(ids), None)
-    n.finish()
-    graph = Graph(w, b, ids)
-    problems = graph.problems()
-    if problems:
-        n.fail("; ".join(str(p) for p in problems))
-    return graph
-
-
-def schedule(top: Node, graph: Graph, control_spec: ControlSpec) -> tuple[ScheduledChange, ...]:
-    """Scheduled topology edits, each checked in order as it will be published."""
-    raw = top.raw("topology_schedule", [])
-    if not isinstance(raw, list):
-        top.fail(f"expected a list of {{at_s, ...edit}}, got {raw!r}", "topology_schedule")
-    doc = TopologyDoc(1, graph)
-    out, last_t = [], -1.0
-    for k, entry in enumerate(raw):
-        en = Node(entry, f"topology_schedule[{k}]", top.source)
-        at_s = en.number("at_s", min_value=0)
-        if at_s < last_t:
-            en.fail(f"entries must be in time order ({at_s} after {last_t})", "at_s")
-        force = en.raw("force", False)
-        if not isinstance(force, bool):
-            en.fail(f"expected true or false, got {force!r}", "force")
-        edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
-        try:
-            doc = build_topology(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force,
-                                 dt_s=1.0 / control_spec.rate_hz, default_gains=control_spec.observer)
-        except TopologyError as exc:
-            en.fail(str(exc))
-        out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))
-        last_t = at_s
-    return tuple(out)
 
 
 def control(cn: Node) -> ControlSpec:

@@ -146,15 +146,16 @@ def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool, dt_s: flo
         raise TopologyError(f"{problems[0]} (use --force to publish anyway)")
     gains = _gains(d.get("observer_gains"), ids)
     if dt_s is not None and not problems:
-        _check_stable(graph, gains, default_gains or ObserverGains(), dt_s)
+        check_stable(graph, gains, default_gains or ObserverGains(), dt_s)
     return TopologyDoc(version, graph, gains, forced=bool(problems))
 
 
-def _check_stable(graph: Graph, gains: dict[int, ObserverGains], default: ObserverGains, dt_s: float) -> None:
+def check_stable(graph: Graph, gains: dict[int, ObserverGains], default: ObserverGains, dt_s: float) -> None:
+    """Refuse observer gains that make eq. 8's forward-Euler step unstable on this graph (TopologyError)."""
     for stage in ("k1", "k2"):
         k = np.array([getattr(gains.get(a, default), stage) for a in graph.ids])
-        rho = graph.euler_spectral_radius(k, dt_s)
-        if rho >= 1.0:
+        stable, rho = graph.euler_stable(k, dt_s)
+        if not stable:
             raise TopologyError(f"observer_gains: {stage} up to {k.max():g} is unstable on this graph at the "
                                 f"{1 / dt_s:g} Hz control rate (eq. 8 stepped by forward Euler: spectral radius "
                                 f"{rho:.3f} >= 1; keep k * lambda_max(H) * dt below 2)")

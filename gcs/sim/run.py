@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.report.records import AgentTable, agent_csv_path, write_facts, write_table
+from gcs.report.records import AgentTable, write_run_records
 from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 
@@ -32,16 +32,18 @@ def agent_table(scenario: Scenario, result: SimResult, i: int) -> AgentTable:
 
 
 def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
     period_ms = float(np.diff(result.t).mean() * 1000.0) if len(result.t) > 1 else float("nan")
+    ages_ms = (result.t[:, None] - result.t_state) * 1e3
+    tables, facts = {}, {}
     for i, a in enumerate(scenario.agents):
-        write_table(agent_csv_path(run_dir, a.id), agent_table(scenario, result, i))
-        write_facts(run_dir, a.id, {
+        tables[a.id] = agent_table(scenario, result, i)
+        facts[a.id] = {
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
             "dropped_messages": 0, "stale_neighbour_events": 0, "loop_hz": 1000.0 / period_ms,
             "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms,
-            "state_age_p50_ms": float(np.percentile((result.t - result.t_state[:, i]) * 1e3, 50)),
-            "state_age_p99_ms": float(np.percentile((result.t - result.t_state[:, i]) * 1e3, 99))})
+            "state_age_p50_ms": float(np.percentile(ages_ms[:, i], 50)),
+            "state_age_p99_ms": float(np.percentile(ages_ms[:, i], 99))}
+    write_run_records(run_dir, tables, facts)
 
 
 def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, config: str | None = None,
