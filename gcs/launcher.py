@@ -21,7 +21,7 @@ from .report.summary import format_table, summarise
 from .runtime import WARNINGS, StopFlag
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
-from .supervisor import Supervisor, swarm_commands
+from .supervisor import Supervisor, swarm_commands, vehicle_groups
 from .topology.service import TopologyService
 
 log = logging.getLogger(__name__)
@@ -122,7 +122,10 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                            if scenario.links.mavlink_active else None)
             for line in scenario.links.describe(scenario.ids):
                 log.info("emulated link: %s", line)
-            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links):
+            groups = vehicle_groups(scenario.ids, scenario.sim.vehicles_per_process)
+            if len(groups) < scenario.n:
+                log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
+            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups):
                 sup.start(child)
             launched = time.monotonic()
             next_status = launched

@@ -27,18 +27,41 @@ class ChildSpec:
     argv: tuple[str, ...]
 
 
+SINGLE_VEHICLE_PROCESSES_UP_TO = 4  # agents: up to this many, one process per vehicle (as PX4 SITL)
+MAX_VEHICLES_PER_HOST = 32  # a batched physics step costs about the same for 2 vehicles as for 32
+
+
+def vehicle_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[int, ...]]:
+    """The vehicles of each simvehicle process: `per_process` each, or (None) one each for small swarms and
+    otherwise as few hosts as hold them, of equal size (each host's wake and physics step are shared)."""
+    if per_process is None:
+        hosts = -(-len(ids) // MAX_VEHICLES_PER_HOST)
+        per_process = 1 if len(ids) <= SINGLE_VEHICLE_PROCESSES_UP_TO else -(-len(ids) // hosts)
+    return [ids[k:k + per_process] for k in range(0, len(ids), per_process)]
+
+
+def _ids_arg(group: tuple[int, ...]) -> tuple[str, ...]:
+    if len(group) == 1:
+        return ("--id", str(group[0]))
+    contiguous = list(group) == list(range(group[0], group[-1] + 1))
+    return ("--ids", f"{group[0]}-{group[-1]}" if contiguous else ",".join(str(i) for i in group))
+
+
 def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path,
-                   agent_links: dict[int, str] | None = None) -> list[ChildSpec]:
+                   agent_links: dict[int, str] | None = None,
+                   vehicles: list[tuple[int, ...]] | None = None) -> list[ChildSpec]:
     """The command lines of a whole swarm (pure). With `agent_links` (agent id -> connection string) the
-    MAVLink links are emulated: a relay sits between each vehicle and its agent."""
+    MAVLink links are emulated: a relay sits between each vehicle and its agent. `vehicles` groups the
+    vehicles into processes (default: one each)."""
     sets = tuple(x for o in overrides for x in ("--set", o))
     py = sys.executable
     out = []
     if agent_links:
         out.append(ChildSpec("relay", "relay", (py, "-m", "gcs", "relay", "--config", config, "--run-dir", str(run_dir))
                              + sets))
-    out += [ChildSpec(f"vehicle-{i}", "vehicle", (py, "-m", "simvehicle", "--config", config, "--id", str(i)) + sets)
-            for i in ids]
+    for group in vehicles or [(i,) for i in ids]:
+        name = f"vehicle-{group[0]}" if len(group) == 1 else f"vehicles-{group[0]}-{group[-1]}"
+        out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group)) + sets))
     out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
     for k, i in enumerate(ids):
         link = ("--set", f"agents.{k}.mavlink.connection={agent_links[i]}") if agent_links else ()

@@ -1,4 +1,4 @@
-"""`simvehicle --config FILE --id N [--set key.path=value ...] [--log-level INFO]`."""
+"""`simvehicle --config FILE (--id N | --ids 1-32) [--set key.path=value ...] [--log-level INFO]`."""
 from __future__ import annotations
 
 import argparse
@@ -9,15 +9,35 @@ from gcs.errors import SwarmlinkError
 from gcs.runtime import StopFlag, die_with_parent, setup_logging
 from gcs.scenario.preflight import preflight
 
-from .vehicle import run
+from .host import run
 
 log = logging.getLogger("simvehicle")
+
+
+def id_list(text: str) -> tuple[int, ...]:
+    """`1-16`, `1,3,5-8`: agent ids in the order given, each once."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            first, last = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected ids like 1-16 or 1,3,5-8, got {text!r}") from None
+        if last < first:
+            raise argparse.ArgumentTypeError(f"range {part!r} runs backwards")
+        out += [i for i in range(first, last + 1) if i not in out]
+    if not out:
+        raise argparse.ArgumentTypeError("no ids given")
+    return tuple(out)
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simvehicle", description="One PX4-like SITL quadrotor over MAVLink 2 / UDP.")
     p.add_argument("--config", required=True, help="scenario YAML file")
-    p.add_argument("--id", type=int, required=True, help="agent id = the vehicle's MAVLink system id; PX4 instance = its position in the agents list")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--id", type=int, help="agent id = the vehicle's MAVLink system id; PX4 instance = its position in the agents list")
+    which.add_argument("--ids", type=id_list, help="several vehicles in this one process, e.g. 1-16 or 1,3,5-8: "
+                       "each keeps its own sysid, ports, links and state machine; the physics is batched")
     p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a scenario key (value parsed as YAML); repeatable")
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
@@ -27,11 +47,15 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     die_with_parent()
     args = _parser().parse_args(argv)
-    setup_logging(args.log_level, name=f"simvehicle[{args.id}]")
+    ids = args.ids or (args.id,)
+    setup_logging(args.log_level, name=f"simvehicle[{args.id}]" if args.id is not None else
+                  f"simvehicle[{ids[0]}..{ids[-1]}]")
     stop = StopFlag().install()
     try:
-        scenario = preflight(args.config, args.set, agent_id=args.id)
-        run(scenario, args.id, stop)
+        scenario = preflight(args.config, args.set)
+        for i in ids:
+            scenario.agent(i)  # each must exist: a ScenarioError names the unknown id
+        run(scenario, ids, stop)
     except SwarmlinkError as exc:  # a bad scenario, a taken port, a missing signing key
         print(f"simvehicle: {exc}", file=sys.stderr)
         return exc.exit_code

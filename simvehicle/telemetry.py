@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Callable
+from dataclasses import dataclass
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -39,13 +39,8 @@ class MissionStatus:
     mode: int = 0  # 1: in mission mode, 2: suspended
 
 
-def _no_target() -> np.ndarray:
-    return np.full(3, np.nan)
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """One instant of the vehicle, already in wire frames (NED / FRD) and wire units."""
+class Snapshot(Protocol):
+    """One instant of the vehicle, already in wire frames (NED / FRD) and wire units (see `snapshot`)."""
 
     time_boot_ms: int
     time_usec: int  # since boot
@@ -67,13 +62,13 @@ class Snapshot:
     landed_state: int
     errors_comm: int
     load_permille: int
-    time_unix_usec: int = 0  # wall clock (UTC), for SYSTEM_TIME and GPS_RAW_INT
-    target_p_ned_m: np.ndarray = field(default_factory=_no_target)  # the autopilot's position target, NaN when it has none (offboard)
-    target_v_ned_mps: np.ndarray = field(default_factory=_no_target)
-    target_euler_ned_rad: np.ndarray = field(default_factory=_no_target)  # the attitude setpoint as roll, pitch, yaw
-    specific_force_frd_mps2: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))  # what an IMU measures
-    mission: MissionStatus = field(default_factory=MissionStatus)
-    drop_rate_comm: int = 0  # c%: frames lost on the way in, from the senders' sequence numbers
+    time_unix_usec: int  # wall clock (UTC), for SYSTEM_TIME and GPS_RAW_INT
+    target_p_ned_m: np.ndarray  # the autopilot's position target, NaN when it has none (offboard)
+    target_v_ned_mps: np.ndarray
+    target_euler_ned_rad: np.ndarray  # the attitude setpoint as roll, pitch, yaw
+    specific_force_frd_mps2: np.ndarray  # what an IMU measures
+    mission: MissionStatus
+    drop_rate_comm: int  # c%: frames lost on the way in, from the senders' sequence numbers
 
 
 @dataclass(frozen=True)

@@ -15,21 +15,13 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from gcs.control.frames import (
-    enu_offset_to_geodetic,
-    enu_to_ned,
-    euler_enu_to_ned,
-    euler_to_quat,
-    flu_to_frd,
-    quat_enu_flu_to_ned_frd,
-)
+from gcs.control.frames import enu_offset_to_geodetic
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
 from gcs.control.numerics import split3
 from gcs.mavlink.endpoint import EndpointError, Transport
-from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, VehicleEndpoints
+from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints
 from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
 from gcs.mavlink.udp import PeerPolicy, UdpTransport
-from gcs.runtime import Clock, SystemClock
 from gcs.scenario.model import AgentSpec, Scenario
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
@@ -37,6 +29,7 @@ from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
 from .server import MavlinkServer, VehicleContext
+from .snapshot import VehicleSnapshot
 from .state import Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
@@ -90,6 +83,16 @@ class LoopStats:
                 f"step lateness p50 {np.percentile(lat, 50):.3f} ms p99 {np.percentile(lat, 99):.3f} ms "
                 f"max {lat.max():.3f} ms, wake late p50 {np.percentile(wl, 50):.3f} ms p99 {np.percentile(wl, 99):.3f} ms, "
                 f"cpu {cpu:.2f} %")
+
+
+def paced_deadline(now: float, next_step: float, max_lag_s: float, stats: LoopStats) -> float:
+    """The next physics deadline, resynchronised to `now` (and counted) when the loop fell too far behind."""
+    lag = now - next_step
+    if lag > max_lag_s:
+        log.warning("fell %.3f s behind the physics deadline; resynchronising", lag)
+        stats.resyncs += 1
+        return now
+    return next_step
 
 
 class SimVehicle:
@@ -159,16 +162,18 @@ class SimVehicle:
 
     @property
     def contact(self) -> bool:
-        return bool(self._inner_c.on_ground)
+        return bool(self.inner.on_ground)
 
     def tick(self, now: float) -> None:
-        """Run the physics steps due by `now`, serve MAVLink, update the state machine and telemetry."""
-        self._now = now
-        lag = now - self.next_step
-        if lag > self.loop.max_lag_s:
-            log.warning("fell %.3f s behind the physics deadline; resynchronising", lag)
-            self.stats.resyncs += 1
-            self.next_step = now
+        """One wake of a vehicle alone: its physics steps due by `now`, then `serve`."""
+        self.step_physics(now)
+        self.serve(now)
+        self.stats.wakes += 1
+
+    def step_physics(self, now: float) -> None:
+        """The physics steps due by `now` on floats (the fast path of the one inner-loop law, eqs. 1-4, 20-23),
+        on fixed deadlines; a host batches vehicles instead (`simvehicle.host.PhysicsBatch`)."""
+        self.next_step = paced_deadline(now, self.next_step, self.loop.max_lag_s, self.stats)
         dt = self.params.physics_dt
         thrust = float(self.command.thrust_n)
         eta_sp = split3(self.command.eta_sp_rad)
@@ -179,8 +184,17 @@ class SimVehicle:
             self.next_step += dt
             self.stats.steps += 1
         if state is not self._inner_c:
-            self._inner_c, self.inner = state, state.to_state()
-        self.stats.wakes += 1
+            self._inner_c = state
+            self.adopt(state.to_state())
+
+    def adopt(self, state: InnerLoopState) -> None:
+        """The body after this wake's physics (from `step_physics` or a host's batch)."""
+        self.inner = state
+
+    def serve(self, now: float) -> None:
+        """Everything but the physics: MAVLink in, the state machine, the command the inner loop tracks,
+        telemetry out on its deadlines."""
+        self._now = now
         self._snapshot_cache = None  # one telemetry snapshot per wake, shared by every link
         for server in self.servers:
             server.poll(now)
@@ -221,89 +235,9 @@ class SimVehicle:
         return self._snapshot_cache
 
     def _make_snapshot(self) -> Snapshot:
-        """Telemetry in wire frames: local NED about the spawn point, FRD body, optional sensor noise."""
-        body, noise = self.inner.body, self.spec.noise
-        p, v, eta = body.p, body.v, body.eta
-        if noise.position_m > 0:
-            p = p + self.rng.normal(0.0, noise.position_m, 3)
-        if noise.velocity_mps > 0:
-            v = v + self.rng.normal(0.0, noise.velocity_mps, 3)
-        if noise.attitude_rad > 0:
-            eta = eta + self.rng.normal(0.0, noise.attitude_rad, 3)
-        lat, lon, alt = enu_offset_to_geodetic(p, self.home.lat_deg, self.home.lon_deg, self.home.alt_m)
-        elapsed = self._now - self.boot_s
-        fsm, cmd = self.fsm, self.command
-        tracking = fsm.armed and fsm.mode != Px4Mode.OFFBOARD and not fsm.ground_idle
-        target_p = enu_to_ned(fsm.mode_target_m - self.spawn) if tracking else np.full(3, np.nan)
-        target_v = enu_to_ned(fsm.mode_velocity_mps) if tracking else np.full(3, np.nan)
-        f_up = self.model.gravity_mps2 if self.contact else cmd.thrust_n / self.model.mass_kg
-        mission = fsm.mission.status(fsm.mode == Px4Mode.MISSION) if fsm.mission is not None else None
-        return Snapshot(
-            time_boot_ms=int(elapsed * 1e3) & 0xFFFFFFFF,
-            time_usec=int(elapsed * 1e6),
-            p_ned_m=enu_to_ned(p - self.spawn),
-            height_m=float(p[2] - self.spawn[2]),
-            v_ned_mps=enu_to_ned(v),
-            q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(eta)),
-            euler_ned_rad=euler_enu_to_ned(eta),
-            rates_frd_rad_s=flu_to_frd(body.omega),
-            target_q_ned_frd=quat_enu_flu_to_ned_frd(euler_to_quat(cmd.eta_sp_rad)),
-            target_thrust=cmd.thrust_normalised(self.model),
-            target_type_mask=fsm.setpoint.type_mask if fsm.setpoint is not None else ATTITUDE_THRUST_TYPE_MASK,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_amsl_m=alt,
-            base_mode=fsm.base_mode,
-            custom_mode=fsm.custom_mode,
-            system_status=fsm.system_status,
-            landed_state=fsm.landed_state,
-            errors_comm=sum(server.rejected_total for server in self.servers),
-            drop_rate_comm=round(10_000 * self.server.uplink.loss),
-            load_permille=self.load_permille,
-            time_unix_usec=int((self.wall0 + elapsed) * 1e6),
-            target_p_ned_m=target_p,
-            target_v_ned_mps=target_v,
-            target_euler_ned_rad=euler_enu_to_ned(cmd.eta_sp_rad),
-            specific_force_frd_mps2=np.array([0.0, 0.0, -f_up]),  # along body z only: the sim has no drag model here
-            **({"mission": mission} if mission is not None else {}),
-        )
+        return VehicleSnapshot(self, self._now)
 
     def close(self) -> None:
         for server in self.servers:
             server.close()
 
-
-def run(
-    scenario: Scenario,
-    agent_id: int,
-    stop: Stop,
-    clock: Clock | None = None,
-    loop: LoopConfig = LoopConfig(),
-    transports: TransportFactory = udp_transport,
-) -> LoopStats:
-    """Run agent `agent_id`'s vehicle until `stop` is set; returns the loop statistics."""
-    clock = clock or SystemClock()
-    agent = scenario.agent(agent_id)
-    start = clock.now()
-    vehicle = SimVehicle(scenario, agent, start, loop, transports, wall=clock.wall())
-    ep = vehicle.endpoints
-    log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",
-             agent_id, ep.system_id, ep.component_id, ep.host, ep.vehicle_port, ep.host, ep.gcs_port,
-             agent.vehicle.physics_hz, agent.vehicle.attitude_hz)
-    cpu0 = time.process_time()
-    wake = start
-    try:
-        while not stop.is_set():
-            now = clock.now()
-            vehicle.stats.wake_late_s.append(now - wake)
-            vehicle.tick(now)
-            wake += loop.wake_period_s
-            if wake < now:  # overran a wake: keep the grid, skip the missed wakes
-                wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
-            clock.sleep_until(wake)
-    finally:
-        vehicle.stats.wall_s = clock.now() - start
-        vehicle.stats.cpu_s = time.process_time() - cpu0
-        vehicle.close()
-    log.info("%s", vehicle.stats.summary(agent.vehicle.physics_hz))
-    return vehicle.stats

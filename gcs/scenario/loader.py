@@ -73,7 +73,8 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     scenario = Scenario(
         name=name, source=source, swarm_id=swarm_id, duration_s=top.number("duration_s", 30.0, positive=True),
         agents=tuple(agents), topology=topology, leader=leader, control=control, mavlink=mavlink, zenoh=zenoh,
-        criteria=criteria, home=home, topology_schedule=schedule, links=links, swarm_instance=instance)
+        criteria=criteria, home=home, topology_schedule=schedule, links=links, sim=sections.sim(top.node("sim")),
+        swarm_instance=instance)
     top.finish()
     return scenario
 

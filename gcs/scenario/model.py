@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -163,6 +164,14 @@ class ZenohSpec:
 
 
 @dataclass(frozen=True)
+class SimSpec:
+    """How `gcs up` runs the SITL swarm on this machine (not what it flies)."""
+
+    vehicles_per_process: int | None = None  # None: the launcher chooses (one each up to 4 agents)
+    lockstep: bool = False  # vehicles, agents and leader on one simulated clock (`gcs up --lockstep`)
+
+
+@dataclass(frozen=True)
 class Criteria:
     settle_threshold_m: float = 0.1
     settle_by_s: float = 5.0  # every agent's formation error stays below the threshold after this
@@ -194,19 +203,25 @@ class Scenario:
     home: Home
     topology_schedule: tuple[ScheduledChange, ...] = ()
     links: LinksSpec = field(default_factory=LinksSpec)
+    sim: SimSpec = field(default_factory=SimSpec)
     swarm_instance: int = 0  # swarm instance K: every port above is already moved by K * INSTANCE_PORT_STRIDE
 
     @property
     def n(self) -> int:
         return len(self.agents)
 
-    @property
+    @cached_property
     def ids(self) -> tuple[int, ...]:
         return tuple(a.id for a in self.agents)
 
+    @cached_property
+    def _index(self) -> dict[int, int]:
+        return {a.id: k for k, a in enumerate(self.agents)}
+
     def instance_index(self, agent_id: int) -> int:
         """PX4's instance index of an agent: its position in the agents list (ports follow it)."""
-        return self.ids.index(self.agent(agent_id).id)
+        self.agent(agent_id)
+        return self._index[agent_id]
 
     def endpoints(self, agent_id: int) -> VehicleEndpoints:
         """The agent's vehicle on the onboard link: sysid = agent id, ports by instance unless given."""
@@ -220,9 +235,9 @@ class Scenario:
         return self.mavlink.gcs_link_base_port + self.instance_index(agent_id) if given is None else given
 
     def agent(self, agent_id: int) -> AgentSpec:
-        for a in self.agents:
-            if a.id == agent_id:
-                return a
+        k = self._index.get(agent_id)
+        if k is not None:
+            return self.agents[k]
         raise ScenarioError(f"{self.source}: no agent with id {agent_id} (ids are {[a.id for a in self.agents]})")
 
     @property

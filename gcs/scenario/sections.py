@@ -24,6 +24,7 @@ from .model import (
     MavlinkSpec,
     NoiseSpec,
     SafetyLimits,
+    SimSpec,
     VehicleSpec,
     ZenohSpec,
 )
@@ -323,3 +324,13 @@ def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_s
         out.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=spec, link=link, safety=limits,
                              zenoh_connect=zconnect))
     return out
+
+
+def sim(sn: Node) -> SimSpec:
+    raw = sn.raw("vehicles_per_process", "auto")
+    per = None if raw == "auto" else raw
+    if per is not None and (isinstance(per, bool) or not isinstance(per, int) or per < 1):
+        sn.fail(f"expected auto or a whole number of vehicles >= 1, got {raw!r}", "vehicles_per_process")
+    spec = SimSpec(vehicles_per_process=per, lockstep=boolean(sn, "lockstep", False))
+    sn.finish()
+    return spec

@@ -11,7 +11,8 @@ from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
 from simvehicle.state import parse_attitude_target
-from simvehicle.vehicle import LoopConfig, SimVehicle, run
+from simvehicle.host import run
+from simvehicle.vehicle import LoopConfig, SimVehicle
 
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"

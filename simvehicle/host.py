@@ -1,0 +1,172 @@
+"""A process hosting one or many vehicles (`simvehicle --id 3` or `--ids 1-32`), as PX4's multi-instance
+SITL runs many autopilots on one machine: every vehicle keeps its own sysid, ports, MAVLink servers, state
+machine, failsafes, signing, parameters and telemetry schedule (`SimVehicle`); only the physics is shared.
+
+Vehicles with the same inner-loop parameters form a `PhysicsBatch`, stepped as arrays by the one inner-loop
+law (`inner_step_c` works over components: floats for one vehicle, arrays for a batch), so a wake costs
+about the same for 2 vehicles as for 32. A vehicle alone keeps the float path. One wake grid for the whole
+host: every wake runs the physics steps that are due, then serves every vehicle's links.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from contextvars import ContextVar
+from typing import Sequence
+
+import numpy as np
+
+from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_step_c
+from gcs.control.numerics import split3
+from gcs.control.quadrotor import RigidBodyState
+from gcs.runtime import Clock, SystemClock
+from gcs.scenario.model import Scenario
+
+from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, paced_deadline, udp_transport
+
+log = logging.getLogger(__name__)
+
+SERVING: ContextVar[int | None] = ContextVar("simvehicle_serving", default=None)  # the vehicle being served
+
+
+class VehicleTag(logging.Filter):
+    """In a hosted process, each line a vehicle logs says which vehicle it is."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        vid = SERVING.get()
+        if vid is not None and not getattr(record, "vehicle_tagged", False):
+            record.msg, record.vehicle_tagged = f"vehicle {vid}: {record.msg}", True
+        return True
+
+
+class PhysicsBatch:
+    """Vehicles sharing one `InnerLoopParams`, stepped together on fixed deadlines (eqs. 1-4, 20-23)."""
+
+    def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats) -> None:
+        self.vehicles = tuple(vehicles)
+        self.params = vehicles[0].params
+        self.stats = stats
+        self.next_step = now
+        stacked = InnerLoopState(
+            body=RigidBodyState(*(np.stack([getattr(v.inner.body, k) for v in vehicles]) for k in ("p", "v", "eta", "omega"))),
+            eta_f=np.stack([v.inner.eta_f for v in vehicles]),
+            eta_f_dot=np.stack([v.inner.eta_f_dot for v in vehicles]),
+            torque=np.stack([v.inner.torque for v in vehicles]),
+            on_ground=np.array([bool(v.inner.on_ground) for v in vehicles]),
+            tick=vehicles[0].inner.tick,
+        )
+        self.state = InnerLoopComponents.from_state(stacked)
+        winds = [v.wind for v in vehicles]
+        self.wind = None if all(w is None for w in winds) else split3(np.array([w or (0.0, 0.0, 0.0) for w in winds]))
+
+    def step(self, now: float) -> None:
+        """The steps due by `now` for every vehicle, each holding its own command (zero-order hold)."""
+        self.next_step = paced_deadline(now, self.next_step, self.vehicles[0].loop.max_lag_s, self.stats)
+        if self.next_step > now:
+            return
+        eta_sp = split3(np.array([v.command.eta_sp_rad for v in self.vehicles]))
+        thrust = np.array([v.command.thrust_n for v in self.vehicles], dtype=float)
+        state, dt = self.state, self.params.physics_dt
+        while self.next_step <= now:
+            state = inner_step_c(state, eta_sp, thrust, self.params, self.wind)
+            self.stats.lateness_s.append(now - self.next_step)
+            self.next_step += dt
+            self.stats.steps += 1
+        self.state = state
+        s = state.to_state()
+        b = s.body
+        for i, v in enumerate(self.vehicles):
+            v.adopt(InnerLoopState(RigidBodyState(b.p[i], b.v[i], b.eta[i], b.omega[i]), s.eta_f[i], s.eta_f_dot[i],
+                                   s.torque[i], s.on_ground[i], s.tick))
+
+
+class VehicleHost:
+    """The vehicles of `ids` in one process; `tick(now)` is one wake for all of them."""
+
+    def __init__(self, scenario: Scenario, ids: Sequence[int], now: float, loop: LoopConfig = LoopConfig(),
+                 transports: TransportFactory = udp_transport, wall: float | None = None) -> None:
+        self.loop = loop
+        self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window), wake_late_s=deque(maxlen=loop.stats_window))
+        self.vehicles: list[SimVehicle] = []
+        try:
+            for i in ids:
+                v = SimVehicle(scenario, scenario.agent(i), now, loop, transports, wall=wall)
+                self.vehicles.append(v)
+        except BaseException:
+            self.close()
+            raise
+        groups: dict[str, list[SimVehicle]] = {}
+        for v in self.vehicles:
+            groups.setdefault(repr(v.params), []).append(v)
+        self.alone = [g[0] for g in groups.values() if len(g) == 1]
+        self.batches = [PhysicsBatch(g, now, self.stats) for g in groups.values() if len(g) > 1]
+        for v in self.vehicles:
+            v.stats = self.stats  # one wake grid, one set of figures
+
+    @property
+    def physics_groups(self) -> int:
+        return len(self.alone) + len(self.batches)
+
+    def tick(self, now: float) -> None:
+        for batch in self.batches:
+            batch.step(now)
+        for v in self.alone:
+            v.step_physics(now)
+        for v in self.vehicles:
+            token = SERVING.set(v.agent.id)
+            try:
+                v.serve(now)
+            finally:
+                SERVING.reset(token)
+        self.stats.wakes += 1
+
+    def close(self) -> None:
+        for v in self.vehicles:
+            v.close()
+
+
+def run(
+    scenario: Scenario,
+    ids: int | Sequence[int],
+    stop: Stop,
+    clock: Clock | None = None,
+    loop: LoopConfig = LoopConfig(),
+    transports: TransportFactory = udp_transport,
+) -> LoopStats:
+    """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
+    clock = clock or SystemClock()
+    ids = (ids,) if isinstance(ids, int) else tuple(ids)
+    start = clock.now()
+    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall())
+    for v in host.vehicles:
+        ep = v.endpoints
+        log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",
+                 v.agent.id, ep.system_id, ep.component_id, ep.host, ep.vehicle_port, ep.host, ep.gcs_port,
+                 v.spec.physics_hz, v.spec.attitude_hz)
+    tag = VehicleTag()
+    handlers = logging.getLogger().handlers if len(ids) > 1 else []
+    for h in handlers:
+        h.addFilter(tag)
+    if len(ids) > 1:
+        log.info("hosting %d vehicles, physics in %d batch(es) and %d alone", len(ids), len(host.batches), len(host.alone))
+    cpu0 = time.process_time()
+    wake = start
+    try:
+        while not stop.is_set():
+            now = clock.now()
+            host.stats.wake_late_s.append(now - wake)
+            host.tick(now)
+            wake += loop.wake_period_s
+            if wake < now:  # overran a wake: keep the grid, skip the missed wakes
+                wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
+            clock.sleep_until(wake)
+    finally:
+        host.stats.wall_s = clock.now() - start
+        host.stats.cpu_s = time.process_time() - cpu0
+        host.close()
+        for h in handlers:
+            h.removeFilter(tag)
+    physics_hz = host.vehicles[0].spec.physics_hz * host.physics_groups
+    log.info("%s", host.stats.summary(physics_hz))
+    return host.stats

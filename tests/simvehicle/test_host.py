@@ -1,0 +1,128 @@
+"""Many vehicles in one process: the batched physics is the single vehicle's law, every vehicle keeps its own
+links and state machine, and the wake grid is shared."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.mavlink.memory import MemoryTransport
+from gcs.mavlink.px4 import Px4Mode
+from gcs.scenario import load_scenario
+from simvehicle.cli import id_list
+from simvehicle.host import VehicleHost, run
+from simvehicle.state import parse_attitude_target
+from simvehicle.vehicle import SimVehicle
+
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
+
+
+def memory(_endpoints) -> MemoryTransport:
+    return MemoryTransport()
+
+
+def _fly(vehicles, tick, t_end: float, q=(0.99904822, 0.04361939, 0.0, 0.0), thrust=0.62):
+    for v in vehicles:
+        v.fsm.on_setpoint(parse_attitude_target(7, q, thrust, 0.0))
+        v.fsm.request_arm(0.0, True)
+        assert v.fsm.request_mode(0.0, Px4Mode.OFFBOARD) == 0
+    t = 0.0
+    while t < t_end:
+        t = round(t + 0.005, 9)
+        for v in vehicles:
+            v.fsm.on_setpoint(parse_attitude_target(7, q, thrust, t))
+        tick(t)
+
+
+def test_a_batch_flies_exactly_as_each_vehicle_alone():
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", "vehicle.wind_n=[0.2, 0.0, 0.0]"])
+    alone = [SimVehicle(sc, sc.agent(i), now=0.0, transports=memory) for i in sc.ids]
+    host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
+    try:
+        assert len(host.batches) == 1 and not host.alone
+        _fly(alone, lambda t: [v.tick(t) for v in alone], 2.0)
+        _fly(host.vehicles, host.tick, 2.0)
+        for a, b in zip(alone, host.vehicles):
+            assert a.inner.body.p[2] > 0.5  # it flew
+            for k in ("p", "v", "eta", "omega"):
+                np.testing.assert_allclose(getattr(b.inner.body, k), getattr(a.inner.body, k), rtol=0, atol=1e-9)
+            assert b.fsm.mode == a.fsm.mode and b.snapshot().time_boot_ms == a.snapshot().time_boot_ms
+        assert host.stats.steps == 2001 and host.stats.wakes == 400
+    finally:
+        for v in alone:
+            v.close()
+        host.close()
+
+
+def test_each_hosted_vehicle_keeps_its_own_identity_and_links():
+    sc = load_scenario(CONFIG)
+    host = VehicleHost(sc, (2, 4), now=0.0, transports=memory)
+    try:
+        eps = [v.endpoints for v in host.vehicles]
+        assert [e.system_id for e in eps] == [2, 4]
+        assert eps[0].vehicle_port != eps[1].vehicle_port
+        assert all(len(v.servers) == 2 for v in host.vehicles)  # onboard + GCS link each
+        host.vehicles[0].fsm.request_arm(0.0, True)
+        host.tick(0.005)
+        assert host.vehicles[0].fsm.armed and not host.vehicles[1].fsm.armed
+    finally:
+        host.close()
+
+
+def test_different_airframes_are_batched_apart():
+    sc = load_scenario(CONFIG, ["agents.1.vehicle.mass_kg=2.0", "mavlink.gcs_link=false"])
+    host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
+    try:
+        assert len(host.batches) == 1 and [v.agent.id for v in host.alone] == [2]
+        assert host.physics_groups == 2
+    finally:
+        host.close()
+
+
+class FakeClock:
+    def __init__(self, stop_at: float, stop) -> None:
+        self.t, self.stop_at, self.stop = 0.0, stop_at, stop
+
+    def now(self) -> float:
+        return self.t
+
+    def wall(self) -> float:
+        return 1.7e9 + self.t
+
+    def sleep_until(self, t: float) -> None:
+        self.t = max(self.t, t)
+        if self.t >= self.stop_at:
+            self.stop.set()
+
+
+class Flag:
+    def __init__(self) -> None:
+        self.v = False
+
+    def set(self) -> None:
+        self.v = True
+
+    def is_set(self) -> bool:
+        return self.v
+
+
+def test_run_hosts_the_ids_on_one_wake_grid():
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
+    stop = Flag()
+    stats = run(sc, (1, 2, 3), stop, FakeClock(1.0, stop), transports=memory)
+    # wakes at 0, 5 ms, ..., 995 ms; one batch of three steps on deadlines 0, 1 ms, ..., 995 ms
+    assert stats.wakes == 200 and abs(stats.steps - 996) <= 1 and stats.resyncs == 0
+
+
+@pytest.mark.parametrize("text, ids", [("1-4", (1, 2, 3, 4)), ("1,3,5-6", (1, 3, 5, 6)), ("2,2,1-2", (2, 1))])
+def test_id_lists(text, ids):
+    assert id_list(text) == ids
+
+
+@pytest.mark.parametrize("text", ["", "a-3", "4-1", "1,,x"])
+def test_bad_id_lists_say_what_was_expected(text):
+    import argparse
+
+    with pytest.raises(argparse.ArgumentTypeError):
+        id_list(text)

@@ -1,0 +1,35 @@
+"""The launcher's command lines (pure): one process per vehicle for small swarms, hosts for large ones."""
+from pathlib import Path
+
+import pytest
+
+from gcs.supervisor import swarm_commands, vehicle_groups
+
+
+@pytest.mark.parametrize("n, per, sizes", [
+    (4, None, [1, 1, 1, 1]),  # the paper's four: one each, as PX4 SITL
+    (5, None, [5]),
+    (32, None, [32]),
+    (64, None, [32, 32]),
+    (40, None, [20, 20]),
+    (10, 4, [4, 4, 2]),
+    (3, 8, [3]),
+])
+def test_vehicle_groups(n, per, sizes):
+    ids = tuple(range(1, n + 1))
+    groups = vehicle_groups(ids, per)
+    assert [len(g) for g in groups] == sizes
+    assert tuple(i for g in groups for i in g) == ids
+
+
+def test_hosts_get_one_command_each_with_their_ids():
+    ids = (1, 2, 3, 5, 6)
+    out = swarm_commands("s.yaml", ("a.b=1",), ids, Path("run"), vehicles=[(1, 2, 3), (5, 6)])
+    vehicles = [c for c in out if c.role == "vehicle"]
+    assert [c.name for c in vehicles] == ["vehicles-1-3", "vehicles-5-6"]
+    assert vehicles[0].argv[-4:] == ("--ids", "1-3", "--set", "a.b=1")
+    assert sum(c.role == "agent" for c in out) == 5
+    odd = swarm_commands("s.yaml", (), (1, 3, 4), Path("run"), vehicles=[(1, 3, 4)])
+    assert "1,3,4" in next(c for c in odd if c.role == "vehicle").argv
+    single = swarm_commands("s.yaml", (), (1, 2), Path("run"))
+    assert [c.name for c in single if c.role == "vehicle"] == ["vehicle-1", "vehicle-2"]
