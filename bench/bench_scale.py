@@ -1,0 +1,171 @@
+"""Issue 11: how many agents this machine flies in real time (and in lockstep), on generated bidirectional
+rings with every 4th agent pinned (`gcs scenario new`), each a real `gcs up` of real processes.
+
+For each N: CPU per vehicle and per agent (the vehicle hosts' CPU divided by N, the agents' by N), loop
+rate, period p99, state age p99, settle and steady figures of the worst agent, and pass/fail against the
+scenario's criteria; then the largest N that passes. With --lockstep the same swarms on the shared
+simulated clock, with the real-time factor and the gap to `gcs sim`. With --profile, py-spy's top lines
+of one agent and one vehicle host in flight. Prints figures; asserts nothing.
+
+    python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cpu_by_role(pid: int) -> dict[str, float]:
+    """CPU seconds of the launcher's children by role, read while they run."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, IndexError):
+            continue
+        if int(stat[1]) != pid:
+            continue
+        role = "vehicle" if "simvehicle" in cmd else "agent" if " agent " in cmd else "leader" if " leader " in cmd else "other"
+        out[role] = out.get(role, 0.0) + (int(stat[11]) + int(stat[12])) / tick
+    return out
+
+
+def pids_of(parent: int, needle: str) -> list[int]:
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except (OSError, IndexError):
+                continue
+            if int(stat[1]) == parent and needle in cmd:
+                found.append(int(d.name))
+    return found
+
+
+def scenario(n: int, folder: Path) -> Path:
+    path = folder / f"ring{n}.yaml"
+    pins = ",".join(str(i) for i in range(1, n + 1, 4))
+    subprocess.run([sys.executable, "-m", "gcs", "scenario", "new", "--agents", str(n), "--topology",
+                    "bidirectional-ring", "--pins", pins, "-o", str(path)], check=True, cwd=ROOT,
+                   stdout=subprocess.DEVNULL)
+    return path
+
+
+def profile(pid: int, seconds: float, out: Path) -> list[str]:
+    """py-spy's top functions (own time) of one process, or why there are none."""
+    if shutil.which("py-spy") is None:
+        return ["(py-spy not installed: pip install py-spy)"]
+    raw = out.with_suffix(".txt")
+    res = subprocess.run(["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)), "--format", "raw",
+                          "--output", str(raw), "--nonblocking"], capture_output=True, text=True)
+    if res.returncode != 0 or not raw.exists():
+        return [f"(py-spy failed: {res.stderr.strip()[-200:]})"]
+    own: dict[str, int] = {}
+    total = 0
+    for line in raw.read_text().splitlines():
+        stack, _, count = line.rpartition(" ")
+        if not count.isdigit():
+            continue
+        leaf = stack.split(";")[-1]
+        own[leaf] = own.get(leaf, 0) + int(count)
+        total += int(count)
+    top = sorted(own.items(), key=lambda kv: -kv[1])[:12]
+    return [f"{100.0 * c / max(1, total):5.1f} %  {name[:110]}" for name, c in top]
+
+
+def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool) -> dict:
+    cfg = scenario(n, folder)
+    run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
+    argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration), "--run-dir", str(run_dir)]
+    if lockstep:
+        argv.append("--lockstep")
+    t_start = time.monotonic()
+    p = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    agent_log = run_dir / "logs" / "agent-1.log"
+    while p.poll() is None and not (agent_log.exists() and "formation control engaged" in agent_log.read_text()):
+        time.sleep(0.2)
+    time.sleep(2.0)
+    cpu_a, t_a = cpu_by_role(p.pid), time.monotonic()
+    prof: dict[str, list[str]] = {}
+    window = max(1.0, min(duration, 10.0) - 3.0)
+    if want_profile and p.poll() is None:
+        agents, hosts = pids_of(p.pid, " agent "), pids_of(p.pid, "simvehicle")
+        if agents:
+            prof["agent"] = profile(agents[0], window, folder / f"prof-agent-{n}")
+        if hosts:
+            prof["vehicle host"] = profile(hosts[0], 2.0, folder / f"prof-vehicle-{n}")
+    else:
+        time.sleep(window)
+    cpu_b, t_b = cpu_by_role(p.pid), time.monotonic()
+    p.wait()
+    wall = time.monotonic() - t_start
+    summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
+    span = t_b - t_a
+    summary["cpu_per_vehicle"] = 100.0 * (cpu_b.get("vehicle", 0) - cpu_a.get("vehicle", 0)) / span / n
+    summary["cpu_per_agent"] = 100.0 * (cpu_b.get("agent", 0) - cpu_a.get("agent", 0)) / span / n
+    summary["wall_s"] = wall
+    summary["profile"] = prof
+    return summary
+
+
+def worst(s: dict, key: str, agg=max) -> float:
+    vals = [a.get(key) for a in s.get("agents", [])]
+    return agg(float("inf") if v is None else float(v) for v in vals) if vals else float("nan")
+
+
+def row(n: int, s: dict, mode: str) -> str:
+    passed = bool(s.get("passed"))
+    clock = s.get("clock", {}).get("kind", "real time")
+    rtf = s.get("clock", {}).get("real_time_factor")
+    return (f"{n:4d} {mode:9s} {s['cpu_per_vehicle']:6.2f} {s['cpu_per_agent']:6.2f} "
+            f"{s['cpu_per_vehicle'] + s['cpu_per_agent']:6.2f} {worst(s, 'loop_hz', min):7.1f} "
+            f"{worst(s, 'loop_period_p99_ms'):7.2f} {worst(s, 'state_age_p99_ms'):7.2f} "
+            f"{worst(s, 'settle_time_0p1_s'):7.2f} {100 * worst(s, 'steady_max_m'):8.1f} "
+            f"{'' if rtf is None else f'{rtf:5.2f}':>5s} {clock:10s} {'yes' if passed else 'no'}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="4,8,16,32,64")
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--lockstep", action="store_true", help="also fly each size in lockstep")
+    ap.add_argument("--profile", action="store_true", help="py-spy one agent and one vehicle host per size")
+    args = ap.parse_args()
+    sizes = [int(x) for x in args.sizes.split(",")]
+    print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
+          f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); CPU in % of one core")
+    print("   N mode      veh/N  agt/N  sum/N  loop_hz  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
+    results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            for mode in ("real time", "lockstep") if args.lockstep else ("real time",):
+                s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time")
+                results[mode][n] = s
+                print(row(n, s, mode), flush=True)
+                for who, lines in s["profile"].items():
+                    print(f"     py-spy, one {who} at N = {n} (own time):")
+                    for line in lines:
+                        print("       " + line)
+    for mode, by_n in results.items():
+        ok = [n for n, s in by_n.items() if s.get("passed")]
+        if by_n:
+            print(f"largest N passing in {mode}: {max(ok) if ok else 'none'}")
+
+
+if __name__ == "__main__":
+    main()
