@@ -51,7 +51,7 @@ class Agent:
         self.spec = scenario.agent(agent_id)
         c = scenario.control
         self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad,
-                                      1.0 / c.rate_hz)
+                                      1.0 / c.rate_hz, c.observer_order, c.feedforward)
         self.offset = np.array(self.spec.offset_m)
         home = scenario.home
         self.view = VehicleView(origin_enu_m=np.array(self.spec.spawn_m), component_id=link.target_component,
@@ -66,7 +66,7 @@ class Agent:
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()
-        self.p_hat, self.v_hat = np.zeros(3), np.zeros(3)
+        self.p_hat, self.v_hat, self.a_hat = np.zeros(3), np.zeros(3), np.zeros(3)
         self.tx_seq = 0
         self.t0_wall: float | None = None
         self.engaged_wall: float | None = None
@@ -109,12 +109,11 @@ class Agent:
         for msg in self.link.poll():
             self.view.handle(msg, now)
 
-    def _leader(self, now: float, wall: float) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    def _leader(self, now: float, wall: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, bool]:
         f = self.bus.leader_state() if self.b_i > 0 else None
         if f is None or now - f.seen_at > self.sc.control.neighbour_timeout_s:
-            return np.zeros(3), np.zeros(3), 0.0, False
-        p0, v0 = self.comp.leader(f.value, wall)
-        return p0, v0, self.b_i, True
+            return np.zeros(3), np.zeros(3), np.zeros(3), 0.0, False
+        return *self.comp.leader(f.value, wall), f.value.u, self.b_i, True  # p0, v0 carried along u0 (eq. 5)
 
     # -- the control tick -------------------------------------------------------------------------
     def tick(self, now: float, period_ms: float) -> None:
@@ -137,22 +136,23 @@ class Agent:
         for line in said:
             log.warning("%s", line)
         nbr = self.comp.neighbours(nbr, wall)
-        p0, v0, b, leader_fresh = self._leader(now, wall)
+        p0, v0, u0, b, leader_fresh = self._leader(now, wall)
         uplink = self._uplink_delay()
         own = self.comp.own_state(v.p, v.v, v.sample_time, now, uplink)  # the state when this setpoint acts
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
         p_hat_now = self.p_hat
         # eqs. 8, 13-15, 19: the estimate at this tick drives the law, then the observer advances
-        self.p_hat, self.v_hat, sp = formation_tick(
-            own.p, own.v, self.p_hat, self.v_hat, self.offset, nbr.p_hat, nbr.v_hat, nbr.offset, nbr.w, np.array(b),
-            p0, v0, np.array(self.engaged_wall is not None), params, own.lead_s)
+        self.p_hat, self.v_hat, self.a_hat, sp = formation_tick(
+            own.p, own.v, self.p_hat, self.v_hat, self.offset, nbr.p_hat, nbr.v_hat, nbr.offset, nbr.w, np.array(b), p0,
+            v0, np.array(self.engaged_wall is not None), params, own.lead_s, a_hat=self.a_hat, nbr_a_hat=nbr.a_hat, u0=u0)
         self._check_safety(now, engaged)
         eta_d, thrust = self._send_setpoint(now, sp, engaged)
         age_s = self._state_age(now)
         self.tx_seq += 1
         # the estimate has advanced one period: it is stamped with the time it is valid for
-        self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset))
+        self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
+                                           self.a_hat))
         if self.tx_seq % STATUS_EVERY_TICKS == 0:
             self.publish_status(wall, own.gain_scale)
         self.rec.row(AgentRow(

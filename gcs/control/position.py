@@ -30,15 +30,17 @@ def position_force(
     v_ref: np.ndarray,
     params: QuadrotorParams,
     gains: TsmcGains,
+    a_ref: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """Virtual control u_p (N, world ENU), eq. 15 corrected.
 
     From eq. 2, m v' = -m g e3 - J v + u_p; with e1 = p - p_ref, e2 = v - v_ref (eq. 13),
-    u_p = J v + m (g e3 + e1''), where e1'' is the TSMC command.
+    u_p = J v + m (g e3 + v_ref' + e1''), where e1'' is the TSMC command. The paper drops v_ref' (a_ref = 0,
+    the default); feed-forward passes the reference's acceleration. Limits apply after (`limit_force`).
     """
     e1 = np.asarray(p, dtype=float) - p_ref
     e2 = np.asarray(v, dtype=float) - v_ref
-    return params.drag * v + params.mass_kg * (params.gravity_mps2 * E3 + tsmc_command(e1, e2, gains))
+    return params.drag * v + params.mass_kg * (params.gravity_mps2 * E3 + a_ref + tsmc_command(e1, e2, gains))
 
 
 def limit_force(u_p: np.ndarray, params: QuadrotorParams, limits: ThrustLimits) -> np.ndarray:

@@ -7,6 +7,7 @@ from typing import Any, Iterable
 
 import yaml
 
+from gcs.control.observer import gain_problems
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.mavlink.px4 import MAX_VEHICLE_SYSTEM_ID, swarm_wire_problems
 
@@ -14,6 +15,7 @@ from . import instances, sections
 from .link_reader import parse_links
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node
+from .topology import TopologyDoc, apply_edit, build as build_topology
 
 
 def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
@@ -68,7 +70,24 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
         agents=tuple(agents), topology=topology, leader=leader, control=control, mavlink=mavlink, zenoh=zenoh,
         criteria=criteria, home=home, topology_schedule=schedule, links=links, swarm_instance=instance)
     top.finish()
+    _check_observer(scenario)
     return scenario
+
+
+def _check_observer(scenario: Scenario) -> None:
+    """The discrete observer must be stable on the topology and on every scheduled one (control notes:
+    forward Euler diverges once k lam dt reaches 2)."""
+    c, dt = scenario.control, 1.0 / scenario.control.rate_hz
+    problems = gain_problems(scenario.topology.messaging_matrix(), c.observer, dt, c.observer_order)
+    if problems:
+        raise ScenarioError(f"{scenario.source}: control.observer: " + "; ".join(problems))
+    doc = TopologyDoc(1, scenario.topology)
+    for k, change in enumerate(scenario.topology_schedule):
+        doc = build_topology(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force)
+        gains = [doc.observer_gains.get(a, c.observer) for a in scenario.ids]
+        problems = gain_problems(doc.graph.messaging_matrix(), gains, dt, c.observer_order)
+        if problems and not doc.cut_off():
+            raise ScenarioError(f"{scenario.source}: topology_schedule[{k}]: " + "; ".join(problems))
 
 
 MAX_PROBLEMS = 5

@@ -118,7 +118,9 @@ class DelayCompensation:
 class ControlSpec:
     rate_hz: float = 100.0
     observer: ObserverGains = field(default_factory=ObserverGains)
+    observer_order: int = 2  # control.observer.order: 2 (eq. 8) | 3 (with the leader's acceleration)
     position_gains: TsmcGains = field(default_factory=TsmcGains)
+    feedforward: bool = False  # control.position_gains.feedforward: the estimate's acceleration into eq. 15
     limits: ThrustLimits = field(default_factory=ThrustLimits)
     yaw_rad: float = 0.0  # psi_d, world ENU
     neighbour_timeout_s: float = 0.5

@@ -9,7 +9,7 @@ import numpy as np
 from gcs.control import trajectory as traj
 from gcs.control.attitude import CommandFilterParams
 from gcs.control.graph import Graph
-from gcs.control.observer import ObserverGains
+from gcs.control.observer import ORDERS, ObserverGains
 from gcs.control.position import ThrustLimits
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
@@ -33,9 +33,8 @@ from .model import (
 from .reader import Node, boolean, build, endpoints, matrix, path
 from .topology import TopologyDoc, TopologyError, apply_edit, build as build_topology
 
-def _gains(parent: Node, key: str, default: TsmcGains) -> TsmcGains:
-    n = parent.node(key)
-    g = build(
+def _read_gains(parent: Node, key: str, n: Node, default: TsmcGains) -> TsmcGains:
+    return build(
         parent,
         key,
         TsmcGains,
@@ -45,6 +44,11 @@ def _gains(parent: Node, key: str, default: TsmcGains) -> TsmcGains:
         k2=n.number("k2", default.k2),
         eps=n.number("eps", default.eps),
     )
+
+
+def _gains(parent: Node, key: str, default: TsmcGains) -> TsmcGains:
+    n = parent.node(key)
+    g = _read_gains(parent, key, n, default)
     n.finish()
     return g
 
@@ -236,11 +240,31 @@ def schedule(top: Node, graph: Graph) -> tuple[ScheduledChange, ...]:
     return tuple(out)
 
 
+def _observer(cn: Node, dc: ControlSpec) -> tuple[ObserverGains, int]:
+    n = cn.node("observer")
+    order = n.raw("order", dc.observer_order)
+    if isinstance(order, bool) or order not in ORDERS:
+        n.fail(f"expected one of {', '.join(map(str, ORDERS))}, got {order!r}", "order")
+    d = dc.observer
+    gains = build(n, None, ObserverGains, k1=n.number("k1", d.k1, positive=True), k2=n.number("k2", d.k2, positive=True),
+                  k3=n.number("k3", d.k3, positive=True))
+    n.finish()
+    return gains, int(order)
+
+
+def _position_gains(cn: Node, dc: ControlSpec) -> tuple[TsmcGains, bool]:
+    """The position TSMC gains and, beside them, the feed-forward switch (eq. 15 has no such term)."""
+    n = cn.node("position_gains")
+    gains = _read_gains(cn, "position_gains", n, dc.position_gains)
+    feedforward = boolean(n, "feedforward", dc.feedforward)
+    n.finish()
+    return gains, feedforward
+
+
 def control(cn: Node) -> ControlSpec:
     dc = ControlSpec()
-    obs_n = cn.node("observer")
-    observer = build(cn, "observer", ObserverGains, k1=obs_n.number("k1", dc.observer.k1), k2=obs_n.number("k2", dc.observer.k2))
-    obs_n.finish()
+    observer, order = _observer(cn, dc)
+    position_gains, feedforward = _position_gains(cn, dc)
     limits = build(
         cn,
         "max_tilt_deg",
@@ -251,7 +275,9 @@ def control(cn: Node) -> ControlSpec:
     spec = ControlSpec(
         rate_hz=cn.number("rate_hz", dc.rate_hz, positive=True),
         observer=observer,
-        position_gains=_gains(cn, "position_gains", dc.position_gains),
+        observer_order=order,
+        position_gains=position_gains,
+        feedforward=feedforward,
         limits=limits,
         yaw_rad=math.radians(cn.number("yaw_deg", 0.0)),
         neighbour_timeout_s=cn.number("neighbour_timeout_s", dc.neighbour_timeout_s, positive=True),

@@ -45,7 +45,7 @@ class TopologyDoc:
         return {
             "version": self.version, "ids": list(self.ids), "W": self.graph.w.tolist(), "B": self.graph.b.tolist(),
             "forced": self.forced,
-            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2} for k, g in self.observer_gains.items()},
+            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2, "k3": g.k3} for k, g in self.observer_gains.items()},
         }
 
     def to_json(self) -> bytes:
@@ -73,7 +73,7 @@ def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
     if raw in (None, {}):
         return {}
     if not isinstance(raw, dict):
-        raise TopologyError(f"observer_gains: expected a mapping of agent id -> {{k1, k2}}, got {raw!r}")
+        raise TopologyError(f"observer_gains: expected a mapping of agent id -> {{k1, k2, k3}}, got {raw!r}")
     out = {}
     for key, g in raw.items():
         try:
@@ -82,8 +82,8 @@ def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
             raise TopologyError(f"observer_gains: {key!r} is not an agent id") from None
         if aid not in ids:
             raise TopologyError(f"observer_gains: unknown agent id {aid} (agents are {list(ids)})")
-        if not isinstance(g, dict) or set(g) - {"k1", "k2"}:
-            raise TopologyError(f"observer_gains.{aid}: expected {{k1, k2}}, got {g!r}")
+        if not isinstance(g, dict) or set(g) - {"k1", "k2", "k3"}:
+            raise TopologyError(f"observer_gains.{aid}: expected {{k1, k2, k3}}, got {g!r}")
         try:
             out[aid] = ObserverGains(**{k: float(v) for k, v in g.items()})
         except (TypeError, ValueError, OverflowError) as exc:

@@ -121,7 +121,8 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
     wire = SimLinks(scenario)
     impaired = _Impaired(scenario, wire, dt_ctrl)
 
-    form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl) for _, s in groups]
+    form = [FormationParams(s.model, c.observer, c.position_gains, c.limits, c.yaw_rad, dt_ctrl, c.observer_order,
+                            c.feedforward) for _, s in groups]
     vehicles = [_Group(ix, s, scenario.spawns, c.yaw_rad) for ix, s in groups]
 
     def gather(attr: str) -> np.ndarray:
@@ -130,8 +131,8 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
             out[g.ix] = g.gather(attr)
         return out
 
-    p_hat, v_hat = scenario.spawns.copy(), np.zeros((n, 3))
-    pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()  # what clean edges deliver: last tick's estimates
+    p_hat, v_hat, a_hat = scenario.spawns.copy(), np.zeros((n, 3)), np.zeros((n, 3))
+    pub_p_hat, pub_v_hat, pub_a_hat = p_hat.copy(), v_hat.copy(), a_hat.copy()  # clean edges: last tick's estimates
     eta_sp = np.zeros((n, 3))
     eta_sp[:, 2] = c.yaw_rad
     thrust_sp = np.zeros(n)
@@ -148,29 +149,29 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
         while schedule and t >= schedule[0][0]:
             graph = schedule.pop(0)[1]
             nbr_idx, nbr_w = graph.neighbour_table()
-        p0, v0, _ = traj.sample(t)
+        p0, v0, u0 = traj.sample(t)
         # what each controller sees: its vehicle's telemetry, its neighbours' estimates, the leader
         p_seen, v_seen = noise.apply(gather("p"), gather("v"))
         p_in, v_in, t_state, lead = p_seen.copy(), v_seen.copy(), np.full(n, t), np.zeros(n)
-        nb_p, nb_v = pub_p_hat[nbr_idx], pub_v_hat[nbr_idx]
-        b, lp0, lv0 = graph.b.copy(), np.tile(p0, (n, 1)), np.tile(v0, (n, 1))
-        w = impaired.observe(t, p_seen, v_seen, p_in, v_in, t_state, lead, nb_p, nb_v, nbr_idx, nbr_w, b, lp0, lv0,
-                             graph, traj)
-        new_p_hat, new_v_hat = np.zeros((n, 3)), np.zeros((n, 3))
+        nb_p, nb_v, nb_a = pub_p_hat[nbr_idx], pub_v_hat[nbr_idx], pub_a_hat[nbr_idx]
+        b, lp0, lv0, lu0 = graph.b.copy(), np.tile(p0, (n, 1)), np.tile(v0, (n, 1)), np.tile(u0, (n, 1))
+        w = impaired.observe(t, p_seen, v_seen, p_in, v_in, t_state, lead, nb_p, nb_v, nb_a, nbr_idx, nbr_w, b, lp0,
+                             lv0, lu0, graph, traj)
+        new_p_hat, new_v_hat, new_a_hat = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
         new_eta, new_thrust, force = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
         for (ix, _), fp in zip(groups, form):
-            ph, vh, sp = formation_tick(
+            ph, vh, new_a_hat[ix], sp = formation_tick(
                 p_in[ix], v_in[ix], p_hat[ix], v_hat[ix], f[ix], nb_p[ix], nb_v[ix], f[nbr_idx[ix]], w[ix], b[ix],
-                lp0[ix], lv0[ix], engaged[ix], fp, lead[ix])
+                lp0[ix], lv0[ix], engaged[ix], fp, lead[ix], a_hat=a_hat[ix], nbr_a_hat=nb_a[ix], u0=lu0[ix])
             new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix], force[ix] = ph, vh, sp.eta_d, sp.thrust, sp.force_n
         # the agents record the sample they used (the delayed one on an emulated link)
         p_rec, v_rec = (impaired.p_view, impaired.v_view) if impaired.mav else (p_seen, v_seen)
         rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k] = p_rec, v_rec, p_hat, v_hat
         rec["eta"][k], rec["eta_d"][k], rec_thrust[k], rec_p0[k], rec_t[k] = gather("eta"), new_eta, new_thrust, p0, t
         rec_t_state[k] = t_state
-        p_hat, v_hat = new_p_hat, new_v_hat
-        pub_p_hat, pub_v_hat = p_hat.copy(), v_hat.copy()
-        impaired.publish(t, p_hat, v_hat, graph)
+        p_hat, v_hat, a_hat = new_p_hat, new_v_hat, new_a_hat
+        pub_p_hat, pub_v_hat, pub_a_hat = p_hat.copy(), v_hat.copy(), a_hat.copy()
+        impaired.publish(t, p_hat, v_hat, a_hat, graph)
         # setpoints: on a clean link they act at once; on an emulated one when they arrive
         clean = ~impaired.up_mask
         eta_sp[clean], thrust_sp[clean] = new_eta[clean], new_thrust[clean]

@@ -52,9 +52,9 @@ class _Impaired:
         return self._edge_active[key]
 
     def observe(self, t: float, p_seen: np.ndarray, v_seen: np.ndarray, p_in: np.ndarray, v_in: np.ndarray,
-                t_state: np.ndarray, lead: np.ndarray, nb_p: np.ndarray, nb_v: np.ndarray, nbr_idx: np.ndarray,
-                nbr_w: np.ndarray, b: np.ndarray, lp0: np.ndarray, lv0: np.ndarray, graph: Graph,
-                traj: Trajectory) -> np.ndarray:
+                t_state: np.ndarray, lead: np.ndarray, nb_p: np.ndarray, nb_v: np.ndarray, nb_a: np.ndarray,
+                nbr_idx: np.ndarray, nbr_w: np.ndarray, b: np.ndarray, lp0: np.ndarray, lv0: np.ndarray,
+                lu0: np.ndarray, graph: Graph, traj: Trajectory) -> np.ndarray:
         """Overwrite the inputs of the impaired agents with what reaches them; returns the weights in force."""
         if not self.any:
             return nbr_w
@@ -74,11 +74,11 @@ class _Impaired:
                 own = comp.own_state(ps, vs, ts, t, self.wire.uplink_estimate(aid))
                 p_in[i], v_in[i], lead[i] = own.p, own.v, own.lead_s
         if self.zenoh:
-            self._leader(t, b, lp0, lv0, graph, traj)
-            self._estimates(t, nb_p, nb_v, nbr_idx, w)
+            self._leader(t, b, lp0, lv0, lu0, graph, traj)
+            self._estimates(t, nb_p, nb_v, nb_a, nbr_idx, w)
         return w
 
-    def _leader(self, t: float, b: np.ndarray, lp0: np.ndarray, lv0: np.ndarray, graph: Graph,
+    def _leader(self, t: float, b: np.ndarray, lp0: np.ndarray, lv0: np.ndarray, lu0: np.ndarray, graph: Graph,
                 traj: Trajectory) -> None:
         while self.next_leader <= t + EPS:  # the leader publishes at its own rate
             tl = self.next_leader
@@ -100,9 +100,10 @@ class _Impaired:
             if comp is not None and comp.spec.enabled:
                 age = float(np.clip(t - tl, 0.0, comp.spec.covered_s))
                 p, v = p + v * age + 0.5 * u * age * age, v + u * age
-            lp0[i], lv0[i] = p, v
+            lp0[i], lv0[i], lu0[i] = p, v, u
 
-    def _estimates(self, t: float, nb_p: np.ndarray, nb_v: np.ndarray, nbr_idx: np.ndarray, w: np.ndarray) -> None:
+    def _estimates(self, t: float, nb_p: np.ndarray, nb_v: np.ndarray, nb_a: np.ndarray, nbr_idx: np.ndarray,
+                   w: np.ndarray) -> None:
         for i, aid in enumerate(self.ids):
             comp = self.comps.get(i)
             for slot, j in enumerate(nbr_idx[i]):
@@ -114,11 +115,13 @@ class _Impaired:
                 if line.latest is None or t - line.latest[0] > self.timeout:
                     w[i, slot] = 0.0
                     continue
-                stamp, p_hat, v_hat = line.latest[1]
+                stamp, p_hat, v_hat, a_hat = line.latest[1]
                 age = float(np.clip(t - stamp, 0.0, comp.spec.covered_s)) if comp is not None else 0.0
-                nb_p[i, slot], nb_v[i, slot] = p_hat + v_hat * age, v_hat
+                # carried forward as the agent's compensator does (a_hat = 0 for order 2)
+                nb_p[i, slot], nb_v[i, slot] = p_hat + v_hat * age + 0.5 * a_hat * age * age, v_hat + a_hat * age
+                nb_a[i, slot] = a_hat
 
-    def publish(self, t: float, p_hat: np.ndarray, v_hat: np.ndarray, graph: Graph) -> None:
+    def publish(self, t: float, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, graph: Graph) -> None:
         """This tick's estimates on the impaired edges (stamped with the time they are valid for)."""
         if not self.zenoh:
             return
@@ -126,7 +129,7 @@ class _Impaired:
             for sender in graph.in_neighbours(aid):
                 if self._active(aid, sender):
                     j = graph.index(sender)
-                    self.wire.edge(aid, sender).send(t, (t + self.dt, p_hat[j].copy(), v_hat[j].copy()), t)
+                    self.wire.edge(aid, sender).send(t, (t + self.dt, p_hat[j].copy(), v_hat[j].copy(), a_hat[j].copy()), t)
 
     def send_setpoints(self, t: float, eta: np.ndarray, thrust: np.ndarray, force: np.ndarray,
                        v_in: np.ndarray) -> None:

@@ -62,9 +62,10 @@ def test_one_tick_sends_the_setpoint_the_paper_gives_for_a_known_state():
     agent.tick(clock.now(), 10.0)
     [sp_msg] = link.setpoints()[sent_before:]
     view = agent.view
-    want_p, want_v, want = formation_tick(
+    want_p, want_v, _, want = formation_tick(
         view.p, view.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), nbr.p_hat[None], nbr.v_hat[None],
-        nbr.offset[None], np.array([1.0]), np.array(1.0), p0, v0, np.array(True), agent.params)
+        nbr.offset[None], np.array([1.0]), np.array(1.0), p0, v0, np.array(True), agent.params,
+        a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
     np.testing.assert_allclose(quat_to_euler(quat_ned_frd_to_enu_flu(np.array(sp_msg.q))), want.eta_d, atol=1e-6)
     assert sp_msg.thrust == pytest.approx(float(want.thrust), abs=1e-6)
     assert sp_msg.type_mask == 7 and sp_msg.target_system == 1
@@ -82,9 +83,10 @@ def test_a_stale_neighbour_is_left_out_of_the_observer():
     p_hat, v_hat = agent.p_hat.copy(), agent.v_hat.copy()
     agent.tick(clock.now(), 10.0)
     view = agent.view
-    want_p, _, _ = formation_tick(view.p, view.v, p_hat, v_hat, np.array(sc.agent(2).offset_m), np.zeros((1, 3)),
-                                  np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.array(0.0), np.zeros(3),
-                                  np.zeros(3), np.array(True), agent.params)
+    want_p, _, _, _ = formation_tick(view.p, view.v, p_hat, v_hat, np.array(sc.agent(2).offset_m), np.zeros((1, 3)),
+                                     np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.array(0.0), np.zeros(3),
+                                     np.zeros(3), np.array(True), agent.params, a_hat=np.zeros(3),
+                                     nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
     np.testing.assert_allclose(agent.p_hat, want_p)  # weight 0: as if agent 3 were silent
     assert agent.neighbours.reported == [3] and agent.neighbours.events == 1
     bus.hear(3, est)  # fresh again

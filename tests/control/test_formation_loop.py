@@ -5,6 +5,8 @@ from gcs.control.formation import FormationParams, formation_tick
 from gcs.control.inner_loop import InnerLoopParams, initial_state, inner_step
 from gcs.scenario import load_scenario
 
+ZERO = np.zeros((4, 3))
+
 
 def test_square4_closed_loop_converges():
     s = load_scenario("configs/square4.yaml")
@@ -23,8 +25,9 @@ def test_square4_closed_loop_converges():
         t = k * ip.physics_dt
         if k % per_ctrl == 0:
             p0, v0, _ = traj.sample(t)
-            p_hat, v_hat, sp = formation_tick(st.body.p, st.body.v, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr],
-                                              w, s.topology.b, p0, v0, np.ones(4, bool), fp)
+            p_hat, v_hat, _, sp = formation_tick(st.body.p, st.body.v, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr],
+                                                 w, s.topology.b, p0, v0, np.ones(4, bool), fp, a_hat=ZERO,
+                                                 nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
         st = inner_step(st, sp.eta_d, sp.thrust * veh.model.max_thrust_n, ip)
         errs.append(np.linalg.norm(st.body.p - f - traj.sample(t + ip.physics_dt)[0], axis=1))
     e = np.array(errs)
@@ -38,10 +41,12 @@ def test_not_engaged_holds_observer_at_own_position():
     veh = s.agents[0].vehicle
     fp = FormationParams(veh.model, s.control.observer, s.control.position_gains, s.control.limits, 0.0, 0.01)
     p = np.array([4.0, 1.0, 0.0])
-    p_hat, v_hat, sp = formation_tick(p, np.zeros(3), np.full(3, 9.0), np.ones(3), np.array(s.agents[0].offset_m),
-                                      np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones(1), np.array(1.0),
-                                      np.array([0, 1, 3.0]), np.zeros(3), np.array(False), fp)
+    p_hat, v_hat, a_hat, sp = formation_tick(
+        p, np.zeros(3), np.full(3, 9.0), np.ones(3), np.array(s.agents[0].offset_m), np.zeros((1, 3)), np.zeros((1, 3)),
+        np.zeros((1, 3)), np.ones(1), np.array(1.0), np.array([0, 1, 3.0]), np.zeros(3), np.array(False), fp,
+        a_hat=np.ones(3), nbr_a_hat=np.ones((1, 3)), u0=np.ones(3))
     np.testing.assert_allclose(p_hat, p)
     np.testing.assert_allclose(v_hat, 0)
+    np.testing.assert_allclose(a_hat, 0)
     np.testing.assert_allclose(sp.thrust, veh.model.hover_thrust, rtol=1e-3)  # hover, level
     np.testing.assert_allclose(sp.eta_d[:2], 0, atol=1e-9)

@@ -6,13 +6,15 @@ from gcs.control.observer import ObserverGains, disagreement, observer_step
 RING_NBR = np.array([[1], [2], [3], [0]])
 F = np.array([[4, 0, 0], [0, 4, 0], [-4, 0, 0], [0, -4, 0]], dtype=float)
 B = np.array([1.0, 0, 0, 0])
+ZERO = np.zeros((4, 3))
 
 
 def run_ring(p_hat, v_hat, p0_fn, gains, t_end, dt=0.01):
     w = np.ones((4, 1))
     for k in range(int(round(t_end / dt))):
         p0, v0 = p0_fn(k * dt)
-        p_hat, v_hat = observer_step(p_hat, v_hat, F, p_hat[RING_NBR], v_hat[RING_NBR], F[RING_NBR], w, B, p0, v0, gains, dt)
+        p_hat, v_hat, _ = observer_step(p_hat, v_hat, ZERO, F, p_hat[RING_NBR], v_hat[RING_NBR], ZERO[RING_NBR],
+                                        F[RING_NBR], w, B, p0, v0, np.zeros(3), gains, dt)
     return p_hat, v_hat
 
 

@@ -68,7 +68,7 @@ def test_ring_cut_names_the_cut_off_agents(tmp_path):
 def test_overrides_apply_and_are_validated():
     s = load_scenario(SQUARE4, ["control.observer.k1=10", "leader.trajectory.radius_m=2"])
     assert s.control.observer.k1 == 10
-    with pytest.raises(ScenarioError, match=r"control\.observer: .*k1 must be > 0"):
+    with pytest.raises(ScenarioError, match=r"control\.observer\.k1: expected a number > 0"):
         load_scenario(SQUARE4, ["control.observer.k1=-1"])
 
 
