@@ -44,6 +44,7 @@ class SimResult:
     p0: np.ndarray  # (T, 3)
     t_state: np.ndarray  # (T, N) when the state each agent used was sampled (t itself on a clean link)
     link_stats: dict  # per emulated link direction: sent, lost, ...
+    a_hat: np.ndarray  # (T, N, 3) the order-3 observer's acceleration estimate (0 for order 2)
 
 
 class _Group:
@@ -138,7 +139,7 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
     thrust_sp = np.zeros(n)
 
     n_ticks = int(round(duration_s / dt_ctrl))
-    rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "eta", "eta_d")}
+    rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "a_hat", "eta", "eta_d")}
     rec_thrust, rec_p0, rec_t = np.zeros((n_ticks, n)), np.zeros((n_ticks, 3)), np.zeros(n_ticks)
     rec_t_state = np.zeros((n_ticks, n))
     traj = scenario.leader.trajectory
@@ -166,7 +167,7 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
             new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix], force[ix] = ph, vh, sp.eta_d, sp.thrust, sp.force_n
         # the agents record the sample they used (the delayed one on an emulated link)
         p_rec, v_rec = (impaired.p_view, impaired.v_view) if impaired.mav else (p_seen, v_seen)
-        rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k] = p_rec, v_rec, p_hat, v_hat
+        rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k], rec["a_hat"][k] = p_rec, v_rec, p_hat, v_hat, a_hat
         rec["eta"][k], rec["eta_d"][k], rec_thrust[k], rec_p0[k], rec_t[k] = gather("eta"), new_eta, new_thrust, p0, t
         rec_t_state[k] = t_state
         p_hat, v_hat, a_hat = new_p_hat, new_v_hat, new_a_hat
@@ -188,7 +189,7 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
                 g.step(upto - step)
             step = upto
     return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust,
-                     rec_p0, rec_t_state, wire.stats())
+                     rec_p0, rec_t_state, wire.stats(), rec["a_hat"])
 
 
 def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:
