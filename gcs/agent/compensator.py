@@ -36,8 +36,9 @@ class Compensated:
 
 
 class Compensator:
-    def __init__(self, spec: DelayCompensation, model: QuadrotorParams) -> None:
-        self.spec, self.model = spec, model
+    def __init__(self, spec: DelayCompensation, model: QuadrotorParams, period_s: float = 0.0) -> None:
+        """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours`)."""
+        self.spec, self.model, self.period_s = spec, model, period_s
         self.params = PredictorParams(spec.bandwidth_rad_s)
         self.commands: deque[Command] = deque(maxlen=MAX_COMMANDS)
         self.filter: FilterState | None = None
@@ -80,10 +81,14 @@ class Compensator:
         return ls.p + ls.v * age + 0.5 * ls.u * age * age, ls.v + ls.u * age
 
     def neighbours(self, nbr: NeighbourInputs, now_wall: float) -> NeighbourInputs:
-        """Each estimate carried forward by its age (the estimated leader moves at vhat)."""
+        """Each estimate carried to now by its age (the estimated leader moves at vhat, accelerates at ahat).
+        An estimate is stamped with the time it is valid for, one period after its sender's tick, so a receiver
+        whose tick falls within that period uses it early: it is carried back (up to one period). Taken as it
+        is, it would put every hop ahead of the leader by half a period on average, 20-30 ms over square4's
+        ring with the order-3 observer in `gcs up`."""
         if not self.spec.enabled or nbr.n_fresh == 0:
             return nbr
-        age = np.clip(now_wall - nbr.t, 0.0, self.spec.covered_s)[:, None]
+        age = np.clip(now_wall - nbr.t, -self.period_s, self.spec.covered_s)[:, None]
         return replace(nbr, p_hat=nbr.p_hat + nbr.v_hat * age + 0.5 * nbr.a_hat * age * age,
                        v_hat=nbr.v_hat + nbr.a_hat * age)
 

@@ -62,7 +62,7 @@ class Agent:
         comp = c.delay_compensation
         if comp.bandwidth_rad_s is None:  # the vehicle's attitude command filter, from its spec
             comp = replace(comp, bandwidth_rad_s=self.spec.vehicle.command_filter.natural_freq_rad_s)
-        self.comp = Compensator(comp, self.spec.vehicle.model)
+        self.comp = Compensator(comp, self.spec.vehicle.model, self.params.dt)
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()

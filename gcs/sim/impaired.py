@@ -35,7 +35,7 @@ class _Impaired:
             spec = scenario.control.delay_compensation
             if spec.enabled and (i in self.mav or self.zenoh):
                 bw = spec.bandwidth_rad_s or a.vehicle.command_filter.natural_freq_rad_s
-                self.comps[i] = Compensator(replace(spec, bandwidth_rad_s=bw), a.vehicle.model)
+                self.comps[i] = Compensator(replace(spec, bandwidth_rad_s=bw), a.vehicle.model, dt_ctrl)
         self.p_view, self.v_view = np.zeros((n, 3)), np.zeros((n, 3))
         self.leader_dt = 1.0 / scenario.leader.rate_hz
         self.next_leader = 0.0
@@ -116,7 +116,7 @@ class _Impaired:
                     w[i, slot] = 0.0
                     continue
                 stamp, p_hat, v_hat, a_hat = line.latest[1]
-                age = float(np.clip(t - stamp, 0.0, comp.spec.covered_s)) if comp is not None else 0.0
+                age = float(np.clip(t - stamp, -comp.period_s, comp.spec.covered_s)) if comp is not None else 0.0
                 # carried forward as the agent's compensator does (a_hat = 0 for order 2)
                 nb_p[i, slot], nb_v[i, slot] = p_hat + v_hat * age + 0.5 * a_hat * age * age, v_hat + a_hat * age
                 nb_a[i, slot] = a_hat
