@@ -79,12 +79,12 @@ def test_killed_launcher_takes_its_children_with_it(tmp_path, launch):
 
 
 def test_bad_scenario_fails_before_anything_starts(tmp_path):
-    cfg = scenario_copy(tmp_path, mutate=lambda r: r["control"]["observer"].update(k3=1))
+    cfg = scenario_copy(tmp_path, mutate=lambda r: r["control"]["observer"].update(k4=1))
     run_dir = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "gcs", "up", str(cfg), "--run-dir", str(run_dir)], cwd=ROOT,
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
-    assert str(cfg) in r.stderr and "control.observer" in r.stderr and "k3" in r.stderr
+    assert str(cfg) in r.stderr and "control.observer" in r.stderr and "k4" in r.stderr
     assert not run_dir.exists()
     assert processes_mentioning(str(cfg)) == []
 
