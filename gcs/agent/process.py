@@ -46,7 +46,8 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
     with ExitStack() as stack:
         link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
         session = stack.enter_context(open_session(session_spec))
-        topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer)
+        topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
+                                  scenario.control.observer_order)
         bus = AgentBus(session, scenario.swarm_id, agent_id, topology, scenario.links, bounds_for(scenario))
         stack.callback(bus.close)
         recorder = Recorder(run_dir, agent_id)

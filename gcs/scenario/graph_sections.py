@@ -80,9 +80,9 @@ def check_observer_stable(top: Node, graph: Graph, control_spec: ControlSpec) ->
     if graph.problems():
         return
     try:
-        check_stable(graph, {}, control_spec.observer, 1.0 / control_spec.rate_hz)
+        check_stable(graph, {}, control_spec.observer, 1.0 / control_spec.rate_hz, control_spec.observer_order)
     except TopologyError as exc:
-        top.fail(str(exc).replace("observer_gains", "the gains of control.observer"), "topology")
+        top.fail(str(exc).removeprefix("observer_gains: ") + " on this topology", "control.observer")
 
 
 def check_separation(top: Node, agents: list[AgentSpec], min_separation_m: float) -> None:
@@ -114,7 +114,8 @@ def schedule(top: Node, graph: Graph, control_spec: ControlSpec) -> tuple[Schedu
         edit = {key: val for key, val in entry.items() if key not in ("at_s", "force")}
         try:
             doc = build_topology(apply_edit(doc, edit), graph.ids, version=doc.version + 1, force=force,
-                                 dt_s=1.0 / control_spec.rate_hz, default_gains=control_spec.observer)
+                                 dt_s=1.0 / control_spec.rate_hz, default_gains=control_spec.observer,
+                                 order=control_spec.observer_order)
         except TopologyError as exc:
             en.fail(str(exc))
         out.append(ScheduledChange(at_s=at_s, edit=edit, force=force))

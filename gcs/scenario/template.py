@@ -60,7 +60,7 @@ def scenario_text(name: str, n: int, shape: str, spacing_m: float, rule: Topolog
     offsets = slots(n, shape, spacing_m)
     k_obs = observer_gain(tuple(range(1, n + 1)), rule, offsets)
     k_note = "" if k_obs == PAPER_OBSERVER_GAIN else \
-        f"  # the paper's 30 would be Euler-unstable on this graph: k (d_i + b_i) dt <= 1"
+        "  # the paper's 30 would be Euler-unstable on this graph: k (d_i + b_i) dt <= 1"
     inline = f"{{generate: {rule.kind}, " + (f"k: {rule.k}, " if rule.kind == "k-nearest" else "") + \
         f"pins: [{', '.join(str(p) for p in rule.pins)}]}}"
     text = HEADER.format(args=args, n=n, shape=shape, spacing=spacing_m, name=name,

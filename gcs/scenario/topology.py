@@ -13,7 +13,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from gcs.control.graph import Graph, ProblemKind
-from gcs.control.observer import ObserverGains
+from gcs.control.observer import ObserverGains, gain_bound
 from gcs.errors import InputError
 
 MAX_DOCUMENT_BYTES = 1 << 20  # a topology document larger than this is refused unparsed
@@ -30,15 +30,16 @@ class TopologyReader:
     """Topology documents of one swarm decoded and validated for one control rate (the bus decodes with it,
     in Zenoh's callback thread)."""
 
-    def __init__(self, ids: tuple[int, ...], dt_s: float | None = None, default_gains: ObserverGains | None = None):
-        self.ids, self.dt_s, self.default_gains = ids, dt_s, default_gains
+    def __init__(self, ids: tuple[int, ...], dt_s: float | None = None, default_gains: ObserverGains | None = None,
+                 order: int = 2):
+        self.ids, self.dt_s, self.default_gains, self.order = ids, dt_s, default_gains, order
         self.max_bytes = document_cap(len(ids))
 
     def __call__(self, payload: bytes) -> "TopologyDoc":
         if len(payload) > self.max_bytes:
             raise TopologyError(f"topology document of {len(payload)} bytes exceeds {self.max_bytes} for "
                                 f"{len(self.ids)} agents")
-        return TopologyDoc.from_json(payload, self.ids, self.dt_s, self.default_gains)
+        return TopologyDoc.from_json(payload, self.ids, self.dt_s, self.default_gains, self.order)
 EDIT_KEYS = frozenset({"W", "B", "observer_gains", "leader", "cut", "link"})
 
 
@@ -67,7 +68,7 @@ class TopologyDoc:
         return {
             "version": self.version, "ids": list(self.ids), "W": self.graph.w.tolist(), "B": self.graph.b.tolist(),
             "forced": self.forced,
-            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2} for k, g in self.observer_gains.items()},
+            "observer_gains": {str(k): {"k1": g.k1, "k2": g.k2, "k3": g.k3} for k, g in self.observer_gains.items()},
         }
 
     def to_json(self) -> bytes:
@@ -75,7 +76,7 @@ class TopologyDoc:
 
     @classmethod
     def from_json(cls, payload: bytes | str, ids: tuple[int, ...], dt_s: float | None = None,
-                  default_gains: ObserverGains | None = None) -> "TopologyDoc":
+                  default_gains: ObserverGains | None = None, order: int = 2) -> "TopologyDoc":
         if len(payload) > MAX_DOCUMENT_BYTES:
             raise TopologyError(f"topology document of {len(payload)} bytes exceeds {MAX_DOCUMENT_BYTES}")
         try:
@@ -90,14 +91,14 @@ class TopologyDoc:
         if "ids" in d and d["ids"] != list(ids):
             raise TopologyError(f"ids: the document is for agents {str(d['ids'])[:80]}, this swarm is {list(ids)}")
         return build(d, ids, version=version, force=bool(d.get("forced", False)), dt_s=dt_s,
-                     default_gains=default_gains)
+                     default_gains=default_gains, order=order)
 
 
 def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
     if raw in (None, {}):
         return {}
     if not isinstance(raw, dict):
-        raise TopologyError(f"observer_gains: expected a mapping of agent id -> {{k1, k2}}, got {raw!r}")
+        raise TopologyError(f"observer_gains: expected a mapping of agent id -> {{k1, k2, k3}}, got {raw!r}")
     out = {}
     for key, g in raw.items():
         try:
@@ -106,8 +107,8 @@ def _gains(raw: Any, ids: tuple[int, ...]) -> dict[int, ObserverGains]:
             raise TopologyError(f"observer_gains: {key!r} is not an agent id") from None
         if aid not in ids:
             raise TopologyError(f"observer_gains: unknown agent id {aid} (agents are {list(ids)})")
-        if not isinstance(g, dict) or set(g) - {"k1", "k2"}:
-            raise TopologyError(f"observer_gains.{aid}: expected {{k1, k2}}, got {g!r}")
+        if not isinstance(g, dict) or set(g) - {"k1", "k2", "k3"}:
+            raise TopologyError(f"observer_gains.{aid}: expected {{k1, k2, k3}}, got {g!r}")
         try:
             out[aid] = ObserverGains(**{k: float(v) for k, v in g.items()})
         except (TypeError, ValueError, OverflowError) as exc:
@@ -129,7 +130,7 @@ def _matrices(d: dict, default: Graph | None, n: int) -> tuple[np.ndarray, np.nd
 
 
 def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool, dt_s: float | None = None,
-          default_gains: ObserverGains | None = None) -> TopologyDoc:
+          default_gains: ObserverGains | None = None, order: int = 2) -> TopologyDoc:
     """Validate W, B and gains; a graph without a spanning tree from the leader is refused unless forced.
     With the control period `dt_s`, observer gains that make eq. 8's forward-Euler step unstable on this
     graph are refused too."""
@@ -146,19 +147,22 @@ def build(d: dict, ids: tuple[int, ...], *, version: int, force: bool, dt_s: flo
         raise TopologyError(f"{problems[0]} (use --force to publish anyway)")
     gains = _gains(d.get("observer_gains"), ids)
     if dt_s is not None and not problems:
-        check_stable(graph, gains, default_gains or ObserverGains(), dt_s)
+        check_stable(graph, gains, default_gains or ObserverGains(), dt_s, order)
     return TopologyDoc(version, graph, gains, forced=bool(problems))
 
 
-def check_stable(graph: Graph, gains: dict[int, ObserverGains], default: ObserverGains, dt_s: float) -> None:
-    """Refuse observer gains that make eq. 8's forward-Euler step unstable on this graph (TopologyError)."""
-    for stage in ("k1", "k2"):
-        k = np.array([getattr(gains.get(a, default), stage) for a in graph.ids])
+def check_stable(graph: Graph, gains: dict[int, ObserverGains], default: ObserverGains, dt_s: float,
+                 order: int = 2) -> None:
+    """Refuse observer gains that make the observer's forward-Euler step unstable on this graph (TopologyError):
+    each level m of the error system (eq. 8, and the order-3 chain) has eigenvalues 1 - dt k_m lam, lam those of H."""
+    for m, stage in enumerate(("k1", "k2", "k3")[:order]):
+        k = np.array([gains.get(a, default).of_order(order)[m] for a in graph.ids])
         stable, rho = graph.euler_stable(k, dt_s)
         if not stable:
-            raise TopologyError(f"observer_gains: {stage} up to {k.max():g} is unstable on this graph at the "
-                                f"{1 / dt_s:g} Hz control rate (eq. 8 stepped by forward Euler: spectral radius "
-                                f"{rho:.3f} >= 1; keep k * lambda_max(H) * dt below 2)")
+            bound = f" (with equal gains: k < {gain_bound(graph.messaging_matrix(), dt_s):.4g})" if graph.n <= 2000 else ""
+            raise TopologyError(f"{stage} = {k.max():g} makes the observer diverge at the "
+                                f"{1 / dt_s:g} Hz control rate: every |1 - dt k lam| must be < 1 over the eigenvalues "
+                                f"lam of H (spectral radius {rho:.3f}){bound}")
 
 
 def _row(aid: Any, doc: TopologyDoc, what: str) -> int:

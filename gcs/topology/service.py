@@ -132,7 +132,8 @@ class TopologyService:
         """Validate, version and publish an edit (raises TopologyError if refused)."""
         with self._lock:
             new = build(apply_edit(self.doc, edit), self.sc.ids, version=self.doc.version + 1, force=force,
-                        dt_s=1.0 / self.sc.control.rate_hz, default_gains=self.sc.control.observer)
+                        dt_s=1.0 / self.sc.control.rate_hz, default_gains=self.sc.control.observer,
+                    order=self.sc.control.observer_order)
             self.doc = new
             change = Change(new.version, time.time())
             self.changes.append(change)

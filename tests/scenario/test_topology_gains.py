@@ -28,6 +28,6 @@ def test_non_finite_or_non_positive_gains_are_refused(k1):
 
 def test_gains_beyond_the_euler_bound_are_refused_naming_the_bound():
     # square4's H has lambda_max ~ 2.38: k * 2.38 * 0.01 < 2 needs k < ~84
-    with pytest.raises(TopologyError, match="unstable.*k \\* lambda_max\\(H\\) \\* dt below 2"):
+    with pytest.raises(TopologyError, match=r"k1 = 300 makes the observer diverge.*k < 84\.02"):
         _build({"1": {"k1": 300.0, "k2": 30.0}, "2": {"k1": 300.0, "k2": 30.0},
                 "3": {"k1": 300.0, "k2": 30.0}, "4": {"k1": 300.0, "k2": 30.0}})
