@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +13,7 @@ from typing import Callable
 
 from .agent.process import run_agent
 from .bus.router import RouterSpec, run_router
-from .errors import SwarmlinkError
+from .errors import InputError, SwarmlinkError
 from .launcher import default_run_dir, run_up
 from .leader import run_leader
 from .report.cli_report import run_report
@@ -26,6 +27,7 @@ from .sim.engine import LinkModel
 from .sim.run import run_sim
 from .sim.sweep import format_sweep_table, plan_sweep, run_sweep
 from .topology.cli import load_edit_file, propose, scenario_named_by, show
+from .web.access import DEFAULT_LISTEN, WEB_TOKEN_ENV, parse_listen
 
 log = logging.getLogger("gcs")
 
@@ -56,12 +58,15 @@ def _up_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="scenario YAML file")
     p.add_argument("--duration", type=float, default=None, help="flight time after the synchronised start (s)")
     p.add_argument("--run-dir", type=Path, default=None, help="where to write data and summary.json")
+    p.add_argument("--web", nargs="?", const=DEFAULT_LISTEN, default=None, metavar="HOST:PORT",
+                   help=f"also serve the web view (default {DEFAULT_LISTEN}); its address is printed")
     _set(p)
 
 
 def _up(args: argparse.Namespace, stop: StopFlag) -> int:
     scenario = preflight(args.config, args.overrides, every_role=True)
-    return run_up(scenario, args.config, tuple(args.overrides), args.duration, args.run_dir, stop)
+    web = parse_listen(args.web) if args.web is not None else None
+    return run_up(scenario, args.config, tuple(args.overrides), args.duration, args.run_dir, stop, web=web)
 
 
 def _agent_args(p: argparse.ArgumentParser) -> None:
@@ -134,6 +139,27 @@ def _topology(args: argparse.Namespace, stop: StopFlag) -> int:
     if args.topo_cmd == "show":
         return show(scenario)
     return propose(scenario, _topology_edit(args), args.force, args.timeout)
+
+
+def _web_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", nargs="?", type=Path, default=None, help="replay this finished run directory")
+    p.add_argument("--config", default=None, help="attach to the running swarm of this scenario (over Zenoh)")
+    p.add_argument("--listen", default=DEFAULT_LISTEN, metavar="HOST:PORT",
+                   help=f"where to serve the page (default {DEFAULT_LISTEN}; elsewhere, edits need the printed token)")
+    _zenoh_flags(p)
+    _set(p)
+
+
+def _web(args: argparse.Namespace, stop: StopFlag) -> int:
+    if (args.run_dir is None) == (args.config is None):
+        raise InputError("give either RUN_DIR (replay a finished run) or --config SCENARIO (attach to a running swarm)")
+    listen = parse_listen(args.listen, os.environ.get(WEB_TOKEN_ENV))
+    from .web.run import run_web_live, run_web_replay  # aiohttp is loaded only by the web view
+
+    if args.run_dir is not None:
+        return run_web_replay(args.run_dir, listen, stop)
+    scenario = preflight(args.config, args.overrides, flies=False, zenoh_roles=("cli",))
+    return run_web_live(scenario, listen, stop, args.zenoh_mode, tuple(args.zenoh_connect))
 
 
 def _router_args(p: argparse.ArgumentParser) -> None:
@@ -214,6 +240,8 @@ SUBCOMMANDS = (
     Subcommand("agent", "run one agent's controller (observer + position TSMC)", _agent_args, _agent),
     Subcommand("topology", "show or change the communication graph of a running swarm", _topology_args, _topology),
     Subcommand("leader", "publish the virtual leader's trajectory", _leader_args, _leader),
+    Subcommand("web", "the formation, its errors and the graph in a browser: a running swarm, or a run replayed",
+               _web_args, _web),
     Subcommand("router", "run a Zenoh router (for swarms across machines)", _router_args, _router),
     Subcommand("sim", "run the scenario in one process, faster than real time (no network)", _sim_args, _sim),
     Subcommand("report", "figures like the paper's (Figs. 2-4), observer and loop timing, into RUN_DIR/report/",

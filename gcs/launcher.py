@@ -20,8 +20,9 @@ from .report.summary import format_table, summarise
 from .runtime import StopFlag
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
-from .supervisor import Supervisor, swarm_commands
+from .supervisor import Supervisor, swarm_commands, web_command
 from .topology.service import TopologyService
+from .web.access import Listen
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +89,7 @@ class Monitor:
 
 
 def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration_s: float | None,
-           run_dir: Path | None, stop: StopFlag, out=sys.stdout) -> int:
+           run_dir: Path | None, stop: StopFlag, out=sys.stdout, web: Listen | None = None) -> int:
     duration = duration_s if duration_s is not None else scenario.duration_s
     run_dir = run_dir or default_run_dir(scenario)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -106,6 +107,10 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
         try:
             for child in swarm_commands(config, overrides, scenario.ids, run_dir):
                 sup.start(child)
+            if web is not None:  # a child like the others, but the swarm flies on if it stops
+                sup.start(web_command(config, overrides, web))
+                out.write(f"web view: {web.url()}\n")
+                out.flush()
             launched = time.monotonic()
             next_status = launched
             while not stop.is_set():

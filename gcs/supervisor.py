@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .runtime import PARENT_PID_ENV
+from .web.access import WEB_TOKEN_ENV, Listen
 
 log = logging.getLogger(__name__)
 
@@ -23,8 +24,10 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ChildSpec:
     name: str  # e.g. "vehicle-1", "agent-1", "leader"
-    role: str  # vehicle | agent | leader
+    role: str  # vehicle | agent | leader | web
     argv: tuple[str, ...]
+    env: tuple[tuple[str, str], ...] = ()  # added to the launcher's environment (secrets stay off the command line)
+    essential: bool = True  # False: its exit is logged and the swarm flies on (the web view)
 
 
 def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path) -> list[ChildSpec]:
@@ -40,6 +43,13 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
     return out
 
 
+def web_command(config: str, overrides: tuple[str, ...], listen: Listen) -> ChildSpec:
+    """The web view of a swarm (pure); its token, if any, goes through the environment."""
+    sets = tuple(x for o in overrides for x in ("--set", o))
+    argv = (sys.executable, "-m", "gcs", "web", "--config", config, "--listen", listen.address) + sets
+    return ChildSpec("web", "web", argv, env=((WEB_TOKEN_ENV, listen.token),) if listen.token else (), essential=False)
+
+
 class Supervisor:
     def __init__(self, log_dir: Path) -> None:
         self.log_dir = log_dir
@@ -48,7 +58,7 @@ class Supervisor:
 
     def start(self, spec: ChildSpec) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})
+        env = dict(os.environ, **dict(spec.env), **{PARENT_PID_ENV: str(os.getpid())})
         with (self.log_dir / f"{spec.name}.log").open("wb") as out:
             # A session of its own: a terminal's Ctrl-C reaches only the launcher, which lands the swarm in order.
             proc = subprocess.Popen(spec.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, env=env,
@@ -57,9 +67,18 @@ class Supervisor:
         log.debug("started %s (pid %d)", spec.name, proc.pid)
 
     def crashed(self) -> list[tuple[str, int]]:
-        """Children that exited while they were still expected to run."""
-        return [(name, p.returncode) for name, (_, p) in self.procs.items()
-                if name not in self.expected_exit and p.poll() is not None]
+        """Essential children that exited while they were still expected to run (others are logged once)."""
+        out = []
+        for name, (spec, p) in self.procs.items():
+            if name in self.expected_exit or p.poll() is None:
+                continue
+            if spec.essential:
+                out.append((name, p.returncode))
+            else:
+                self.expected_exit.add(name)
+                log.warning("%s exited (code %s); the swarm flies on without it. The end of its log:\n%s",
+                            name, p.returncode, self.log_tail(name))
+        return out
 
     def running(self, role: str | None = None) -> list[str]:
         return [n for n, (s, p) in self.procs.items() if p.poll() is None and (role is None or s.role == role)]

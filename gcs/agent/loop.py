@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from gcs.bus.messages import AgentStatus, Estimate
+from gcs.bus.messages import AgentStatus, Estimate, SwarmCommand
 from gcs.control.formation import FormationParams, Setpoint, formation_tick
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.report.records import AgentRow
@@ -115,6 +115,7 @@ class Agent:
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()
         self.offer_topology(self.bus.topology_update())
+        obey(self.seq, self.bus.command(), now)
         v = self.view
         self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if v.p is None or v.v is None:
@@ -226,3 +227,12 @@ class Agent:
             "hover_thrust_estimate": self.hover_estimate, **self.stats.summary(),
         }
 
+
+def obey(seq: OffboardSequencer, cmd: SwarmCommand | None, now: float) -> None:
+    """A swarm command from the ground: land, or hold (stop streaming; the vehicle holds where it is)."""
+    if cmd is not None:
+        log.warning("swarm command from the ground: %s", cmd.command)
+        if cmd.command == SwarmCommand.LAND:
+            seq.request_land(now)
+        elif cmd.command == SwarmCommand.HOLD:
+            seq.request_safety(now, Px4Mode.HOLD, "hold commanded")

@@ -12,13 +12,14 @@ import zenoh
 
 from . import keys
 from .latest import Fresh, Latest
-from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
+from .messages import AgentStatus, Estimate, LeaderState, StartSignal, SwarmCommand, TopologyAck
 from gcs.scenario.topology import MAX_DOCUMENT_BYTES
 
 log = logging.getLogger(__name__)
 TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
 CONTROL_PAYLOAD_MAX_BYTES = 256  # estimates and leader samples are ~100 bytes
 START_MAX_BYTES = 256
+COMMAND_MAX_BYTES = 256  # a swarm command is ~60 bytes
 
 
 class AgentBus:
@@ -32,6 +33,8 @@ class AgentBus:
         self._leader: Latest[LeaderState] | None = None
         self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES)
         self._topology: Latest[bytes] = Latest(session, keys.topology(swarm_id), bytes, MAX_DOCUMENT_BYTES)
+        self._command: Latest[SwarmCommand] = Latest(session, keys.command(swarm_id), SwarmCommand.decode,
+                                                     COMMAND_MAX_BYTES)
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
@@ -62,6 +65,11 @@ class AgentBus:
     def topology_update(self) -> bytes | None:
         """The newest published topology document, once per new sample."""
         f = self._topology.take_new()
+        return f.value if f is not None else None
+
+    def command(self) -> SwarmCommand | None:
+        """The newest swarm command (land, hold), once per new sample."""
+        f = self._command.take_new()
         return f.value if f is not None else None
 
     def publish_ack(self, version: int) -> None:
@@ -99,7 +107,7 @@ class AgentBus:
 
     @property
     def dropped(self) -> int:
-        subs: list[Latest] = [*self._nbrs.values(), self._start, self._topology]
+        subs: list[Latest] = [*self._nbrs.values(), self._start, self._topology, self._command]
         if self._leader is not None:
             subs.append(self._leader)
         return sum(s.dropped for s in subs)
@@ -117,6 +125,7 @@ class AgentBus:
             self._leader.close()
         self._start.close()
         self._topology.close()
+        self._command.close()
         self._alive_sub.undeclare()
         if self._vehicle_token is not None:
             self._vehicle_token.undeclare()

@@ -26,7 +26,7 @@ def start(swarm_id: str) -> str:
 
 
 def command(swarm_id: str) -> str:
-    """Swarm-wide commands from the launcher (e.g. land)."""
+    """Swarm-wide commands from the ground (`SwarmCommand`: land, hold), e.g. from the web view."""
     return f"{root(swarm_id)}/command"
 
 

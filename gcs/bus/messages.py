@@ -231,6 +231,26 @@ class StartSignal(JsonMessage):
 
 
 @dataclass(frozen=True)
+class SwarmCommand(JsonMessage):
+    """An order to every agent of the swarm from the ground (the web view's Land all / Hold all)."""
+
+    command: str  # SwarmCommand.LAND or SwarmCommand.HOLD
+    seq: int  # increases per command of one sender
+    t: float  # the sender's wall time (s)
+
+    WHAT = "swarm command"
+    LAND = "land"  # the agent lands its vehicle (as at the end of a run)
+    HOLD = "hold"  # the agent stops streaming and switches its vehicle to HOLD (PX4 Hold/Loiter)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "SwarmCommand":
+        cmd = super().decode(payload)
+        if cmd.command not in (cls.LAND, cls.HOLD):
+            raise MessageError(f"swarm command: unknown command {cmd.command[:40]!r} (expected {cls.LAND} or {cls.HOLD})")
+        return cmd
+
+
+@dataclass(frozen=True)
 class TopologyStatus:
     """The launcher's answer on topology/status: the document, who runs which version, who is alive."""
 

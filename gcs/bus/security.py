@@ -56,16 +56,20 @@ def acl_config(swarm_id: str, n_agents: int) -> dict[str, Any]:
         {"id": "write-launcher", "permission": "allow", "flows": ["ingress"],
          "messages": ["put", "declare_queryable", "reply"],
          "key_exprs": [keys.start(swarm_id), keys.command(swarm_id), keys.topology(swarm_id), f"{keys.topology(swarm_id)}/**"]},
+        {"id": "write-command", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+         "key_exprs": [keys.command(swarm_id)]},  # the web view (logged in as cli) sends Land all / Hold all
     ]
     subjects: list[dict[str, Any]] = [
         {"id": "leader", "usernames": ["leader"]},
         {"id": "launcher", "usernames": ["launcher"]},
+        {"id": "cli", "usernames": ["cli"]},
         {"id": "everyone", "usernames": ["launcher", "leader", "cli", "router"] + [f"agent{i}" for i in range(1, n_agents + 1)]},
     ]
     policies: list[dict[str, Any]] = [
         {"rules": ["deliver", "read"], "subjects": ["everyone"]},
         {"rules": ["write-leader"], "subjects": ["leader"]},
         {"rules": ["write-launcher"], "subjects": ["launcher"]},
+        {"rules": ["write-command"], "subjects": ["cli"]},
     ]
     for i in range(1, n_agents + 1):
         rules.append({"id": f"write-agent{i}", "permission": "allow", "flows": ["ingress"],

@@ -27,6 +27,7 @@ class Change:
     version: int
     published_wall: float
     acks: dict[int, float] = field(default_factory=dict)  # agent id -> ack receipt wall time
+    doc: dict | None = None  # the published document (TopologyDoc.as_dict), so a replay can draw each version
 
 
 class Membership:
@@ -68,7 +69,7 @@ class TopologyService:
         sid = scenario.swarm_id
         self._lock = threading.Lock()
         self.doc = TopologyDoc(1, scenario.topology)
-        self.changes: list[Change] = [Change(1, time.time())]
+        self.changes: list[Change] = [Change(1, time.time(), doc=self.doc.as_dict())]
         self.applied: dict[int, int] = {}  # agent id -> version it runs
         self.rejected = 0
         self.membership = Membership(session, sid)
@@ -125,7 +126,7 @@ class TopologyService:
         with self._lock:
             new = build(apply_edit(self.doc, edit), self.sc.ids, version=self.doc.version + 1, force=force)
             self.doc = new
-            change = Change(new.version, time.time())
+            change = Change(new.version, time.time(), doc=new.as_dict())
             self.changes.append(change)
             payload = new.to_json()
         self._pub.put(payload)
@@ -157,7 +158,8 @@ class TopologyService:
     def report(self) -> list[dict]:
         with self._lock:
             return [{"version": c.version, "published_wall": c.published_wall,
-                     "apply_latency_ms": {str(k): (t - c.published_wall) * 1000.0 for k, t in sorted(c.acks.items())}}
+                     "apply_latency_ms": {str(k): (t - c.published_wall) * 1000.0 for k, t in sorted(c.acks.items())},
+                     "doc": c.doc}
                     for c in self.changes]
 
     def close(self) -> None:

@@ -1,0 +1,210 @@
+"""The live side of the web view: the swarm's own Zenoh streams and the launcher's topology service.
+
+Every stream is read from a ring of one (Zenoh keeps the newest sample; Python touches only what a frame
+uses), so the web view never holds a publisher up and costs the swarm nothing per sample it skips.
+Edits go through `gcs.topology.cli.submit`, the path `gcs topology` takes; Land all / Hold all are
+`SwarmCommand`s on the swarm's command key.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections import deque
+from dataclasses import replace
+from typing import Callable, Generic, TypeVar
+
+import numpy as np
+import zenoh
+
+from gcs.bus import keys
+from gcs.bus.agent_bus import CONTROL_PAYLOAD_MAX_BYTES, START_MAX_BYTES
+from gcs.bus.messages import (MAX_JSON_BYTES, AgentStatus, LeaderState, MessageError, ProposalReply, StartSignal,
+                              SwarmCommand, TopologyStatus)
+from gcs.scenario.model import Scenario
+from gcs.scenario.topology import MAX_DOCUMENT_BYTES
+from gcs.topology.cli import SwarmUnreachable, query_status, submit
+
+from .view import (PLOT_WINDOW_S, AgentView, EditRecord, Frame, TopologyView, Track, WebRequestError,
+                   acknowledged, errors, hello, history)
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+LOGGED_DROPS = 3
+STATUS_HZ_MAX = 20.0  # agents send status at ~10 Hz; the tracks are sized for twice that
+TOPOLOGY_REFRESH_S = 0.5  # how often the launcher's topology status is asked for
+TOPOLOGY_REFRESH_FAST_S = 0.02  # while an edit waits for its acknowledgements, or a new version was published
+EDIT_WAIT_S = 5.0  # an edit's acknowledgements are awaited this long at the fast rate
+
+
+class Polled(Generic[T]):
+    """The newest sample on one key, size-checked and decoded when taken; a bad one is dropped and counted."""
+
+    def __init__(self, session: zenoh.Session, key: str, decode: Callable[[bytes], T], max_bytes: int) -> None:
+        self.key, self._decode, self._max = key, decode, max_bytes
+        self.dropped = 0
+        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+
+    def take(self) -> T | None:
+        sample = self._sub.try_recv()
+        if sample is None:
+            return None
+        try:
+            if len(sample.payload) > self._max:
+                raise MessageError(f"{len(sample.payload)} bytes, more than the {self._max} this key carries")
+            return self._decode(sample.payload.to_bytes())
+        except (MessageError, ValueError, TypeError, OverflowError, RecursionError) as exc:
+            self.dropped += 1
+            if self.dropped <= LOGGED_DROPS:
+                log.warning("dropped a sample on %s: %s", self.key, str(exc)[:200])
+            return None
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class LiveSource:
+    """What the server shows of a flying swarm, and how the page's edits and commands reach it."""
+
+    mode = "live"
+
+    def __init__(self, session: zenoh.Session, scenario: Scenario, wall: Callable[[], float] = time.time) -> None:
+        self.session, self.sc, self._wall = session, scenario, wall
+        sid = scenario.swarm_id
+        self._status = {a.id: Polled(session, keys.status(sid, a.id), AgentStatus.decode, MAX_JSON_BYTES)
+                        for a in scenario.agents}
+        self._leader = Polled(session, keys.leader(sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES)
+        self._start = Polled(session, keys.start(sid), StartSignal.decode, START_MAX_BYTES)
+        self._published = Polled(session, keys.topology(sid), bytes, MAX_DOCUMENT_BYTES)
+        self._commands = session.declare_publisher(keys.command(sid), congestion_control=zenoh.CongestionControl.BLOCK)
+        self.offsets = {a.id: np.array(a.offset_m, dtype=float) for a in scenario.agents}
+        self.epoch = wall()  # the page's clock: seconds since this view started
+        self.t0: float | None = None
+        self.leader: LeaderState | None = None
+        self.latest: dict[int, AgentStatus] = {}
+        self._views: dict[int, AgentView] = {}
+        self.tracks = {a.id: deque(maxlen=int(PLOT_WINDOW_S * STATUS_HZ_MAX)) for a in scenario.agents}
+        self.topology = TopologyView(None, "asking the launcher for the topology")
+        self._topology_text = self.topology.encode()
+        self.last_edit: EditRecord | None = None
+        self._refresh_now = asyncio.Event()
+        self._frame: tuple[int, str] | None = None
+        self._command_seq = 0
+
+    # -- the page's side ----------------------------------------------------------------------------
+    def hello(self, editable: bool) -> str:
+        return hello(self.sc, self.mode, editable)
+
+    def new_client(self) -> None:
+        return None  # live pages share one clock: no per-page state
+
+    def advance(self, state: None, _dt: float) -> None:
+        return state
+
+    def step(self, _dt: float) -> None:
+        """Take whatever arrived since the last frame."""
+        start = self._start.take()
+        if start is not None:
+            self.t0 = start.t0
+        leader = self._leader.take()
+        if leader is not None:
+            self.leader = leader
+        if self._published.take() is not None:
+            self._refresh_now.set()
+        for aid, sub in self._status.items():
+            st = sub.take()
+            if st is None or len(st.p) != 3 or len(st.p_hat) != 3:
+                continue
+            self.latest[aid] = st
+            form, obs = errors(st.p, st.p_hat, self.offsets[aid], self._p0_at(st.t))
+            self.tracks[aid].append((st.t - self.epoch, form, obs, tuple(st.p)))
+            self._views[aid] = AgentView(aid, st.seq, st.t - self.epoch, st.p, st.p_hat, None, form, obs, st.mode,
+                                         st.armed, st.phase, st.loop_hz, st.topology_version, st.stale_neighbours)
+
+    def _p0_at(self, wall: float) -> np.ndarray:
+        """p0 at a wall time, as the launcher's table computes it (the trajectory at the flight time)."""
+        return self.sc.leader.trajectory.sample(wall - self.t0 if self.t0 is not None else -1.0)[0]
+
+    def frame(self, seq: int, _state: None = None) -> str:
+        if self._frame is not None and self._frame[0] == seq:
+            return self._frame[1]  # one encoding per tick, however many pages
+        now = self._wall()
+        p0 = np.asarray(self.leader.p) if self.leader is not None else None
+        agents = []
+        for aid in self.sc.ids:
+            view = self._views.get(aid)
+            if view is None:
+                continue
+            slot = self.offsets[aid] + p0 if p0 is not None else None
+            agents.append(replace(view, slot=slot, age_s=now - self.latest[aid].t))
+        text = Frame(seq, now - self.epoch, now - self.t0 if self.t0 is not None else None,
+                     p0, tuple(agents)).encode()
+        self._frame = (seq, text)
+        return text
+
+    def history(self, _state: None = None) -> str:
+        tracks = {}
+        for aid, rows in self.tracks.items():
+            if rows:
+                t, form, obs, p = zip(*rows)
+                tracks[aid] = Track(t, form, obs, p)
+        return history(tracks)
+
+    def topology_message(self, _state: None = None) -> str:
+        return self._topology_text
+
+    def control(self, state: None, _msg: dict) -> tuple[None, bool]:
+        return state, False
+
+    # -- edits and commands: Zenoh calls that block, run in a worker thread ---------------------------
+    async def edit(self, edit: dict, force: bool) -> ProposalReply:
+        """Through `submit`, the path of `gcs topology`; then the acknowledgements are watched closely."""
+        requested = self._wall()
+        alive = self.topology.status.alive.get("agent", []) if self.topology.status else []
+        reply = await asyncio.to_thread(submit, self.session, self.sc, edit, force)
+        if reply.ok:
+            self.last_edit = EditRecord(reply.version, requested, reply.published_wall, tuple(alive or self.sc.ids))
+            self._refresh_now.set()
+        return reply
+
+    async def command(self, name: str) -> None:
+        if name not in (SwarmCommand.LAND, SwarmCommand.HOLD):
+            raise WebRequestError(f"unknown command {name!r}")
+        self._command_seq += 1
+        payload = SwarmCommand(name, self._command_seq, self._wall()).encode()
+        await asyncio.to_thread(self._commands.put, payload)
+        log.warning("swarm command sent from the web view: %s", name)
+
+    # -- the launcher's topology status, refreshed in the background ------------------------------------
+    def _fetch(self) -> TopologyStatus:
+        return query_status(self.session, self.sc)
+
+    async def run(self) -> None:
+        while True:
+            try:
+                st = await asyncio.to_thread(self._fetch)
+                if self.last_edit is not None:
+                    self.last_edit = acknowledged(self.last_edit, st)
+                self.topology = TopologyView(st, last_edit=self.last_edit)
+            except SwarmUnreachable as exc:
+                self.topology = TopologyView(None, str(exc), self.last_edit)
+            self._topology_text = self.topology.encode()
+            waiting = (self.last_edit is not None and self.last_edit.to_all_acks_ms is None
+                       and self._wall() - self.last_edit.requested_wall < EDIT_WAIT_S)
+            self._refresh_now.clear()
+            try:
+                await asyncio.wait_for(self._refresh_now.wait(),
+                                       TOPOLOGY_REFRESH_FAST_S if waiting else TOPOLOGY_REFRESH_S)
+            except asyncio.TimeoutError:
+                pass
+
+    @property
+    def dropped(self) -> int:
+        subs = [*self._status.values(), self._leader, self._start, self._published]
+        return sum(s.dropped for s in subs)
+
+    def close(self) -> None:
+        for sub in [*self._status.values(), self._leader, self._start, self._published]:
+            sub.close()
+        self._commands.undeclare()
+
