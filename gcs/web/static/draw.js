@@ -131,7 +131,7 @@ SL.draw.errors = function (st) {
   const h = st.hello, f = st.frame, thr = h.threshold_m;
   Object.keys(SL.draw.plots).forEach(function (id) {
     const c = SL.draw.plots[id], g = c.getContext("2d"), tr = st.tracks[id], col = SL.color(Number(id));
-    const left = 34, right = c.width - 6, top = 16, bottom = c.height - 16;
+    const left = 34, right = c.width - 6, top = 20, bottom = c.height - 16;
     const t1 = f.t, t0 = t1 - h.plot_s;
     let yMax = 3 * thr;  // grows with the errors up to 10x the criterion; larger values are drawn clipped
     if (tr) tr.form.concat(tr.obs).forEach(function (v) { if (v !== null && v > yMax) yMax = Math.min(v, 10 * thr); });
