@@ -1,7 +1,12 @@
-"""The live side of the web view: the swarm's own Zenoh streams and the launcher's topology service.
+"""The live side of the web view: the agents' status stream, the synchronised start and the launcher's
+topology service.
 
 Every stream is read from a ring of one (Zenoh keeps the newest sample; Python touches only what a frame
-uses), so the web view never holds a publisher up and costs the swarm nothing per sample it skips.
+uses), so the web view never holds a publisher up. The leader is drawn at p0(t) from the scenario's
+trajectory and the synchronised start, which is what the leader process publishes (and what the
+launcher's table and the summary compare against); the 50 Hz leader stream itself is not read, which
+keeps the view's CPU low. The launcher's topology status is asked for when something changed: a new
+version published, an acknowledgement, a liveliness token, an edit from a page (and every few seconds).
 Edits go through `gcs.topology.cli.submit`, the path `gcs topology` takes; Land all / Hold all are
 `SwarmCommand`s on the swarm's command key.
 """
@@ -11,29 +16,29 @@ import asyncio
 import logging
 import time
 from collections import deque
-from dataclasses import replace
 from typing import Callable, Generic, TypeVar
 
 import numpy as np
 import zenoh
 
 from gcs.bus import keys
-from gcs.bus.agent_bus import CONTROL_PAYLOAD_MAX_BYTES, START_MAX_BYTES
-from gcs.bus.messages import (MAX_JSON_BYTES, AgentStatus, LeaderState, MessageError, ProposalReply, StartSignal,
-                              SwarmCommand, TopologyStatus)
+from gcs.bus.agent_bus import START_MAX_BYTES
+from gcs.bus.messages import (MAX_JSON_BYTES, AgentStatus, MessageError, ProposalReply, StartSignal, SwarmCommand,
+                              TopologyStatus)
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import MAX_DOCUMENT_BYTES
 from gcs.topology.cli import SwarmUnreachable, query_status, submit
 
 from .view import (PLOT_WINDOW_S, AgentView, EditRecord, Frame, TopologyView, Track, WebRequestError,
-                   acknowledged, errors, hello, history)
+                   acknowledged, errors, hello, history, placed)
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 LOGGED_DROPS = 3
 STATUS_HZ_MAX = 20.0  # agents send status at ~10 Hz; the tracks are sized for twice that
-TOPOLOGY_REFRESH_S = 0.5  # how often the launcher's topology status is asked for
-TOPOLOGY_REFRESH_FAST_S = 0.02  # while an edit waits for its acknowledgements, or a new version was published
+TOPOLOGY_REFRESH_S = 2.0  # the launcher's topology status is asked for at least this often
+ACK_MAX_BYTES = 1024
+TOPOLOGY_REFRESH_FAST_S = 0.01  # while an edit waits for its acknowledgements, or a new version was published
 EDIT_WAIT_S = 5.0  # an edit's acknowledgements are awaited this long at the fast rate
 
 
@@ -73,16 +78,16 @@ class LiveSource:
         sid = scenario.swarm_id
         self._status = {a.id: Polled(session, keys.status(sid, a.id), AgentStatus.decode, MAX_JSON_BYTES)
                         for a in scenario.agents}
-        self._leader = Polled(session, keys.leader(sid), LeaderState.decode, CONTROL_PAYLOAD_MAX_BYTES)
         self._start = Polled(session, keys.start(sid), StartSignal.decode, START_MAX_BYTES)
         self._published = Polled(session, keys.topology(sid), bytes, MAX_DOCUMENT_BYTES)
+        self._acks = Polled(session, keys.topology_ack(sid, "*"), bytes, ACK_MAX_BYTES)
+        self._alive_sub: zenoh.Subscriber | None = None
         self._commands = session.declare_publisher(keys.command(sid), congestion_control=zenoh.CongestionControl.BLOCK)
         self.offsets = {a.id: np.array(a.offset_m, dtype=float) for a in scenario.agents}
         self.epoch = wall()  # the page's clock: seconds since this view started
         self.t0: float | None = None
-        self.leader: LeaderState | None = None
         self.latest: dict[int, AgentStatus] = {}
-        self._views: dict[int, AgentView] = {}
+        self._views: dict[int, dict] = {}  # id -> frame entry of its latest status (made once per status)
         self.tracks = {a.id: deque(maxlen=int(PLOT_WINDOW_S * STATUS_HZ_MAX)) for a in scenario.agents}
         self.topology = TopologyView(None, "asking the launcher for the topology")
         self._topology_text = self.topology.encode()
@@ -106,10 +111,7 @@ class LiveSource:
         start = self._start.take()
         if start is not None:
             self.t0 = start.t0
-        leader = self._leader.take()
-        if leader is not None:
-            self.leader = leader
-        if self._published.take() is not None:
+        if self._published.take() is not None or self._acks.take() is not None:
             self._refresh_now.set()
         for aid, sub in self._status.items():
             st = sub.take()
@@ -119,7 +121,8 @@ class LiveSource:
             form, obs = errors(st.p, st.p_hat, self.offsets[aid], self._p0_at(st.t))
             self.tracks[aid].append((st.t - self.epoch, form, obs, tuple(st.p)))
             self._views[aid] = AgentView(aid, st.seq, st.t - self.epoch, st.p, st.p_hat, None, form, obs, st.mode,
-                                         st.armed, st.phase, st.loop_hz, st.topology_version, st.stale_neighbours)
+                                         st.armed, st.phase, st.loop_hz, st.topology_version,
+                                         st.stale_neighbours).as_dict()
 
     def _p0_at(self, wall: float) -> np.ndarray:
         """p0 at a wall time, as the launcher's table computes it (the trajectory at the flight time)."""
@@ -129,14 +132,15 @@ class LiveSource:
         if self._frame is not None and self._frame[0] == seq:
             return self._frame[1]  # one encoding per tick, however many pages
         now = self._wall()
-        p0 = np.asarray(self.leader.p) if self.leader is not None else None
+        st = self.topology.status
+        leader_gone = st is not None and 0 in st.lost.get("leader", []) and 0 not in st.alive.get("leader", [])
+        p0 = None if leader_gone else self._p0_at(now)
         agents = []
         for aid in self.sc.ids:
             view = self._views.get(aid)
             if view is None:
                 continue
-            slot = self.offsets[aid] + p0 if p0 is not None else None
-            agents.append(replace(view, slot=slot, age_s=now - self.latest[aid].t))
+            agents.append(placed(view, self.offsets[aid] + p0 if p0 is not None else None, now - self.latest[aid].t))
         text = Frame(seq, now - self.epoch, now - self.t0 if self.t0 is not None else None,
                      p0, tuple(agents)).encode()
         self._frame = (seq, text)
@@ -179,32 +183,53 @@ class LiveSource:
     def _fetch(self) -> TopologyStatus:
         return query_status(self.session, self.sc)
 
-    async def run(self) -> None:
-        while True:
+    async def run(self, changed: Callable[[], None]) -> None:
+        """Keep the topology view fresh; `changed` is called when it changes (the pages get it at once)."""
+        loop = asyncio.get_running_loop()
+
+        def token_changed(_sample: zenoh.Sample) -> None:  # a Zenoh thread: only wake the loop
             try:
-                st = await asyncio.to_thread(self._fetch)
-                if self.last_edit is not None:
-                    self.last_edit = acknowledged(self.last_edit, st)
-                self.topology = TopologyView(st, last_edit=self.last_edit)
-            except SwarmUnreachable as exc:
-                self.topology = TopologyView(None, str(exc), self.last_edit)
-            self._topology_text = self.topology.encode()
-            waiting = (self.last_edit is not None and self.last_edit.to_all_acks_ms is None
-                       and self._wall() - self.last_edit.requested_wall < EDIT_WAIT_S)
-            self._refresh_now.clear()
-            try:
-                await asyncio.wait_for(self._refresh_now.wait(),
-                                       TOPOLOGY_REFRESH_FAST_S if waiting else TOPOLOGY_REFRESH_S)
-            except asyncio.TimeoutError:
+                loop.call_soon_threadsafe(self._refresh_now.set)
+            except RuntimeError:  # the loop is closing
                 pass
+
+        self._alive_sub = self.session.liveliness().declare_subscriber(keys.alive_all(self.sc.swarm_id), token_changed)
+        try:
+            while True:
+                self._refresh_now.clear()  # what arrives during the query triggers the next one
+                await self._refresh(changed)
+                waiting = (self.last_edit is not None and self.last_edit.to_all_acks_ms is None
+                           and self._wall() - self.last_edit.requested_wall < EDIT_WAIT_S)
+                try:
+                    await asyncio.wait_for(self._refresh_now.wait(),
+                                           TOPOLOGY_REFRESH_FAST_S if waiting else TOPOLOGY_REFRESH_S)
+                except asyncio.TimeoutError:
+                    pass
+        finally:
+            self._alive_sub.undeclare()
+            self._alive_sub = None
+
+    async def _refresh(self, changed: Callable[[], None]) -> None:
+        before = self._topology_text
+        try:
+            st = await asyncio.to_thread(self._fetch)
+            if self.last_edit is not None:
+                self.last_edit = acknowledged(self.last_edit, st)
+            self.topology = TopologyView(st, last_edit=self.last_edit)
+        except SwarmUnreachable as exc:
+            self.topology = TopologyView(None, str(exc), self.last_edit)
+        self._topology_text = self.topology.encode()
+        if self._topology_text != before:
+            changed()
 
     @property
     def dropped(self) -> int:
-        subs = [*self._status.values(), self._leader, self._start, self._published]
-        return sum(s.dropped for s in subs)
+        return sum(s.dropped for s in [*self._status.values(), self._start, self._published, self._acks])
 
     def close(self) -> None:
-        for sub in [*self._status.values(), self._leader, self._start, self._published]:
+        for sub in [*self._status.values(), self._start, self._published, self._acks]:
             sub.close()
+        if self._alive_sub is not None:
+            self._alive_sub.undeclare()
         self._commands.undeclare()
 

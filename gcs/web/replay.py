@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -159,7 +159,7 @@ class ReplaySource:
                 continue
             agents.append(AgentView(aid, k, float(s.t[k]), s.p[k], s.p_hat[k], s.offset + p0, float(s.form[k]),
                                     float(s.obs[k]), str(s.mode[k]), bool(s.armed[k]), str(s.phase[k]),
-                                    float(s.loop_hz[k]), self._runs(aid, t)))
+                                    float(s.loop_hz[k]), self._runs(aid, t)).as_dict())
         return Frame(seq, t, t if self.has_start else None, p0, tuple(agents), state.playing).encode()
 
     def history(self, state: Playback) -> str:
@@ -199,8 +199,8 @@ class ReplaySource:
         notes = () if v.recorded else (f"the run did not record the graph of v{v.version}; the last recorded one is drawn",)
         return TopologyView(self.status_at(state.t), notes=notes).encode()
 
-    async def run(self) -> None:
-        return None
+    async def run(self, changed: Callable[[], None]) -> None:
+        return None  # each page's topology follows its own playback clock (sent with its frames)
 
     async def edit(self, edit: dict, force: bool) -> ProposalReply:
         raise WebRequestError("this is a replay of a finished run: nothing to change")

@@ -14,7 +14,7 @@ import time
 from collections import deque
 from importlib import resources
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 from aiohttp import WSMsgType, web
 
@@ -33,7 +33,7 @@ MAX_PAGES = 16
 PAGE_MESSAGES_PER_S = 20  # a page that sends more has the excess ignored
 WS_MAX_IN_BYTES = 4096
 WS_HEARTBEAT_S = 10.0
-STOP_POLL_S = 0.1
+STOP_POLL_S = 0.25
 WEB_NICE = 5  # the web view yields the CPU to the control loops
 STATIC = "static"
 
@@ -51,7 +51,7 @@ class Source(Protocol):
     def history(self, state: Any) -> str: ...
     def topology_message(self, state: Any) -> str: ...
     def control(self, state: Any, msg: dict) -> tuple[Any, bool]: ...
-    async def run(self) -> None: ...
+    async def run(self, changed: Callable[[], None]) -> None: ...
     async def edit(self, edit: dict, force: bool) -> ProposalReply: ...
     async def command(self, name: str) -> None: ...
 
@@ -177,10 +177,15 @@ class WebServer:
             for page in list(self.pages):
                 page.state = self.source.advance(page.state, period)
                 page.outbox.put_frame(self.source.frame(self.seq, page.state))
-                topo = self.source.topology_message(page.state)
-                if topo != page.topology:
-                    page.topology = topo
-                    page.outbox.put(topo)
+            self.push_topology()
+
+    def push_topology(self) -> None:
+        """Each page gets the topology message when it differs from the last one it got."""
+        for page in list(self.pages):
+            topo = self.source.topology_message(page.state)
+            if topo != page.topology:
+                page.topology = topo
+                page.outbox.put(topo)
 
     # -- edits and commands -----------------------------------------------------------------------------
     def _check(self, request: web.Request) -> web.Response | None:
@@ -240,7 +245,7 @@ async def serve(source: Source, listen: Listen, stop: StopFlag, announce=print) 
         raise WebServeError(f"cannot listen on {listen.address}: {exc.strerror or exc}") from exc
     announce(f"web view ({source.mode}): {listen.url()}"
              + ("" if not listen.needs_token else "  (edits need the token in this address; without it the view is read-only)"))
-    tasks = [asyncio.create_task(server.frames()), asyncio.create_task(source.run())]
+    tasks = [asyncio.create_task(server.frames()), asyncio.create_task(source.run(server.push_topology))]
     try:
         while not stop.is_set():
             await asyncio.sleep(STOP_POLL_S)

@@ -21,7 +21,7 @@ from gcs.errors import InputError
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import MAX_DOCUMENT_BYTES, TopologyError
 
-FRAME_HZ = 20.0  # frames per second to every page
+FRAME_HZ = 15.0  # frames per second to every page (the agents send their status at 10 Hz)
 PLOT_WINDOW_S = 20.0  # the scrolling error plots
 TRAIL_S = 3.0  # the trails in the top view
 HISTORY_HZ = 10.0  # samples per second in a `history` message
@@ -70,6 +70,11 @@ class AgentView:
                 "stale": list(self.stale), "age": _r(self.age_s)}
 
 
+def placed(agent: dict[str, Any], slot: Sequence[float] | None, age_s: float | None) -> dict[str, Any]:
+    """An agent's frame entry (`AgentView.as_dict`, made once per sample) with its slot and age at frame time."""
+    return {**agent, "slot": _r3(slot), "age": _r(age_s)}
+
+
 def errors(p: Sequence[float], p_hat: Sequence[float], offset: np.ndarray, p0: np.ndarray) -> tuple[float, float]:
     """(formation error, observer error) against p0 at the sample's time (Def. 1, eq. 7)."""
     return float(formation_error(p, offset, p0)), float(formation_error(p_hat, offset, p0))
@@ -81,13 +86,12 @@ class Frame:
     t: float  # the page's clock now (live: s since the view started; replay: the flight time)
     flight_t: float | None  # s since the synchronised start, None before it
     leader: Sequence[float] | None  # p0 (m)
-    agents: tuple[AgentView, ...]
+    agents: tuple[dict[str, Any], ...]  # AgentView.as_dict() each
     playing: bool | None = None  # replay only
 
     def encode(self) -> str:
         return json.dumps({"type": "frame", "seq": self.seq, "t": _r(self.t), "flight_t": _r(self.flight_t),
-                           "leader": _r3(self.leader), "agents": [a.as_dict() for a in self.agents],
-                           "playing": self.playing})
+                           "leader": _r3(self.leader), "agents": list(self.agents), "playing": self.playing})
 
 
 def hello(scenario: Scenario, mode: str, editable: bool, t_range: tuple[float, float] | None = None,

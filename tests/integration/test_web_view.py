@@ -192,7 +192,7 @@ def test_away_from_loopback_edits_need_the_printed_token_and_a_stalled_page_slow
                            text=True, timeout=60, cwd=ROOT)
     assert rates.returncode == 0, rates.stderr
     good_hz = float(rates.stdout.split()[0])
-    assert good_hz > 15.0, rates.stdout  # 20 Hz frames to the page that reads, while another never reads
+    assert good_hz > 12.0, rates.stdout  # 15 Hz frames to the page that reads, while another never reads
     p.send_signal(signal.SIGTERM)
     p.wait(timeout=10)
 
