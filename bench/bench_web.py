@@ -1,6 +1,7 @@
 """Issue 15 targets for the web view, with a real headless Chromium on the page (real processes on 127.0.0.1):
 
-- page update rate during an N-agent flight (N = 32 if this machine flies 32, else the largest N that flies);
+- page update rate during an N-agent flight (N = 32 if this machine flies 32, else the largest N that flies:
+  every agent in OFFBOARD, loops at >= 90 % of their nominal rate);
 - extra CPU of the web server with one page open and the 4 agents of square4 (target <= 3 % of a core);
 - edit from the page to every agent's acknowledgement, p50 / p99 (target p99 <= 100 ms).
 
@@ -31,6 +32,7 @@ from tests.integration.browser import Browser, chromium_path  # noqa: E402
 from tests.integration.conftest import free_port_block, scenario_copy  # noqa: E402
 
 TICK = os.sysconf("SC_CLK_TCK")
+SATURATED = 0.9  # agents below this fraction of their nominal loop rate: the machine cannot fly this many
 ALL_FLYING = "SL.state.frame && SL.state.frame.flight_t !== null && SL.state.frame.agents.length === {n}" \
              " && SL.state.frame.agents.every(a => a.phase === 'flying')"
 
@@ -76,13 +78,13 @@ def child_pid(parent: int, marker: str) -> int:
 class Flight:
     """`gcs up --web` on a scenario; the page opened in Chromium."""
 
-    def __init__(self, cfg: Path, run_dir: Path, duration: float) -> None:
+    def __init__(self, cfg: Path, run_dir: Path, duration: float, start_timeout: float = 30.0) -> None:
         self.port = free_port_block(1, socket.SOCK_STREAM)
         self.url = f"http://127.0.0.1:{self.port}/"
         self.up = subprocess.Popen([sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration),
                                     "--run-dir", str(run_dir), "--web", f"127.0.0.1:{self.port}"], cwd=ROOT,
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + start_timeout
         while True:
             try:
                 self.web = child_pid(self.up.pid, "-m gcs web")
@@ -114,7 +116,11 @@ def page_rate(b: Browser, n: int, window: float) -> tuple[float, float]:
 
 def bench_size(tmp: Path, n: int, window: float) -> bool:
     cfg = ring_scenario(tmp, n)
-    flight = Flight(cfg, tmp / f"run-n{n}", duration=window + 20)
+    try:
+        flight = Flight(cfg, tmp / f"run-n{n}", duration=window + 40, start_timeout=90.0)
+    except RuntimeError as exc:
+        print(f"  N = {n:2d}: did NOT fly: {exc} within 90 s (load average {os.getloadavg()[0]:.0f})")
+        return False
     try:
         with Browser(flight.url) as b:
             b.wait_for("SL.state.frames > 5", 60)
@@ -133,10 +139,14 @@ def bench_size(tmp: Path, n: int, window: float) -> bool:
         return False
     finally:
         flight.stop()
-    state = "flew" if flew else f"did NOT fly ({flying}/{n} agents flying, {seen} reporting)"
+    loop_hz = float(np.median(hz)) if hz else float("nan")
+    nominal = float(yaml.safe_load(cfg.read_text())["control"]["rate_hz"])
+    keeps_up = flew and loop_hz >= SATURATED * nominal
+    state = ("flew" if keeps_up else "reached the synchronised start, but the machine is saturated") if flew \
+        else f"did NOT fly ({flying}/{n} agents flying, {seen} reporting)"
     print(f"  N = {n:2d}: {state}; page drew {fps:.1f} frames/s (target >= 10), each agent's status refreshed "
-          f"{per_agent:.1f} times/s; agent loop rates median {np.median(hz) if hz else float('nan'):.1f} Hz")
-    return flew
+          f"{per_agent:.1f} times/s on the page; agent loop rates median {loop_hz:.1f} Hz (nominal {nominal:.0f})")
+    return keeps_up
 
 
 def bench_cpu_and_edits(tmp: Path, window: float, edits: int) -> None:

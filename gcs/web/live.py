@@ -111,7 +111,8 @@ class LiveSource:
         start = self._start.take()
         if start is not None:
             self.t0 = start.t0
-        if self._published.take() is not None or self._acks.take() is not None:
+        published, acknowledged_ = self._published.take(), self._acks.take()
+        if published is not None or acknowledged_ is not None:  # ask the launcher now, not at the next period
             self._refresh_now.set()
         for aid, sub in self._status.items():
             st = sub.take()

@@ -124,6 +124,8 @@ class WebServer:
 
     # -- the stream to each page ----------------------------------------------------------------------
     async def _ws(self, request: web.Request) -> web.StreamResponse:
+        if not _same_origin(request):  # another site's script may not read the swarm through the user's browser
+            raise web.HTTPForbidden(text="refused: a connection from another site")
         if len(self.pages) >= MAX_PAGES:
             raise web.HTTPServiceUnavailable(text=f"{MAX_PAGES} pages are open already")
         ws = web.WebSocketResponse(heartbeat=WS_HEARTBEAT_S, max_msg_size=WS_MAX_IN_BYTES)
@@ -190,9 +192,9 @@ class WebServer:
     # -- edits and commands -----------------------------------------------------------------------------
     def _check(self, request: web.Request) -> web.Response | None:
         """Refuse cross-site requests and, away from loopback, requests without the token."""
-        origin = request.headers.get("Origin")
-        if origin is not None and origin != f"{request.scheme}://{request.host}":
-            return _json({"ok": False, "error": f"refused: a request from another site ({origin[:80]})"}, 403)
+        if not _same_origin(request):
+            return _json({"ok": False, "error": f"refused: a request from another site ({request.headers['Origin'][:80]})"},
+                         403)
         if request.content_type != "application/json":
             return _json({"ok": False, "error": "send JSON (Content-Type: application/json)"}, 415)
         if not self.listen.allows_edit(request.headers.get(TOKEN_HEADER)):
@@ -227,6 +229,12 @@ class WebServer:
         except InputError as exc:
             return _json({"ok": False, "error": str(exc)}, 400)
         return _json({"ok": True, "command": name})
+
+
+def _same_origin(request: web.Request) -> bool:
+    """Browsers send Origin on cross-site requests and WebSockets; tools such as curl send none."""
+    origin = request.headers.get("Origin")
+    return origin is None or origin == f"{request.scheme}://{request.host}"
 
 
 def _json(d: dict, status: int = 200) -> web.Response:

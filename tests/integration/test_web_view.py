@@ -197,11 +197,16 @@ def test_away_from_loopback_edits_need_the_printed_token_and_a_stalled_page_slow
     p.wait(timeout=10)
 
 
-# One page reads frames and counts them; another connects and never reads (its socket fills up).
+# Another site's page is refused; one page reads frames and counts them while another never reads.
 _STALLED_PAGE = """
 import asyncio, sys, time, aiohttp
 async def main(url):
     async with aiohttp.ClientSession() as s:
+        try:
+            await s.ws_connect(url, headers={"Origin": "http://evil.example"})
+            sys.exit("a page of another site was let in")
+        except aiohttp.WSServerHandshakeError as exc:
+            assert exc.status == 403, exc
         stalled = await s.ws_connect(url)  # never read from
         good = await s.ws_connect(url, max_msg_size=0)
         n, t_end = 0, time.monotonic() + 6.0

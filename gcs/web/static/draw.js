@@ -94,8 +94,12 @@ SL.draw.top = function (st) {
     const e = m(a.p_hat[0], a.p_hat[1]);
     g.strokeStyle = col; g.lineWidth = 1.5; g.beginPath();
     g.moveTo(e[0] - 4, e[1] - 4); g.lineTo(e[0] + 4, e[1] + 4); g.moveTo(e[0] - 4, e[1] + 4); g.lineTo(e[0] + 4, e[1] - 4); g.stroke();
+    const stale = a.age !== null && a.age > 1.0;  // no status for a second: drawn faded where it was last seen
+    g.globalAlpha = stale ? 0.35 : 1;
     g.fillStyle = col; g.beginPath(); g.arc(v[0], v[1], 6, 0, 2 * Math.PI); g.fill();
-    g.fillStyle = "#111827"; g.font = "bold 12px system-ui"; g.fillText(String(a.id), v[0] + 8, v[1] - 8);
+    g.fillStyle = "#111827"; g.font = "bold 12px system-ui";
+    g.fillText(String(a.id) + (stale ? " (no status for " + a.age.toFixed(0) + " s)" : ""), v[0] + 8, v[1] - 8);
+    g.globalAlpha = 1;
     drawn.vehicles[a.id] = {x: a.p[0], y: a.p[1], z: a.p[2], px: v[0], py: v[1], seq: a.seq};
   });
   if (f.leader) {
