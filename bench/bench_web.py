@@ -62,6 +62,20 @@ def cpu_s(pid: int) -> float:
     return (int(stat[11]) + int(stat[12])) / TICK
 
 
+def group_cpu_s(pgid: int) -> float:
+    """CPU seconds of every process in a process group (the browser and its helpers)."""
+    total = 0.0
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(stat[2]) == pgid:
+                total += (int(stat[11]) + int(stat[12])) / TICK
+    return total
+
+
 def child_pid(parent: int, marker: str) -> int:
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
@@ -129,7 +143,9 @@ def bench_size(tmp: Path, n: int, window: float) -> bool:
                 flew = True
             except RuntimeError:
                 flew = False
+            c0, t0 = group_cpu_s(b.proc.pid), time.monotonic()
             fps, per_agent = page_rate(b, n, window)
+            browser = 100 * (group_cpu_s(b.proc.pid) - c0) / (time.monotonic() - t0)
             seen = b.evaluate("SL.state.frame.agents.length")
             flying = b.evaluate("SL.state.frame.agents.filter(a => a.phase === 'flying').length")
             hz = b.evaluate("SL.state.frame.agents.map(a => a.hz)")
@@ -145,7 +161,8 @@ def bench_size(tmp: Path, n: int, window: float) -> bool:
     state = ("flew" if keeps_up else "reached the synchronised start, but the machine is saturated") if flew \
         else f"did NOT fly ({flying}/{n} agents flying, {seen} reporting)"
     print(f"  N = {n:2d}: {state}; page drew {fps:.1f} frames/s (target >= 10), each agent's status refreshed "
-          f"{per_agent:.1f} times/s on the page; agent loop rates median {loop_hz:.1f} Hz (nominal {nominal:.0f})")
+          f"{per_agent:.1f} times/s on the page; agent loop rates median {loop_hz:.1f} Hz (nominal {nominal:.0f}); "
+          f"the browser itself used {browser:.0f} % of a core")
     return keeps_up
 
 
@@ -162,9 +179,10 @@ def bench_cpu_and_edits(tmp: Path, window: float, edits: int) -> None:
             b.navigate(flight.url)
             b.wait_for(ALL_FLYING.format(n=4), 40)
             time.sleep(1.0)
-            c0, t0 = cpu_s(flight.web), time.monotonic()
+            c0, t0, g0 = cpu_s(flight.web), time.monotonic(), group_cpu_s(b.proc.pid)
             fps, _ = page_rate(b, 4, window)
             one = 100 * (cpu_s(flight.web) - c0) / (time.monotonic() - t0)
+            browser = 100 * (group_cpu_s(b.proc.pid) - g0) / (time.monotonic() - t0)
             server, page = [], []
             for k in range(edits):
                 target = 3 if k % 2 == 0 else 1
@@ -178,7 +196,7 @@ def bench_cpu_and_edits(tmp: Path, window: float, edits: int) -> None:
     finally:
         flight.stop()
     print(f"  web server CPU, 4 agents flying: {idle:.2f} % of a core with no page, {one:.2f} % with one page "
-          f"at {fps:.1f} frames/s (target <= 3 %)")
+          f"at {fps:.1f} frames/s (target <= 3 %); the browser drawing it: {browser:.0f} % of a core")
     if server:
         s, p = np.array(server), np.array(page)
         print(f"  edit from the page -> every agent's acknowledgement ({len(s)} leader-link moves): "

@@ -11,7 +11,6 @@ import time
 import urllib.request
 
 import pytest
-import yaml
 
 from .browser import SKIP_REASON, Browser, chromium_path
 from .conftest import ROOT, free_port_block, processes_mentioning, scenario_copy, wait_for

@@ -121,11 +121,15 @@ SL.onTopology = function (msg) {
 
 SL.render = function () {
   const st = SL.state, f = st.frame;
-  document.getElementById("clock").textContent =
-    f.flight_t === null ? "before the synchronised start" : "t = " + f.flight_t.toFixed(1) + " s";
-  document.getElementById("rate").textContent = st.fps.toFixed(1) + " fps";
+  SL.text("clock", f.flight_t === null ? "before the synchronised start" : "t = " + f.flight_t.toFixed(1) + " s");
+  SL.text("rate", st.fps.toFixed(0) + " fps");
   SL.draw.render(st);
   SL.controls.onFrame(f);
+};
+
+SL.text = function (id, text) {  // only a change costs the browser a repaint
+  const el = document.getElementById(id);
+  if (el.textContent !== text) el.textContent = text;
 };
 
 SL.badge = function (id, text, kind) {

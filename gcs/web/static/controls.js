@@ -57,23 +57,31 @@ SL.controls.table = function (h) {
   });
 };
 
+// Table cells are rewritten only when their content changes: the page stays cheap to draw.
+SL.controls.cell = function (row, cls, html, color) {
+  const el = row.querySelector("." + cls);
+  if (el.dataset.html !== html) { el.innerHTML = html; el.dataset.html = html; }
+  if (color !== undefined && el.style.color !== color) el.style.color = color;
+};
+
+SL.controls.TABLE_EVERY = 3;  // the table is text to read: a third of the frame rate is plenty
+
 SL.controls.onFrame = function (f) {
-  const h = SL.state.hello, thr = h.threshold_m, topo = SL.state.topology;
-  f.agents.forEach(function (a) {
+  const h = SL.state.hello, thr = h.threshold_m, topo = SL.state.topology, cell = SL.controls.cell;
+  if (SL.state.frames % SL.controls.TABLE_EVERY === 0) f.agents.forEach(function (a) {
     const row = document.querySelector('#agents tr[data-agent="' + a.id + '"]');
     if (!row) return;
     const modeKind = a.mode === "OFFBOARD" ? "ok" : (a.mode === "HOLD" || a.mode === "LAND" ? "warn" : "");
-    row.querySelector(".phase").textContent = a.phase + (a.stale.length ? " (stale " + a.stale.join(",") + ")" : "");
-    row.querySelector(".mode").innerHTML = '<span class="badge ' + modeKind + '">' + a.mode + "</span>";
-    row.querySelector(".armed").innerHTML = a.armed ? '<span class="badge ok">armed</span>' : '<span class="badge">disarmed</span>';
     const hzKind = a.hz >= 95 ? "ok" : (a.hz >= 80 ? "warn" : "bad");
-    row.querySelector(".hz").innerHTML = '<span class="badge ' + hzKind + '">' + a.hz.toFixed(1) + " Hz</span>";
-    row.querySelector(".runs").textContent = "v" + a.topo;
-    row.querySelector(".form").textContent = (100 * a.form).toFixed(1) + " cm";
-    row.querySelector(".form").style.color = a.form < thr ? "#15803d" : "#b91c1c";
-    row.querySelector(".obs").textContent = (100 * a.obs).toFixed(1) + " cm";
-    row.querySelector(".ack").textContent = SL.controls.ackText(topo, a.id);
-    row.querySelector(".pos").textContent = a.p.map(function (x) { return x.toFixed(2); }).join(", ");
+    cell(row, "phase", a.phase + (a.stale.length ? " (stale " + a.stale.join(",") + ")" : ""));
+    cell(row, "mode", '<span class="badge ' + modeKind + '">' + a.mode + "</span>");
+    cell(row, "armed", a.armed ? '<span class="badge ok">armed</span>' : '<span class="badge">disarmed</span>');
+    cell(row, "hz", '<span class="badge ' + hzKind + '">' + a.hz.toFixed(0) + " Hz</span>");
+    cell(row, "runs", "v" + a.topo);
+    cell(row, "form", (100 * a.form).toFixed(1) + " cm", a.form < thr ? "rgb(21, 128, 61)" : "rgb(185, 28, 28)");
+    cell(row, "obs", (100 * a.obs).toFixed(1) + " cm");
+    cell(row, "ack", SL.controls.ackText(topo, a.id));
+    cell(row, "pos", a.p.map(function (x) { return x.toFixed(1); }).join(", "));
   });
   if (h.mode === "replay") {
     const s = document.getElementById("slider");
