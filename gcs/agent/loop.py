@@ -26,7 +26,7 @@ from .compensator import Compensator
 from .guard import HOLD_AFTER_S, SetpointGuard
 from .reporting import facts_of, status_of
 from .neighbours import NeighbourTable
-from .offboard import OffboardSequencer, Phase
+from .offboard import OffboardSequencer, Phase, obey
 from .pacer import Pacer
 from .ports import SwarmBus, VehicleLink
 from .recorder import Recorder
@@ -113,6 +113,7 @@ class Agent:
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()
         self.offer_topology(self.bus.topology_update())
+        obey(self.seq, self.bus.command(), now)
         v = self.view
         self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if v.p is None or v.v is None:
@@ -240,3 +241,4 @@ class Agent:
 
     def facts(self) -> dict:
         return facts_of(self)
+

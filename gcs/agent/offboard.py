@@ -14,6 +14,7 @@ import logging
 from dataclasses import dataclass, field
 from enum import Enum
 
+from gcs.bus.messages import SwarmCommand
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 
 from .vehicle_view import VehicleView
@@ -231,3 +232,13 @@ class OffboardSequencer:
     def streaming(self) -> bool:
         """Setpoints are streamed until LAND is requested, and never during an outage."""
         return self.phase in (Phase.PRESTREAM, Phase.ARMING, Phase.ENGAGING, Phase.FLYING)
+
+
+def obey(seq: OffboardSequencer, cmd: SwarmCommand | None, now: float) -> None:
+    """A swarm command from the ground: land, or hold (stop streaming; the vehicle holds where it is)."""
+    if cmd is not None:
+        log.warning("swarm command from the ground: %s", cmd.command)
+        if cmd.command == SwarmCommand.LAND:
+            seq.request_land(now)
+        elif cmd.command == SwarmCommand.HOLD:
+            seq.request_safety(now, Px4Mode.HOLD, "hold commanded")

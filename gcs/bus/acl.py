@@ -46,14 +46,15 @@ def role_grants(swarm_id: str, ids: tuple[int, ...]) -> dict[str, Grants]:
     statuses = tuple(keys.status(s, i) for i in ids)
     out = {
         "launcher": Grants(
-            publishes=(keys.start(s), keys.command(s), keys.topology(s)),
+            publishes=(keys.start(s), keys.topology(s)),
             serves=(keys.topology(s), keys.topology_propose(s), keys.topology_status(s)),
             subscribes=statuses + (keys.topology_ack(s, "*"),),
             watches=(keys.alive_all(s),)),
         "leader": Grants(
             publishes=(keys.leader(s),), tokens=(keys.alive(s, "leader", 0),), subscribes=(keys.start(s),)),
         "relay": Grants(subscribes=(keys.start(s),)),  # gcs relay: blackouts count from the start
-        OPERATOR: Grants(  # topology changes, and read-only views (status table, liveliness)
+        OPERATOR: Grants(  # topology changes, Land all / Hold all (the web view), read-only views
+            publishes=(keys.command(s),),
             queries=(keys.topology_propose(s), keys.topology_status(s), keys.topology(s)),
             subscribes=statuses + (keys.topology(s),), watches=(keys.alive_all(s),)),
     }
@@ -62,7 +63,7 @@ def role_grants(swarm_id: str, ids: tuple[int, ...]) -> dict[str, Grants]:
             publishes=(keys.estimate(s, i), keys.status(s, i), keys.topology_ack(s, i)),
             tokens=(keys.alive(s, "agent", i), keys.alive(s, "vehicle", i)),
             subscribes=tuple(keys.estimate(s, j) for j in ids if j != i)
-            + (keys.leader(s), keys.start(s), keys.topology(s)),
+            + (keys.leader(s), keys.start(s), keys.topology(s), keys.command(s)),
             queries=(keys.topology(s),),
             watches=(keys.alive_of_kind(s, "agent"),))
     return out

@@ -18,12 +18,13 @@ from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 from . import keys
 from .bounds import Bounds
 from .latest import Fresh, Hold, Latest
-from .messages import AgentStatus, Estimate, LeaderState, StartSignal, TopologyAck
+from .messages import AgentStatus, Estimate, LeaderState, StartSignal, SwarmCommand, TopologyAck
 
 log = logging.getLogger(__name__)
 TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
 CONTROL_PAYLOAD_MAX_BYTES = 256  # estimates and leader samples are ~100 bytes
 START_MAX_BYTES = 256
+COMMAND_MAX_BYTES = 256  # a swarm command is ~60 bytes
 
 
 class AgentBus:
@@ -42,6 +43,8 @@ class AgentBus:
         self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES)
         self._read_topology = topology
         self._topology: Latest[TopologyDoc] = Latest(session, keys.topology(swarm_id), topology, topology.max_bytes)
+        self._command: Latest[SwarmCommand] = Latest(session, keys.command(swarm_id), SwarmCommand.decode,
+                                                     COMMAND_MAX_BYTES)
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
@@ -76,6 +79,11 @@ class AgentBus:
     def topology_update(self) -> TopologyDoc | None:
         """The newest valid published topology document (decoded on arrival), once per new sample."""
         f = self._topology.take_new()
+        return f.value if f is not None else None
+
+    def command(self) -> SwarmCommand | None:
+        """The newest swarm command (land, hold), once per new sample."""
+        f = self._command.take_new()
         return f.value if f is not None else None
 
     def publish_ack(self, version: int) -> None:
@@ -126,7 +134,7 @@ class AgentBus:
 
     @property
     def dropped(self) -> int:
-        subs: list[Latest] = [*self._nbrs.values(), self._start, self._topology]
+        subs: list[Latest] = [*self._nbrs.values(), self._start, self._topology, self._command]
         if self._leader is not None:
             subs.append(self._leader)
         return sum(s.dropped for s in subs)
@@ -144,6 +152,7 @@ class AgentBus:
             self._leader.close()
         self._start.close()
         self._topology.close()
+        self._command.close()
         self._alive_sub.undeclare()
         if self._vehicle_token is not None:
             self._vehicle_token.undeclare()

@@ -130,6 +130,11 @@ class FakeBus:
     statuses: list[AgentStatus] = field(default_factory=list)
     acks: list[int] = field(default_factory=list)
     vehicle_alive: bool = False
+    swarm_command: object | None = None  # a SwarmCommand the bus decoded, taken once
+
+    def command(self):
+        cmd, self.swarm_command = self.swarm_command, None
+        return cmd
 
     def hear(self, j: int, est: Estimate, age_s: float = 0.0) -> None:
         self.estimates[j] = Fresh(est, self.clock.now() - age_s, est.seq)
