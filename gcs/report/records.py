@@ -203,6 +203,8 @@ def read_facts(run_dir: Path, agent_id: int) -> dict[str, Any]:
 COLUMNAR_FILE = "agents.npz"
 COLUMNAR_MIN_AGENTS = 65  # from this many agents a run keeps one NumPy .npz instead of a CSV per agent
 FACTS_FILE = "agents.json"
+CATEGORIES = "__names"  # agents.npz: a text field is stored as codes, its names beside it
+TIME_FIELDS = ("t_wall", "t_state")  # kept in float64: epoch seconds need 16 digits for milliseconds
 
 
 def write_run_records(run_dir: Path, tables: dict[int, AgentTable], facts: dict[int, dict[str, Any]]) -> None:
@@ -215,8 +217,17 @@ def write_run_records(run_dir: Path, tables: dict[int, AgentTable], facts: dict[
             write_facts(run_dir, aid, facts[aid])
         return
     ids = list(tables)
-    columns = {name: np.stack([np.asarray(getattr(tables[a], name)) for a in ids], axis=1) for name, _ in SCHEMA}
-    np.savez_compressed(run_dir / COLUMNAR_FILE, ids=np.array(ids), **columns)
+    columns: dict[str, np.ndarray] = {}
+    for name, kind in SCHEMA:
+        col = np.stack([np.asarray(getattr(tables[a], name)) for a in ids], axis=1)
+        if kind == "s":  # categorical: small codes and their names (unicode arrays cost 4 bytes a character)
+            names, codes = np.unique(col, return_inverse=True)
+            columns[name], columns[name + CATEGORIES] = codes.reshape(col.shape).astype(np.uint8), names
+        elif kind in ("xyz", "euler") or (kind == "f" and name not in TIME_FIELDS):
+            columns[name] = col.astype(np.float32)  # cm-level figures need ~7 digits, not 16
+        else:
+            columns[name] = col
+    np.savez(run_dir / COLUMNAR_FILE, ids=np.array(ids), **columns)  # uncompressed: writes at disk speed
     (run_dir / FACTS_FILE).write_text(json.dumps({str(a): facts[a] for a in ids}, default=str))
 
 
@@ -243,8 +254,10 @@ class RunRecords:
     def table(self, agent_id: int) -> AgentTable:
         if self._columns is None:
             return read_table(agent_csv_path(self.run_dir, agent_id))
-        k = self._index[agent_id]
-        return AgentTable(**{name: self._columns[name][:, k] for name, _ in SCHEMA})
+        k, c = self._index[agent_id], self._columns
+        return AgentTable(**{name: (c[name + CATEGORIES][c[name][:, k]] if kind == "s" else
+                                    c[name][:, k].astype(float) if c[name].dtype == np.float32 else c[name][:, k])
+                             for name, kind in SCHEMA})
 
     def facts(self, agent_id: int) -> dict[str, Any]:
         if self._facts is None:

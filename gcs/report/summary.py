@@ -127,15 +127,35 @@ def _clean(x: Any) -> Any:
     return x
 
 
+TABLE_MAX_AGENTS = 32  # beyond this the table shows the worst agents; summary.json has them all
+FAILURES_SHOWN = 8
+
+
 def format_table(summary: dict[str, Any]) -> str:
     def f(v: Any, fmt: str) -> str:
         return "-" if v is None else format(v, fmt)
 
+    agents = summary["agents"]
+    shown = agents
+    if len(agents) > TABLE_MAX_AGENTS:  # the worst by steady error (never settled first), in id order
+        worst = sorted(agents, key=lambda a: -(a.get("steady_max_m") or float("inf")))[:TABLE_MAX_AGENTS]
+        shown = sorted(worst, key=lambda a: a["id"])
     lines = [f"{'agent':>5} {'settle0.1':>9} {'settle0.05':>10} {'rms_m':>7} {'max_m':>7} {'obs_m':>7} {'hz':>6} {'p99ms':>6} {'drop':>5}"]
-    for a in summary["agents"]:
+    for a in shown:
         lines.append(
             f"{a['id']:>5} {f(a.get('settle_time_0p1_s'), '9.2f')} {f(a.get('settle_time_0p05_s'), '10.2f')} "
             f"{f(a.get('steady_rms_m'), '7.3f')} {f(a.get('steady_max_m'), '7.3f')} {f(a.get('observer_rms_m'), '7.3f')} "
             f"{f(a.get('loop_hz'), '6.1f')} {f(a.get('loop_period_p99_ms'), '6.2f')} {f(a.get('dropped_messages'), '5d')}")
-    lines.append("PASSED" if summary["passed"] else f"FAILED: {summary['failures'] or 'no synchronised start'}")
+    if shown is not agents:
+        lines.append(f"({len(shown)} worst of {len(agents)} agents by steady error; every agent is in summary.json)")
+    failures = summary["failures"]
+    if summary["passed"]:
+        lines.append("PASSED")
+    elif not failures:
+        lines.append("FAILED: no synchronised start")
+    else:
+        items = list(failures.items())
+        text = "; ".join(f"agent {aid}: {', '.join(why)}" for aid, why in items[:FAILURES_SHOWN])
+        more = f" (and {len(items) - FAILURES_SHOWN} more agents, see summary.json)" if len(items) > FAILURES_SHOWN else ""
+        lines.append(f"FAILED: {len(items)} of {len(agents)} agents: {text}{more}")
     return "\n".join(lines)

@@ -52,9 +52,11 @@ class SimLinks:
 
     def __init__(self, scenario: Scenario) -> None:
         links = scenario.links
-        for aid in scenario.ids:
-            if links.mavlink(aid).up.blackouts or links.mavlink(aid).down.blackouts or any(
-                    links.zenoh(aid, s).blackouts for s in (*scenario.ids, LEADER)):
+        zenoh_blackout = {r for (r, _), imp in links.zenoh_edges.items() if imp.blackouts} | {
+            r for r, imp in links.zenoh_agents.items() if imp.blackouts}
+        for aid in scenario.ids:  # each spec once, not every pair: O(N + edges given)
+            if links.mavlink(aid).up.blackouts or links.mavlink(aid).down.blackouts or aid in zenoh_blackout or \
+                    links.zenoh_default.blackouts:
                 raise ScenarioError(f"{scenario.source}: links (agent {aid}) blackouts: gcs sim models no flight modes, "
                                     "so a link outage (offboard-loss failsafe, HOLD, re-engagement) needs gcs up")
         self.links = links

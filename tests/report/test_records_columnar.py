@@ -1,0 +1,55 @@
+"""A large swarm's records in one agents.npz, read back through the same schema as the per-agent CSVs."""
+import numpy as np
+
+from gcs.report.records import (
+    COLUMNAR_FILE,
+    COLUMNAR_MIN_AGENTS,
+    SCHEMA,
+    AgentTable,
+    RunRecords,
+    write_run_records,
+)
+
+
+def _table(rng: np.random.Generator, t: int) -> AgentTable:
+    v3 = lambda: rng.normal(0, 20, (t, 3))  # noqa: E731
+    return AgentTable(
+        t_wall=1.7e9 + np.arange(t) * 0.01, t_state=1.7e9 + np.arange(t) * 0.01 - 0.003,
+        phase=np.array(["prestream"] * (t // 2) + ["flying"] * (t - t // 2)), mode=np.array(["OFFBOARD"] * t),
+        armed=rng.random(t) > 0.5, engaged=rng.random(t) > 0.5, p=v3(), v=v3(), p_hat=v3(), v_hat=v3(), eta=v3(),
+        eta_d=v3(), thrust=rng.random(t), state_age_ms=rng.random(t) * 5, period_ms=10 + rng.random(t),
+        n_neighbours_fresh=rng.integers(0, 3, t), leader_fresh=rng.random(t) > 0.5)
+
+
+def _equal(a: AgentTable, b: AgentTable) -> None:
+    for name, kind in SCHEMA:
+        x, y = getattr(a, name), getattr(b, name)
+        if kind == "s" or x.dtype == bool or name in ("t_wall", "t_state"):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:  # float32 on disk: ~7 significant digits
+            np.testing.assert_allclose(x, y, rtol=2e-7, atol=1e-12, err_msg=name)
+
+
+def test_a_large_swarm_reads_back_as_written(tmp_path):
+    rng = np.random.default_rng(5)
+    ids = list(range(1, COLUMNAR_MIN_AGENTS + 1))
+    tables = {i: _table(rng, 50) for i in ids}
+    write_run_records(tmp_path, tables, {i: {"id": i, "final_phase": "done"} for i in ids})
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([COLUMNAR_FILE, "agents.json"])
+    rec = RunRecords(tmp_path)
+    for i in (1, 33, ids[-1]):
+        assert rec.has(i)
+        _equal(tables[i], rec.table(i))
+        assert rec.facts(i) == {"id": i, "final_phase": "done"}
+    assert not rec.has(ids[-1] + 1)
+    with np.load(tmp_path / COLUMNAR_FILE) as data:
+        assert data["p"].dtype == np.float32 and data["phase"].dtype == np.uint8 and data["t_wall"].dtype == np.float64
+
+
+def test_a_small_swarm_keeps_a_csv_per_agent(tmp_path):
+    rng = np.random.default_rng(6)
+    tables = {i: _table(rng, 20) for i in (1, 2)}
+    write_run_records(tmp_path, tables, {i: {"id": i} for i in (1, 2)})
+    assert (tmp_path / "agent_1.csv").exists() and not (tmp_path / COLUMNAR_FILE).exists()
+    rec = RunRecords(tmp_path)
+    np.testing.assert_allclose(rec.table(2).p, tables[2].p, atol=1e-6)  # CSV keeps 6 decimals
