@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -15,14 +16,24 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _ephemeral_low() -> int:
+    """The lowest port the kernel hands out to sockets bound to port 0 (Linux: 32768)."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
+_RNG = random.Random(os.getpid() ^ time.monotonic_ns())
+
+
 def free_port_block(n: int, kind: int = socket.SOCK_DGRAM) -> int:
-    """A base port such that base .. base + n - 1 are currently free (UDP or TCP)."""
-    for _ in range(200):
-        with socket.socket(socket.AF_INET, kind) as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1]
-        if base + n >= 65000:
-            continue
+    """A base port such that base .. base + n - 1 are free now (UDP or TCP), below the ephemeral range: a port
+    the kernel gives some other socket bound to port 0 (a Zenoh link, a udpout) can never be taken from a test
+    between this check and the bind."""
+    top = _ephemeral_low() - n - 1
+    for _ in range(500):
+        base = _RNG.randrange(20000, top)
         socks = []
         try:
             for k in range(n):

@@ -95,4 +95,7 @@ def test_a_blackout_ends_in_hold_and_the_agent_re_engages_on_its_own(tmp_path, l
     err_m = formation_error(d.p, np.array(sc.agent(2).offset_m), p0)
     late = (t >= BLACKOUT_AT_S + BLACKOUT_FOR_S + 3.0) & d.engaged
     assert late.sum() > 100 and err_m[late].max() < 0.1, err_m[late].max()
-    assert err_m[(t > BLACKOUT_AT_S + 1.5) & (t < BLACKOUT_AT_S + BLACKOUT_FOR_S)].max() > 0.1  # it did drift
+    # it did drift: the first samples after the link is back show the vehicle held while the leader moved on
+    # (no sample arrives during the blackout itself)
+    after = (t > outage["link_back"]) & (t < outage["link_back"] + 0.5)
+    assert after.sum() > 5 and err_m[after].max() > 0.1, err_m[after]
