@@ -88,16 +88,25 @@ def profile(pid: int, seconds: float, out: Path) -> list[str]:
     return [f"{100.0 * c / max(1, total):5.1f} %  {name[:110]}" for name, c in top]
 
 
-def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool) -> dict:
+def engaged(run_dir: Path) -> bool:
+    """Agent 1 has engaged formation control (its log: agent-1.log, or its host's agents-1-K.log)."""
+    for log in (run_dir / "logs").glob("agent*-1*.log"):
+        text = log.read_text(errors="replace")
+        if "formation control engaged" in text and (log.name == "agent-1.log" or "agent 1: OFFBOARD" in text):
+            return True
+    return False
+
+
+def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int) -> dict:
     cfg = scenario(n, folder)
     run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
-    argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration), "--run-dir", str(run_dir)]
+    argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration), "--run-dir", str(run_dir),
+            "--set", f"sim.agents_per_process={min(n, per_process)}"]
     if lockstep:
         argv.append("--lockstep")
     t_start = time.monotonic()
     p = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    agent_log = run_dir / "logs" / "agent-1.log"
-    while p.poll() is None and not (agent_log.exists() and "formation control engaged" in agent_log.read_text()):
+    while p.poll() is None and not ((run_dir / "logs").exists() and engaged(run_dir)):
         time.sleep(0.2)
     time.sleep(2.0)
     cpu_a, t_a = cpu_by_role(p.pid), time.monotonic()
@@ -145,16 +154,20 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--lockstep", action="store_true", help="also fly each size in lockstep")
     ap.add_argument("--profile", action="store_true", help="py-spy one agent and one vehicle host per size")
+    ap.add_argument("--agents-per-process", type=int, default=16,
+                    help="sim.agents_per_process (1: one process per agent, the default of gcs up)")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
-          f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); CPU in % of one core")
+          f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
+          f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
     print("   N mode      veh/N  agt/N  sum/N  loop_hz  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
     results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             for mode in ("real time", "lockstep") if args.lockstep else ("real time",):
-                s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time")
+                s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time",
+                            args.agents_per_process)
                 results[mode][n] = s
                 print(row(n, s, mode), flush=True)
                 for who, lines in s["profile"].items():

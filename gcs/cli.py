@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .agent.process import run_agent
+from .agent.process import run_agent, run_agents
 from .bus.router import RouterSpec, run_router
 from .errors import InputError, SwarmlinkError
 from .launcher import default_run_dir, run_up
@@ -23,6 +23,7 @@ from .report.summary import format_table
 from .runtime import StopFlag, die_with_parent, setup_logging
 from .scenario import load_scenario
 from .scenario.generate import SHAPES, GenerateError, TopologyRule
+from .scenario.ids import id_list
 from .scenario.model import ZENOH_DEFAULT_PORT, ScenarioError
 from .scenario.template import scenario_text
 from .scenario.preflight import preflight
@@ -91,7 +92,10 @@ def _up(args: argparse.Namespace, stop: StopFlag) -> int:
 
 def _agent_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", required=True, help="scenario YAML file")
-    p.add_argument("--id", type=int, required=True, help="agent id (the vehicle's MAVLink system id)")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--id", type=int, help="agent id (the vehicle's MAVLink system id)")
+    which.add_argument("--ids", type=id_list, help="several agents in this process, e.g. 1-16 (SITL swarms: one "
+                       "Zenoh session and one loop for all, each with its own link and subscriptions)")
     p.add_argument("--run-dir", type=Path, default=None, help="write agent_<id>.csv/json here")
     p.add_argument("--duration", type=float, default=None, help="land after this many seconds (default: until SIGTERM)")
     _zenoh_flags(p)
@@ -99,6 +103,12 @@ def _agent_args(p: argparse.ArgumentParser) -> None:
 
 
 def _agent(args: argparse.Namespace, stop: StopFlag) -> int:
+    if args.ids is not None:
+        scenario = preflight(args.config, args.overrides)
+        for i in args.ids:
+            scenario.agent(i)  # a ScenarioError names an unknown id
+        return run_agents(scenario, args.ids, args.run_dir, stop, args.duration, args.zenoh_mode,
+                          tuple(args.zenoh_connect))
     scenario = preflight(args.config, args.overrides, agent_id=args.id, zenoh_roles=(f"agent{args.id}",))
     return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
 
@@ -336,7 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    setup_logging(args.log_level, args.cmd + (f"-{args.id}" if getattr(args, "id", None) else ""))
+    ids = getattr(args, "ids", None)
+    setup_logging(args.log_level, args.cmd + (f"-{args.id}" if getattr(args, "id", None) else
+                                              f"s-{ids[0]}-{ids[-1]}" if ids else ""))
     die_with_parent()
     stop = StopFlag().install()
     try:

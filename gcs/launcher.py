@@ -126,7 +126,8 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
             groups = vehicle_groups(scenario.ids, scenario.sim.vehicles_per_process)
             if len(groups) < scenario.n:
                 log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
-            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups):
+            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups,
+                                        scenario.sim.agents_per_process):
                 sup.start(child)
             if web is not None:  # a child like the others, but the swarm flies on if it stops
                 sup.start(web_command(config, overrides, web))
@@ -138,7 +139,7 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                 now = time.monotonic()
                 # Before the synchronised start any child that dies fails the run at once (a bind error, a bad
                 # key); after it, an agent may be lost and rejoined while its vehicle holds.
-                crash = [(n, c) for n, c in sup.crashed() if t0 is None or not n.startswith("agent-")]
+                crash = [(n, c) for n, c in sup.crashed() if t0 is None or not n.startswith("agent")]
                 if crash:
                     for name, code in crash:
                         log.error("%s exited unexpectedly (code %s); the end of its log:\n%s", name, code,
@@ -147,8 +148,10 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
                 for name, code in sup.crashed():
                     if name not in lost_agents:
                         lost_agents.add(name)
+                        which = name.split("-", 1)[1]
                         log.error("%s exited with code %s; its vehicle fails over on its own. Rejoin with: "
-                                  "gcs agent --config %s --id %s", name, code, config, name.split("-")[1])
+                                  "gcs agent --config %s %s %s", name, code, config,
+                                  "--ids" if name.startswith("agents-") else "--id", which)
                 topology.poll()
                 statuses = monitor.latest()
                 if t0 is None:

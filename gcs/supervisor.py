@@ -52,7 +52,8 @@ def _ids_arg(group: tuple[int, ...]) -> tuple[str, ...]:
 
 def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path,
                    agent_links: dict[int, str] | None = None,
-                   vehicles: list[tuple[int, ...]] | None = None) -> list[ChildSpec]:
+                   vehicles: list[tuple[int, ...]] | None = None,
+                   agents_per_process: int = 1) -> list[ChildSpec]:
     """The command lines of a whole swarm (pure). With `agent_links` (agent id -> connection string) the
     MAVLink links are emulated: a relay sits between each vehicle and its agent. `vehicles` groups the
     vehicles into processes (default: one each)."""
@@ -66,10 +67,13 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
         name = f"vehicle-{group[0]}" if len(group) == 1 else f"vehicles-{group[0]}-{group[-1]}"
         out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group)) + sets))
     out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
-    for k, i in enumerate(ids):
-        link = ("--set", f"agents.{k}.mavlink.connection={agent_links[i]}") if agent_links else ()
-        out.append(ChildSpec(f"agent-{i}", "agent", (py, "-m", "gcs", "agent", "--config", config, "--id", str(i),
-                                                     "--run-dir", str(run_dir)) + sets + link))
+    position = {i: k for k, i in enumerate(ids)}
+    for group in (ids[k:k + agents_per_process] for k in range(0, len(ids), agents_per_process)):
+        links = tuple(x for i in group for x in ("--set", f"agents.{position[i]}.mavlink.connection={agent_links[i]}")) \
+            if agent_links else ()
+        name = f"agent-{group[0]}" if len(group) == 1 else f"agents-{group[0]}-{group[-1]}"
+        out.append(ChildSpec(name, "agent", (py, "-m", "gcs", "agent", "--config", config, *_ids_arg(group),
+                                             "--run-dir", str(run_dir)) + sets + links))
     return out
 
 

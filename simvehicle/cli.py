@@ -7,28 +7,12 @@ import sys
 
 from gcs.errors import SwarmlinkError
 from gcs.runtime import StopFlag, die_with_parent, setup_logging
+from gcs.scenario.ids import id_list
 from gcs.scenario.preflight import preflight
 
 from .host import run
 
 log = logging.getLogger("simvehicle")
-
-
-def id_list(text: str) -> tuple[int, ...]:
-    """`1-16`, `1,3,5-8`: agent ids in the order given, each once."""
-    out: list[int] = []
-    for part in text.split(","):
-        lo, sep, hi = part.strip().partition("-")
-        try:
-            first, last = int(lo), int(hi) if sep else int(lo)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected ids like 1-16 or 1,3,5-8, got {text!r}") from None
-        if last < first:
-            raise argparse.ArgumentTypeError(f"range {part!r} runs backwards")
-        out += [i for i in range(first, last + 1) if i not in out]
-    if not out:
-        raise argparse.ArgumentTypeError("no ids given")
-    return tuple(out)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -216,6 +216,21 @@ class Agent:
         return self.link.counters.dropped + self.bus.dropped
 
     # -- the loop ---------------------------------------------------------------------------------
+    def step(self, now: float, last_tick: float | None, stopping: bool) -> bool:
+        """One tick of the loop (landing first if asked to stop); True once the vehicle is down."""
+        period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
+        if last_tick is not None:
+            self.stats.periods_ms.append(period_ms)
+        if stopping and self.seq.phase not in (Phase.LANDING, Phase.DONE, Phase.FAILED):
+            log.info("landing (stop requested or end of run)")
+            self.seq.request_land(now)
+        self.tick(now, period_ms)
+        return self.seq.phase in (Phase.DONE, Phase.FAILED)
+
+    def finish(self) -> int:
+        self.publish_status(self.clock.wall())
+        return 0 if self.seq.phase is Phase.DONE else 1
+
     def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:
         """Tick until landed (after `stopping()` or the duration); 0 if the vehicle landed and disarmed."""
         now = self.clock.now()
@@ -224,20 +239,11 @@ class Agent:
         end_at = None if duration_s is None else now + duration_s
         while True:
             now = self.pacer.wait_for_tick(self.clock.now, self.serve, lambda: self.view.state_count)
-            period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
-            if last_tick is not None:
-                self.stats.periods_ms.append(period_ms)
-            last_tick = now
-            if (stopping() or (end_at is not None and now >= end_at)) and self.seq.phase not in (
-                    Phase.LANDING, Phase.DONE, Phase.FAILED):
-                log.info("landing (%s)", "stop requested" if stopping() else "end of run")
-                self.seq.request_land(now)
-            self.tick(now, period_ms)
-            if self.seq.phase in (Phase.DONE, Phase.FAILED):
+            if self.step(now, last_tick, stopping() or (end_at is not None and now >= end_at)):
                 break
+            last_tick = now
             self.pacer.advance(now, self.view.state_at)
-        self.publish_status(self.clock.wall())
-        return 0 if self.seq.phase is Phase.DONE else 1
+        return self.finish()
 
     def facts(self) -> dict:
         return facts_of(self)

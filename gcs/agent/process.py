@@ -2,6 +2,7 @@
 the loop from its parts and runs it; the vehicle lands on SIGTERM / SIGINT."""
 from __future__ import annotations
 
+import logging
 from contextlib import ExitStack
 from pathlib import Path
 
@@ -15,12 +16,15 @@ from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER
 from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.runtime import StopFlag, SystemClock
-from gcs.scenario.model import Scenario
+from gcs.scenario.model import Scenario, ScenarioError
 from gcs.scenario.topology import TopologyReader
 
+from .host import AgentHost, AgentTag
 from .loop import Agent
 from .recorder import Recorder
-from .startup import connect
+from .startup import connect, connect_all
+
+log = logging.getLogger(__name__)
 
 
 def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -> MavlinkLink:
@@ -57,3 +61,44 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
         agent.offer_topology(bus.fetch_topology())  # a late joiner takes the current version
         connect(agent, stop.is_set, link.transport.description)
         return agent.run(stop.is_set, duration_s)
+
+
+def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, stop: StopFlag,
+               duration_s: float | None = None, zenoh_mode: str | None = None,
+               zenoh_connect: tuple[str, ...] = ()) -> int:
+    """Several agents in this process (`AgentHost`): one Zenoh session, a link and a bus of its own each."""
+    z = scenario.zenoh
+    if z.credentials_file or z.tls_cert:
+        raise ScenarioError(f"{scenario.source}: zenoh: gcs agent --ids hosts agents {list(ids)} on one Zenoh "
+                            "session, which logs in once; with zenoh.credentials_file or zenoh.tls_cert (one login "
+                            "or certificate per agent) run one agent per process (gcs agent --id)")
+    session_spec = session_spec_for(z, role=f"agent{ids[0]}", mode=zenoh_mode,
+                                    connect=zenoh_connect or scenario.agent(ids[0]).zenoh_connect)
+    tag = AgentTag()
+    handlers = logging.getLogger().handlers
+    for h in handlers:
+        h.addFilter(tag)
+    try:
+        with ExitStack() as stack:
+            session = stack.enter_context(open_session(session_spec))
+            topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
+                                      scenario.control.observer_order)
+            agents = []
+            for i in ids:
+                link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
+                bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario))
+                stack.callback(bus.close)
+                recorder = Recorder(run_dir, i)
+                stack.callback(recorder.close)
+                agent = Agent(scenario, i, link, bus, recorder, SystemClock())
+                stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
+                agents.append(agent)
+            host = AgentHost(agents)
+            current = agents[0].bus.fetch_topology()  # a late joiner takes the current version
+            host.each(lambda a: a.offer_topology(current))
+            connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
+            log.info("hosting agents %s in one process", list(ids))
+            return host.run(stop.is_set, duration_s)
+    finally:
+        for h in handlers:
+            h.removeFilter(tag)

@@ -19,30 +19,57 @@ class AgentError(SwarmlinkError):
     """A start-up or flight failure with a message that says what to check."""
 
 
-def connect(agent: Agent, stopping: Callable[[], bool], where: str) -> None:
-    """Block (bounded by control.heartbeat_timeout_s) until the vehicle's HEARTBEAT and first position arrive."""
-    c, link, view = agent.sc.control, agent.link, agent.view
-    deadline = agent.clock.now() + c.heartbeat_timeout_s
-    requested = False
-    target = link.target_system
-    while not stopping():
-        now = agent.clock.now()
+class Connecting:
+    """One agent's start-up, stepped: HEARTBEAT, then its stream requests, then the first position."""
+
+    def __init__(self, agent: Agent, where: str) -> None:
+        self.agent, self.where = agent, where
+        self.deadline = agent.clock.now() + agent.sc.control.heartbeat_timeout_s
+        self.requested = False
+
+    def step(self, now: float) -> bool:
+        """True once connected; AgentError (saying what to check) on a wrong peer or the deadline."""
+        agent, view, c = self.agent, self.agent.view, self.agent.sc.control
         agent.client.keep_up(now, view)
-        if view.heartbeat_at is not None and not requested:
+        if view.heartbeat_at is not None and not self.requested:
             agent.client.request_streams(c.frame, c.telemetry_hz)
-            requested = True
+            self.requested = True
         if view.heartbeat_at is not None and view.autopilot != mavlink2.MAV_AUTOPILOT_PX4:
             raise AgentError(
-                f"agent {agent.id}: system {target} on {where} is not a PX4 autopilot (HEARTBEAT autopilot "
-                f"{view.autopilot}, expected {mavlink2.MAV_AUTOPILOT_PX4}); its offboard semantics differ "
-                "(e.g. ArduPilot reads thrust as climb rate)")
+                f"agent {agent.id}: system {agent.link.target_system} on {self.where} is not a PX4 autopilot "
+                f"(HEARTBEAT autopilot {view.autopilot}, expected {mavlink2.MAV_AUTOPILOT_PX4}); its offboard "
+                "semantics differ (e.g. ArduPilot reads thrust as climb rate)")
         if view.heartbeat_at is not None and view.p is not None:
-            log.info("vehicle %d connected on %s (sysid %d)", agent.id, where, target)
+            log.info("vehicle %d connected on %s (sysid %d)", agent.id, self.where, agent.link.target_system)
+            return True
+        if now > self.deadline:
+            raise AgentError(_nothing_answered(agent, self.where))
+        return False
+
+
+def connect(agent: Agent, stopping: Callable[[], bool], where: str) -> None:
+    """Block (bounded by control.heartbeat_timeout_s) until the vehicle's HEARTBEAT and first position arrive."""
+    c = Connecting(agent, where)
+    while not stopping():
+        now = agent.clock.now()
+        if c.step(now):
             return
-        if now > deadline:
-            raise AgentError(_nothing_answered(agent, where))
-        agent.serve(min(now + POLL_S, deadline))
+        agent.serve(min(now + POLL_S, c.deadline))
     raise AgentError(f"agent {agent.id}: stopped before the vehicle connected")
+
+
+def connect_all(agents: list[Agent], stopping: Callable[[], bool], wheres: list[str]) -> None:
+    """`connect` for the agents of one process, all at once (each vehicle's 1 Hz HEARTBEAT is awaited once)."""
+    pending = [Connecting(a, w) for a, w in zip(agents, wheres)]
+    while not stopping():
+        for c in pending:
+            c.agent.serve(c.agent.clock.now())  # what has arrived, without waiting
+        now = agents[0].clock.now()
+        pending = [c for c in pending if not c.step(now)]
+        if not pending:
+            return
+        agents[0].clock.sleep_until(now + POLL_S)
+    raise AgentError(f"agents {[c.agent.id for c in pending]}: stopped before their vehicles connected")
 
 
 def _nothing_answered(agent: Agent, where: str) -> str:

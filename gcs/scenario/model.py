@@ -170,6 +170,7 @@ class SimSpec:
     """How `gcs up` runs the SITL swarm on this machine (not what it flies)."""
 
     vehicles_per_process: int | None = None  # None: the launcher chooses (one each up to 4 agents)
+    agents_per_process: int = 1  # several: `gcs agent --ids` (one Zenoh session, one loop for them all)
     lockstep: bool = False  # vehicles, agents and leader on one simulated clock (`gcs up --lockstep`)
 
 

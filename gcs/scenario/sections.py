@@ -357,6 +357,7 @@ def sim(sn: Node) -> SimSpec:
     per = None if raw == "auto" else raw
     if per is not None and (isinstance(per, bool) or not isinstance(per, int) or per < 1):
         sn.fail(f"expected auto or a whole number of vehicles >= 1, got {raw!r}", "vehicles_per_process")
-    spec = SimSpec(vehicles_per_process=per, lockstep=boolean(sn, "lockstep", False))
+    spec = SimSpec(vehicles_per_process=per, agents_per_process=sn.integer("agents_per_process", 1, min_value=1),
+                   lockstep=boolean(sn, "lockstep", False))
     sn.finish()
     return spec

@@ -72,6 +72,8 @@ class FakeLink:
                 v.armed = msg.param1 == 1.0
             elif msg.command == mavlink2.MAV_CMD_DO_SET_MODE:
                 v.mode = Px4Mode.from_set_mode(int(msg.param2), int(msg.param3)) or v.mode
+                if v.mode is Px4Mode.LAND:  # this fake lands at once, and PX4 disarms on touchdown
+                    v.landed_state, v.armed = mavlink2.MAV_LANDED_STATE_ON_GROUND, False
             self._inbox.append(self._theirs.mav.command_ack_encode(msg.command, mavlink2.MAV_RESULT_ACCEPTED, 0, 0,
                                                                     245, 190))
 

@@ -10,7 +10,7 @@ import pytest
 from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
-from simvehicle.cli import id_list
+from gcs.scenario.ids import id_list
 from simvehicle.host import VehicleHost, run
 from simvehicle.state import parse_attitude_target
 from simvehicle.vehicle import SimVehicle

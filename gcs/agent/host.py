@@ -1,0 +1,78 @@
+"""Several agents in one process (`gcs agent --ids 1-16`), for SITL swarms larger than the machine has cores.
+
+Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequence numbers, tlog), its own
+Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
+sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
+session, and one loop that wakes once per control period for all of them (not once per datagram), drains
+every link and ticks every agent. The grid is phase-locked to when the first agent's vehicle takes its
+samples, which a batched vehicle host does on one wake grid for all its vehicles.
+"""
+from __future__ import annotations
+
+import logging
+from contextvars import ContextVar
+from typing import Callable, Sequence
+
+from .loop import Agent
+from .pacer import Pacer
+
+log = logging.getLogger(__name__)
+
+AFTER_TELEMETRY_S = 0.001  # tick this long after the telemetry's phase, so this period's samples are in
+TICKING: ContextVar[int | None] = ContextVar("gcs_agent_ticking", default=None)  # the agent being ticked
+
+
+class AgentTag(logging.Filter):
+    """In a hosting process each line an agent logs says which agent it is."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        aid = TICKING.get()
+        if aid is not None and not getattr(record, "agent_tagged", False):
+            record.msg, record.agent_tagged = f"agent {aid}: {record.msg}", True
+        return True
+
+
+class AgentHost:
+    def __init__(self, agents: Sequence[Agent]) -> None:
+        if not agents:
+            raise ValueError("an agent host needs at least one agent")
+        self.agents = list(agents)
+        self.clock = agents[0].clock
+        self.pacer = Pacer(agents[0].params.dt, phase_lock=agents[0].pacer.phase_lock)
+
+    def each(self, fn: Callable[[Agent], None]) -> None:
+        """Run `fn` for every agent, its log lines tagged with its id."""
+        for a in self.agents:
+            token = TICKING.set(a.id)
+            try:
+                fn(a)
+            finally:
+                TICKING.reset(token)
+
+    def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:
+        """Tick every agent until all have landed; 0 if every vehicle landed and disarmed."""
+        now = self.clock.now()
+        self.pacer.start(now)
+        end_at = None if duration_s is None else now + duration_s
+        last: float | None = None
+        flying = list(self.agents)
+        while flying:
+            self.clock.sleep_until(self.pacer.next_t + AFTER_TELEMETRY_S)  # the one wait of the period
+            now = self.clock.now()
+            stop = stopping() or (end_at is not None and now >= end_at)
+            done = []
+            for a in flying:
+                token = TICKING.set(a.id)
+                try:
+                    if a.step(now, last, stop):
+                        done.append(a)
+                finally:
+                    TICKING.reset(token)
+            flying = [a for a in flying if a not in done]
+            last = now
+            # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them
+            v = flying[0].view if flying else None
+            self.pacer.advance(now, None if v is None else v.sample_time if v.sample_time is not None else v.state_at)
+        codes = []
+        self.each(lambda a: codes.append(a.finish()))
+        return max(codes)
