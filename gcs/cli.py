@@ -14,6 +14,7 @@ from typing import Callable
 from .agent.process import run_agent, run_agents
 from .bus.router import RouterSpec, run_router
 from .errors import InputError, SwarmlinkError
+from .launch_lockstep import check_lockstep, lockstep_overrides
 from .launcher import default_run_dir, run_up
 from .portcheck import check_ports_free
 from .leader import run_leader
@@ -78,13 +79,21 @@ def _up_args(p: argparse.ArgumentParser) -> None:
                         "so swarms run side by side (overrides the scenario's `instance`)")
     p.add_argument("--web", nargs="?", const=DEFAULT_LISTEN, default=None, metavar="HOST:PORT",
                    help=f"also serve the web view (default {DEFAULT_LISTEN}); its address is printed")
+    p.add_argument("--lockstep", action="store_true",
+                   help="run every process on one simulated clock that advances when all have finished their "
+                        "step (slower than real time on a small machine, results independent of its load)")
     _set(p)
 
 
 def _up(args: argparse.Namespace, stop: StopFlag) -> int:
     overrides = (*args.overrides, *_link_overrides(args)) + (
-        (f"instance={args.instance}",) if args.instance is not None else ())
+        (f"instance={args.instance}",) if args.instance is not None else ()) + (
+        ("sim.lockstep=true",) if args.lockstep else ())
     scenario = preflight(args.config, overrides, every_role=True)
+    if scenario.sim.lockstep:
+        check_lockstep(scenario)
+        overrides += lockstep_overrides(scenario)
+        scenario = preflight(args.config, overrides, every_role=True)
     check_ports_free(scenario)
     web = parse_listen(args.web) if args.web is not None else None
     return run_up(scenario, args.config, overrides, args.duration, args.run_dir, stop, web=web)
@@ -103,13 +112,13 @@ def _agent_args(p: argparse.ArgumentParser) -> None:
 
 
 def _agent(args: argparse.Namespace, stop: StopFlag) -> int:
-    if args.ids is not None:
-        scenario = preflight(args.config, args.overrides)
-        for i in args.ids:
+    scenario = preflight(args.config, args.overrides, **({} if args.ids else {
+        "agent_id": args.id, "zenoh_roles": (f"agent{args.id}",)}))
+    if args.ids is not None or scenario.sim.lockstep:  # a host of agents; in lockstep also a host of one
+        ids = args.ids or (args.id,)
+        for i in ids:
             scenario.agent(i)  # a ScenarioError names an unknown id
-        return run_agents(scenario, args.ids, args.run_dir, stop, args.duration, args.zenoh_mode,
-                          tuple(args.zenoh_connect))
-    scenario = preflight(args.config, args.overrides, agent_id=args.id, zenoh_roles=(f"agent{args.id}",))
+        return run_agents(scenario, ids, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
     return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
 
 

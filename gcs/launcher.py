@@ -18,7 +18,9 @@ from .bus.session import open_session, session_spec_for
 from .control.formation import formation_error
 from .links.relay import agent_connection, relay_ports
 from .report.summary import format_table, summarise
-from .runtime import WARNINGS, StopFlag
+from .launch_lockstep import router_child, wait_for_router
+from .lockstep import Coordinator, LockstepClock, member_name
+from .runtime import WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
 from .supervisor import Supervisor, swarm_commands, vehicle_groups, web_command
@@ -29,6 +31,7 @@ log = logging.getLogger(__name__)
 
 STATUS_PERIOD_S = 1.0
 LOOP_PERIOD_S = 0.01  # the launcher serves topology proposals at this period
+LOCKSTEP_LOOP_PERIOD_S = 0.05  # in lockstep, in simulated time
 START_REPUBLISH_S = 0.2  # t0 is re-sent this often for late joiners (an agent that rejoins)
 START_TIMEOUT_S = 30.0  # from launch until every agent is in OFFBOARD
 SHUTDOWN_MARGIN_S = 5.0
@@ -109,97 +112,137 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     run_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(config, run_dir / "scenario.yaml")
     log.info("run directory %s", run_dir)
-    t0: float | None = None
-    crash: list[tuple[str, int]] = []
-    with open_session(session_spec_for(scenario.zenoh, role="launcher", launcher=True)) as session, Supervisor(run_dir / "logs") as sup:
-        monitor = Monitor(session, scenario)
-        topology = TopologyService(session, scenario)
-        start_pub = session.declare_publisher(keys.start(scenario.swarm_id))
-        schedule = list(scenario.topology_schedule)
-        lost_agents: set[str] = set()
-        next_start_pub = 0.0
-        try:
-            agent_links = ({p.agent_id: agent_connection(p) for p in relay_ports(scenario)}
-                           if scenario.links.mavlink_active else None)
-            for line in scenario.links.describe(scenario.ids):
-                log.info("emulated link: %s", line)
-            groups = vehicle_groups(scenario.ids, scenario.sim.vehicles_per_process)
-            if len(groups) < scenario.n:
-                log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
-            for child in swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups,
-                                        scenario.sim.agents_per_process):
-                sup.start(child)
-            if web is not None:  # a child like the others, but the swarm flies on if it stops
-                sup.start(web_command(config, overrides, web))
-                out.write(f"web view: {web.url()}\n")
-                out.flush()
-            launched = time.monotonic()
-            next_status = launched
-            while not stop.is_set():
-                now = time.monotonic()
-                # Before the synchronised start any child that dies fails the run at once (a bind error, a bad
-                # key); after it, an agent may be lost and rejoined while its vehicle holds.
-                crash = [(n, c) for n, c in sup.crashed() if t0 is None or not n.startswith("agent")]
-                if crash:
-                    for name, code in crash:
-                        log.error("%s exited unexpectedly (code %s); the end of its log:\n%s", name, code,
-                                  sup.log_tail(name))
-                    break
-                for name, code in sup.crashed():
-                    if name not in lost_agents:
-                        lost_agents.add(name)
-                        which = name.split("-", 1)[1]
-                        log.error("%s exited with code %s; its vehicle fails over on its own. Rejoin with: "
-                                  "gcs agent --config %s %s %s", name, code, config,
-                                  "--ids" if name.startswith("agents-") else "--id", which)
-                topology.poll()
-                statuses = monitor.latest()
-                if t0 is None:
-                    if all(s is not None and s.phase == "flying" for s in statuses.values()):
-                        t0 = time.time()
-                        start_pub.put(StartSignal(t0).encode())
-                        log.info("every agent is in OFFBOARD: synchronised start")
-                    elif now - launched > START_TIMEOUT_S:
-                        log.error("not every agent reached OFFBOARD within %.0f s", START_TIMEOUT_S)
-                        break
-                else:
-                    flight = time.time() - t0
-                    if flight >= duration:
-                        break
-                    if now >= next_start_pub:  # late joiners (and lost samples) still learn t0
-                        next_start_pub = now + START_REPUBLISH_S
-                        start_pub.put(StartSignal(t0).encode())
-                    while schedule and flight >= schedule[0].at_s:
-                        change = schedule.pop(0)
-                        try:
-                            topology.publish_edit(change.edit, change.force)
-                        except TopologyError as exc:  # checked at load time; a refusal here is a bug
-                            log.error("scheduled topology change at %.1f s refused: %s", change.at_s, exc)
-                if now >= next_status:
-                    next_status += STATUS_PERIOD_S
-                    out.write(monitor.table(statuses, t0, time.time(), topology.status()) + "\n\n")
-                    out.flush()
-                stop.wait(LOOP_PERIOD_S)
-            if stop.is_set():
-                log.info("%s: landing the swarm", stop.signal_name)
-            land_wait = scenario.control.land_timeout_s + SHUTDOWN_MARGIN_S
-            topology.membership.shutting_down = True
-            sup.signal_role("agent")
-            if not sup.wait_role("agent", land_wait):
-                log.error("agents still running %.0f s after the landing request", land_wait)
-            agent_codes = {n: c for n, c in sup.returncodes().items() if n.startswith("agent")}
-            topology_report = {"changes": topology.report(), "final": json.loads(topology.status().encode())}
-            monitor_dropped = monitor.dropped
-        finally:
-            sup.stop_all()
-            start_pub.undeclare()
-            topology.close()
-    summary = summarise(scenario, run_dir, t0, extra={
-        "crashed": [n for n, _ in crash] + sorted(lost_agents), "agent_exit_codes": agent_codes,
-        "duration_s": duration, "run_dir": str(run_dir), "topology": topology_report,
-        "links": scenario.links.as_dict(scenario.ids), "launcher_warnings": WARNINGS.counts(),
-        "dropped_status_samples": monitor_dropped})
+    lockstep = scenario.sim.lockstep
+    with Supervisor(run_dir / "logs") as sup:
+        if lockstep:  # the router first: every process reaches the swarm (and the clock) through it
+            sup.start(router_child(config, overrides, scenario))
+            wait_for_router(scenario, sup)
+        with open_session(session_spec_for(scenario.zenoh, role="launcher", launcher=True)) as session:
+            code, t0, extra = _fly(scenario, config, overrides, duration, run_dir, stop, out, web, session, sup)
+    summary = summarise(scenario, run_dir, t0, extra=extra)
     out.write(format_table(summary) + "\n")
     out.write(f"run directory: {run_dir}\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": t0, "config": config, "overrides": list(overrides)}))
-    return 0 if summary["passed"] and not crash and not lost_agents and not stop.is_set() else 1
+    return code if summary["passed"] else 1
+
+
+def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: float, run_dir: Path, stop: StopFlag,
+         out, web: Listen | None, session, sup: Supervisor) -> tuple[int, float | None, dict]:
+    """Start the swarm, run the flight, land it: (exit code before the criteria, t0, the summary's extras).
+    Flight time is the swarm's: the wall clock, or in lockstep the simulated one (the launcher is a member)."""
+    t0: float | None = None
+    crash: list[tuple[str, int]] = []
+    lost_agents: set[str] = set()
+    monitor = Monitor(session, scenario)
+    topology = TopologyService(session, scenario)
+    start_pub = session.declare_publisher(keys.start(scenario.swarm_id))
+    schedule = list(scenario.topology_schedule)
+    coordinator: Coordinator | None = None
+    clock: Clock = SystemClock()
+    real_start = time.monotonic()
+    try:
+        agent_links = ({p.agent_id: agent_connection(p) for p in relay_ports(scenario)}
+                       if scenario.links.mavlink_active else None)
+        for line in scenario.links.describe(scenario.ids):
+            log.info("emulated link: %s", line)
+        groups = vehicle_groups(scenario.ids, scenario.sim.vehicles_per_process)
+        if len(groups) < scenario.n:
+            log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
+        children = swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups,
+                                  scenario.sim.agents_per_process)
+        if scenario.sim.lockstep:
+            members = [c.name for c in children if c.role in ("vehicle", "agent", "leader")] + [member_name("launcher")]
+            coordinator = Coordinator(session, scenario.swarm_id, members)
+            clock = LockstepClock(session, scenario.swarm_id, member_name("launcher"), scenario.sim.epoch_s, stop.is_set)
+            log.info("lockstep: %d members on one simulated clock", len(members))
+        for child in children:
+            sup.start(child)
+        if web is not None:  # a child like the others, but the swarm flies on if it stops
+            sup.start(web_command(config, overrides, web))
+            out.write(f"web view: {web.url()}\n")
+            out.flush()
+        launched = clock.now()
+        next_status, next_start_pub = time.monotonic(), 0.0
+        while not stop.is_set():
+            now = clock.now()
+            # Before the synchronised start any child that dies fails the run at once (a bind error, a bad
+            # key); after it, an agent may be lost and rejoined while its vehicle holds.
+            crash = [(n, c) for n, c in sup.crashed() if t0 is None or not n.startswith("agent")]
+            if crash:
+                for name, code in crash:
+                    log.error("%s exited unexpectedly (code %s); the end of its log:\n%s", name, code,
+                              sup.log_tail(name))
+                break
+            for name, code in sup.crashed():
+                if name not in lost_agents:
+                    lost_agents.add(name)
+                    if coordinator is not None:
+                        coordinator.leave(name)
+                    which = name.split("-", 1)[1]
+                    log.error("%s exited with code %s; its vehicle fails over on its own. Rejoin with: "
+                              "gcs agent --config %s %s %s", name, code, config,
+                              "--ids" if name.startswith("agents-") else "--id", which)
+            topology.poll()
+            statuses = monitor.latest()
+            if t0 is None:
+                if all(s is not None and s.phase == "flying" for s in statuses.values()):
+                    t0 = clock.wall()
+                    start_pub.put(StartSignal(t0).encode())
+                    log.info("every agent is in OFFBOARD: synchronised start")
+                elif now - launched > START_TIMEOUT_S:
+                    log.error("not every agent reached OFFBOARD within %.0f s", START_TIMEOUT_S)
+                    break
+            else:
+                flight = clock.wall() - t0
+                if flight >= duration:
+                    break
+                if now >= next_start_pub:  # late joiners (and lost samples) still learn t0
+                    next_start_pub = now + START_REPUBLISH_S
+                    start_pub.put(StartSignal(t0).encode())
+                while schedule and flight >= schedule[0].at_s:
+                    change = schedule.pop(0)
+                    try:
+                        topology.publish_edit(change.edit, change.force)
+                    except TopologyError as exc:  # checked at load time; a refusal here is a bug
+                        log.error("scheduled topology change at %.1f s refused: %s", change.at_s, exc)
+            if time.monotonic() >= next_status:  # the live table is for the person watching: real time
+                next_status += STATUS_PERIOD_S
+                out.write(monitor.table(statuses, t0, clock.wall(), topology.status()) + "\n\n")
+                out.flush()
+            if coordinator is not None:  # a member of the lockstep: every step of its own costs the swarm a grant
+                clock.sleep_until(now + LOCKSTEP_LOOP_PERIOD_S)
+            else:
+                stop.wait(LOOP_PERIOD_S)
+        if stop.is_set():
+            log.info("%s: landing the swarm", stop.signal_name)
+        if isinstance(clock, LockstepClock):
+            clock.close()  # the landing runs on without the launcher's steps
+        land_wait = scenario.control.land_timeout_s + SHUTDOWN_MARGIN_S
+        topology.membership.shutting_down = True
+        sup.signal_role("agent")
+        if not sup.wait_role("agent", land_wait / (coordinator.real_time_factor() if coordinator else 1.0)):
+            log.error("agents still running %.0f s after the landing request", land_wait)
+        agent_codes = {n: c for n, c in sup.returncodes().items() if n.startswith("agent")}
+        extra = {
+            "crashed": [n for n, _ in crash] + sorted(lost_agents), "agent_exit_codes": agent_codes,
+            "duration_s": duration, "run_dir": str(run_dir),
+            "topology": {"changes": topology.report(), "final": json.loads(topology.status().encode())},
+            "links": scenario.links.as_dict(scenario.ids), "launcher_warnings": WARNINGS.counts(),
+            "dropped_status_samples": monitor.dropped,
+            "clock": _clock_report(coordinator, time.monotonic() - real_start)}
+    finally:
+        sup.stop_all()
+        start_pub.undeclare()
+        topology.close()
+        if coordinator is not None:
+            coordinator.close()
+    code = 0 if not crash and not lost_agents and not stop.is_set() else 1
+    return code, t0, extra
+
+
+def _clock_report(coordinator: "Coordinator | None", wall_s: float) -> dict:
+    if coordinator is None:
+        return {"kind": "real time", "wall_s": round(wall_s, 3)}
+    return {"kind": "lockstep", "sim_s": round(coordinator.sim_s, 3), "wall_s": round(wall_s, 3),
+            "real_time_factor": round(coordinator.sim_s / wall_s, 3) if wall_s > 0 else None,
+            "grants": coordinator.grants}

@@ -12,6 +12,7 @@ from gcs.bus.agent_bus import START_MAX_BYTES
 from gcs.bus.latest import Latest
 from gcs.bus.messages import LeaderState, StartSignal
 from gcs.bus.session import open_session, session_spec_for
+from gcs.lockstep import LockstepClock, member_name
 from gcs.runtime import Clock, StopFlag, SystemClock
 from gcs.scenario.model import Scenario
 
@@ -26,6 +27,8 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock: Clock | None = None, z
     dt = 1.0 / scenario.leader.rate_hz
     spec = session_spec_for(scenario.zenoh, role="leader", mode=zenoh_mode, connect=zenoh_connect)
     with open_session(spec) as session:
+        if scenario.sim.lockstep:
+            clock = LockstepClock(session, scenario.swarm_id, member_name("leader"), scenario.sim.epoch_s, stop.is_set)
         pub = session.declare_publisher(keys.leader(scenario.swarm_id))
         token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
         start: Latest[StartSignal] = Latest(session, keys.start(scenario.swarm_id), StartSignal.decode, START_MAX_BYTES)
@@ -46,8 +49,10 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock: Clock | None = None, z
                 next_t += dt
                 if next_t < now:
                     next_t = now + dt
-                stop.wait(max(0.0, next_t - clock.now()))
+                clock.sleep_until(next_t)
         finally:
+            if isinstance(clock, LockstepClock):
+                clock.close()
             start.close()
             token.undeclare()
             pub.undeclare()

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .lockstep import member_name
 from .runtime import PARENT_PID_ENV
 from .web.access import WEB_TOKEN_ENV, Listen
 
@@ -64,14 +65,14 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
         out.append(ChildSpec("relay", "relay", (py, "-m", "gcs", "relay", "--config", config, "--run-dir", str(run_dir))
                              + sets))
     for group in vehicles or [(i,) for i in ids]:
-        name = f"vehicle-{group[0]}" if len(group) == 1 else f"vehicles-{group[0]}-{group[-1]}"
+        name = member_name("vehicle", group)
         out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group)) + sets))
     out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
     position = {i: k for k, i in enumerate(ids)}
     for group in (ids[k:k + agents_per_process] for k in range(0, len(ids), agents_per_process)):
         links = tuple(x for i in group for x in ("--set", f"agents.{position[i]}.mavlink.connection={agent_links[i]}")) \
             if agent_links else ()
-        name = f"agent-{group[0]}" if len(group) == 1 else f"agents-{group[0]}-{group[-1]}"
+        name = member_name("agent", group)
         out.append(ChildSpec(name, "agent", (py, "-m", "gcs", "agent", "--config", config, *_ids_arg(group),
                                              "--run-dir", str(run_dir)) + sets + links))
     return out

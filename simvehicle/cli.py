@@ -5,7 +5,10 @@ import argparse
 import logging
 import sys
 
+import zenoh
+
 from gcs.errors import SwarmlinkError
+from gcs.lockstep import LockstepClock, clock_session_config, member_name
 from gcs.runtime import StopFlag, die_with_parent, setup_logging
 from gcs.scenario.ids import id_list
 from gcs.scenario.preflight import preflight
@@ -39,7 +42,16 @@ def main(argv: list[str] | None = None) -> int:
         scenario = preflight(args.config, args.set)
         for i in ids:
             scenario.agent(i)  # each must exist: a ScenarioError names the unknown id
-        run(scenario, ids, stop)
+        if scenario.sim.lockstep:  # on the swarm's simulated clock, through the launcher's router
+            with zenoh.open(clock_session_config(scenario.zenoh.connect)) as session:
+                clock = LockstepClock(session, scenario.swarm_id, member_name("vehicle", ids), scenario.sim.epoch_s,
+                                      stop.is_set)
+                try:
+                    run(scenario, ids, stop, clock)
+                finally:
+                    clock.close()
+        else:
+            run(scenario, ids, stop)
     except SwarmlinkError as exc:  # a bad scenario, a taken port, a missing signing key
         print(f"simvehicle: {exc}", file=sys.stderr)
         return exc.exit_code

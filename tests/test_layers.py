@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 CONTROL = ("gcs.control",)
 FLOOR = CONTROL + (
-    "gcs.scenario", "gcs.errors", "gcs.runtime",
+    "gcs.scenario", "gcs.errors", "gcs.runtime", "gcs.lockstep",
     "gcs.mavlink.px4", "gcs.mavlink.signing", "gcs.mavlink.codec", "gcs.mavlink.endpoint", "gcs.mavlink.udp",
     "gcs.mavlink.memory", "gcs.mavlink",
 )

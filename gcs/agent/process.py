@@ -15,7 +15,8 @@ from gcs.mavlink.link import MavlinkLink, TlogWriter
 from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER
 from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
-from gcs.runtime import StopFlag, SystemClock
+from gcs.lockstep import LockstepClock, member_name
+from gcs.runtime import Clock, StopFlag, SystemClock
 from gcs.scenario.model import Scenario, ScenarioError
 from gcs.scenario.topology import TopologyReader
 
@@ -81,6 +82,12 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
     try:
         with ExitStack() as stack:
             session = stack.enter_context(open_session(session_spec))
+            clock: Clock = SystemClock()
+            if scenario.sim.lockstep:  # the swarm's simulated clock: this process is one member of the lockstep
+                lockstep = LockstepClock(session, scenario.swarm_id, member_name("agent", ids), scenario.sim.epoch_s,
+                                         stop.is_set)
+                stack.callback(lockstep.close)
+                clock = lockstep
             topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
                                       scenario.control.observer_order)
             agents = []
@@ -90,7 +97,7 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
                 stack.callback(bus.close)
                 recorder = Recorder(run_dir, i)
                 stack.callback(recorder.close)
-                agent = Agent(scenario, i, link, bus, recorder, SystemClock())
+                agent = Agent(scenario, i, link, bus, recorder, clock)
                 stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
                 agents.append(agent)
             host = AgentHost(agents)

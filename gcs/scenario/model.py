@@ -172,6 +172,7 @@ class SimSpec:
     vehicles_per_process: int | None = None  # None: the launcher chooses (one each up to 4 agents)
     agents_per_process: int = 1  # several: `gcs agent --ids` (one Zenoh session, one loop for them all)
     lockstep: bool = False  # vehicles, agents and leader on one simulated clock (`gcs up --lockstep`)
+    epoch_s: float = 0.0  # lockstep: the wall time simulated time 0 stands for (set by the launcher)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,54 @@
+"""What `gcs up --lockstep` adds to a launch: every process on Zenoh through a router of the launcher's (so a
+step's messages reach their readers before the grant that follows them), the simulated clock's epoch, and
+the checks of what lockstep cannot run."""
+from __future__ import annotations
+
+import socket
+import sys
+import time
+
+from .scenario.model import Scenario, ScenarioError
+from .supervisor import ChildSpec, Supervisor
+
+ROUTER_START_S = 10.0
+
+
+def lockstep_overrides(scenario: Scenario) -> tuple[str, ...]:
+    """Scenario overrides for every process of a lockstep run: the router as the one Zenoh contact, and time 0."""
+    z = scenario.zenoh
+    router = f"tcp/{z.listen_host}:{z.launcher_port}"
+    return ("sim.lockstep=true", "zenoh.mode=client", f"zenoh.connect=[{router}]", f"sim.epoch_s={time.time():.6f}")
+
+
+def check_lockstep(scenario: Scenario) -> None:
+    """What a lockstep run cannot do, with the key that asks for it."""
+    z = scenario.zenoh
+    if scenario.links.mavlink_active or scenario.links.zenoh_active:
+        raise ScenarioError(f"{scenario.source}: links: emulated link delays run on the wall clock; fly them in real "
+                            "time (without --lockstep), or in gcs sim, whose clock is simulated too")
+    if z.credentials_file or z.tls_cert or z.tls_root_ca:
+        raise ScenarioError(f"{scenario.source}: zenoh: a lockstep run uses the launcher's own router on "
+                            "127.0.0.1, without logins or TLS; remove zenoh.credentials_file / tls_* to run it")
+
+
+def router_child(config: str, overrides: tuple[str, ...], scenario: Scenario) -> ChildSpec:
+    z = scenario.zenoh
+    sets = tuple(x for o in overrides for x in ("--set", o))
+    return ChildSpec("router", "router", (sys.executable, "-m", "gcs", "router", "--config", config, "--listen",
+                                          f"tcp/{z.listen_host}:{z.launcher_port}") + sets)
+
+
+def wait_for_router(scenario: Scenario, sup: Supervisor) -> None:
+    """Until the router accepts connections (or say why it did not)."""
+    z = scenario.zenoh
+    deadline = time.monotonic() + ROUTER_START_S
+    while time.monotonic() < deadline:
+        if sup.crashed():
+            raise ScenarioError(f"{scenario.source}: the lockstep router exited:\n{sup.log_tail('router')}")
+        try:
+            with socket.create_connection((z.listen_host, z.launcher_port), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise ScenarioError(f"{scenario.source}: the lockstep router is not listening on port {z.launcher_port} "
+                        f"after {ROUTER_START_S:.0f} s")

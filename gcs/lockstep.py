@@ -1,0 +1,222 @@
+"""Lockstep: the whole SITL swarm on one simulated clock (`gcs up --lockstep`), as PX4 runs in lockstep with
+its simulator. Simulated time advances only when every process has finished its step, so a run's results
+do not depend on the machine's load; it runs slower than real time where the machine is too small.
+
+The protocol is conservative discrete-event scheduling over Zenoh (through the launcher's `gcs router`,
+so that what a process publishes during its step reaches its readers before the grant that follows):
+
+- every member (vehicle host, agent process, leader, launcher) blocks in `LockstepClock.sleep_until(t)`
+  after saying on `clock/wait/<member>` when it wants to wake next;
+- once every member is waiting, the coordinator grants the earliest requested time T on `clock/grant`;
+  the members that asked for T run their step at now() = T, the others keep waiting;
+- a member that leaves (its process ends) asks for infinity; one that dies is removed by the launcher.
+
+Times are whole microseconds on the wire, so that float sums of periods (0.1 + 0.2) meet on one instant.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import zenoh
+
+log = logging.getLogger(__name__)
+
+NEVER_US = (1 << 62)  # a member that has left: it never needs to wake
+_WAIT = struct.Struct("<4sIq")  # magic, sequence, wake time (us)
+_GRANT = struct.Struct("<4sIq")  # magic, grant number, granted time (us)
+WAIT_MAGIC, GRANT_MAGIC = b"LSW1", b"LSG1"
+STOP_POLL_S = 0.2  # how often a waiting member looks at its stop flag
+QUIET_S = 2.0  # a stopping member waits no longer once no grant has come for this long
+
+
+def grant_key(swarm_id: str) -> str:
+    return f"swarm/{swarm_id}/clock/grant"
+
+
+def wait_key(swarm_id: str, member: str) -> str:
+    return f"swarm/{swarm_id}/clock/wait/{member}"
+
+
+def member_name(role: str, ids: tuple[int, ...] = ()) -> str:
+    """A process's name in the lockstep (and the launcher's child name): vehicle-3, vehicles-1-16, agent-2, leader."""
+    if not ids:
+        return role
+    return f"{role}-{ids[0]}" if len(ids) == 1 else f"{role}s-{ids[0]}-{ids[-1]}"
+
+
+def clock_session_config(connect: tuple[str, ...]) -> zenoh.Config:
+    """A client session to the lockstep's router, for a process that has no other Zenoh traffic (a vehicle host)."""
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"client"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return cfg
+
+
+def to_us(t: float) -> int:
+    return NEVER_US if math.isinf(t) else int(round(t * 1e6))
+
+
+@dataclass(frozen=True)
+class Wait:
+    seq: int
+    t_us: int
+
+    def encode(self) -> bytes:
+        return _WAIT.pack(WAIT_MAGIC, self.seq & 0xFFFFFFFF, self.t_us)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "Wait":
+        if len(payload) != _WAIT.size:
+            raise ValueError(f"lockstep wait: expected {_WAIT.size} bytes, got {len(payload)}")
+        magic, seq, t_us = _WAIT.unpack(payload)
+        if magic != WAIT_MAGIC or not 0 <= t_us <= NEVER_US:
+            raise ValueError("lockstep wait: bad magic or time")
+        return cls(seq, t_us)
+
+
+@dataclass(frozen=True)
+class Grant:
+    k: int
+    t_us: int
+
+    def encode(self) -> bytes:
+        return _GRANT.pack(GRANT_MAGIC, self.k & 0xFFFFFFFF, self.t_us)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "Grant":
+        if len(payload) != _GRANT.size:
+            raise ValueError(f"lockstep grant: expected {_GRANT.size} bytes, got {len(payload)}")
+        magic, k, t_us = _GRANT.unpack(payload)
+        if magic != GRANT_MAGIC or not 0 <= t_us < NEVER_US:
+            raise ValueError("lockstep grant: bad magic or time")
+        return cls(k, t_us)
+
+
+class LockstepClock:
+    """The `Clock` of one member: now() is the granted simulated time, wall() the run's epoch plus it."""
+
+    lockstep = True
+
+    def __init__(self, session: zenoh.Session, swarm_id: str, member: str, epoch_s: float,
+                 stopping: Callable[[], bool] = lambda: False) -> None:
+        self.member, self.epoch_s, self.stopping = member, epoch_s, stopping
+        self._now_us = 0
+        self._granted_us = 0
+        self._seq = 0
+        self._cond = threading.Condition()
+        self.dropped = 0
+        self._last_grant_real = time.monotonic()
+        self._pub = session.declare_publisher(wait_key(swarm_id, member), congestion_control=zenoh.CongestionControl.BLOCK)
+        # direct: the grant wakes this process from Zenoh's receiving thread, without a Python thread in between
+        self._sub = session.declare_subscriber(grant_key(swarm_id), zenoh.handlers.Callback(self._on_grant, indirect=False))
+
+    def _on_grant(self, sample: zenoh.Sample) -> None:
+        try:
+            g = Grant.decode(sample.payload.to_bytes())
+        except ValueError:
+            self.dropped += 1
+            return
+        with self._cond:
+            self._last_grant_real = time.monotonic()
+            if g.t_us > self._granted_us:
+                self._granted_us = g.t_us
+                self._cond.notify_all()
+
+    def now(self) -> float:
+        return self._now_us * 1e-6
+
+    def wall(self) -> float:
+        return self.epoch_s + self._now_us * 1e-6
+
+    def sleep_until(self, t: float) -> None:
+        """Finished with everything before `t`: wait until the swarm's time reaches it (or we are stopping)."""
+        want = to_us(t)
+        if want <= self._now_us:
+            return
+        self._seq += 1
+        self._pub.put(Wait(self._seq, want).encode())
+        with self._cond:
+            while self._granted_us < want:
+                # A stopping process (its vehicle landing) keeps stepping; it stops waiting only once the
+                # swarm's clock has gone quiet (the launcher has ended the run).
+                if self.stopping() and time.monotonic() - self._last_grant_real > QUIET_S:
+                    return
+                self._cond.wait(STOP_POLL_S)
+        self._now_us = want
+
+    def close(self) -> None:
+        """This member leaves: the swarm no longer waits for it."""
+        self._seq += 1
+        try:
+            self._pub.put(Wait(self._seq, NEVER_US).encode())
+        finally:
+            self._sub.undeclare()
+            self._pub.undeclare()
+
+
+class Coordinator:
+    """The launcher's side: grants the earliest requested time once every member is waiting."""
+
+    def __init__(self, session: zenoh.Session, swarm_id: str, members: Iterable[str]) -> None:
+        self.swarm_id = swarm_id
+        self._waiting: dict[str, int | None] = {m: None for m in members}  # None: running its step
+        self._lock = threading.Lock()
+        self._grant = session.declare_publisher(grant_key(swarm_id), congestion_control=zenoh.CongestionControl.BLOCK)
+        self.now_us = 0
+        self.grants = 0
+        self.dropped = 0
+        self.started_wall = time.monotonic()
+        # direct: the last member's wait is answered from Zenoh's receiving thread (a put, never a blocking call)
+        self._sub = session.declare_subscriber(f"swarm/{swarm_id}/clock/wait/*",
+                                               zenoh.handlers.Callback(self._on_wait, indirect=False))
+
+    def _on_wait(self, sample: zenoh.Sample) -> None:
+        member = str(sample.key_expr).rsplit("/", 1)[-1]
+        try:
+            w = Wait.decode(sample.payload.to_bytes())
+        except ValueError:
+            self.dropped += 1
+            return
+        self._update(member, w.t_us)
+
+    def leave(self, member: str) -> None:
+        """A member whose process has ended (the launcher saw it exit)."""
+        self._update(member, NEVER_US)
+
+    def _update(self, member: str, t_us: int) -> None:
+        with self._lock:
+            if member not in self._waiting:
+                self.dropped += 1  # not one of this swarm's processes
+                return
+            self._waiting[member] = t_us
+            if any(v is None for v in self._waiting.values()):
+                return
+            nxt = min(self._waiting.values())  # type: ignore[type-var]
+            if nxt >= NEVER_US:
+                return  # everyone has left
+            self.now_us = max(self.now_us, nxt)
+            self.grants += 1
+            for m, v in self._waiting.items():
+                if v is not None and v <= nxt:
+                    self._waiting[m] = None  # released: running until it waits again
+            self._grant.put(Grant(self.grants, nxt).encode())
+
+    @property
+    def sim_s(self) -> float:
+        return self.now_us * 1e-6
+
+    def real_time_factor(self) -> float:
+        wall = time.monotonic() - self.started_wall
+        return self.sim_s / wall if wall > 0 else 0.0
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self._grant.undeclare()
