@@ -19,7 +19,7 @@ from .control.formation import formation_error
 from .links.relay import agent_connection, relay_ports
 from .report.summary import format_table, summarise
 from .launch_lockstep import router_child, wait_for_router
-from .lockstep import Coordinator, LockstepClock, member_name
+from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
 from .runtime import WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
@@ -47,7 +47,8 @@ class Monitor:
 
     def __init__(self, session, scenario: Scenario) -> None:
         self.sc = scenario
-        self.subs = {a.id: Latest(session, keys.status(scenario.swarm_id, a.id), AgentStatus.decode, MAX_JSON_BYTES)
+        self.subs = {a.id: Latest(session, keys.status(scenario.swarm_id, a.id), AgentStatus.decode, MAX_JSON_BYTES,
+                                  direct=scenario.sim.lockstep)
                      for a in scenario.agents}
 
     def latest(self) -> dict[int, AgentStatus | None]:
@@ -157,6 +158,9 @@ def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: 
             log.info("lockstep: %d members on one simulated clock", len(members))
         for child in children:
             sup.start(child)
+        if isinstance(clock, LockstepClock):
+            clock.join()  # until every child is up and waiting
+            clock.sleep_until(clock.now() + LAUNCHER_PHASE_S)
         if web is not None:  # a child like the others, but the swarm flies on if it stops
             sup.start(web_command(config, overrides, web))
             out.write(f"web view: {web.url()}\n")

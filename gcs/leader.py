@@ -12,7 +12,7 @@ from gcs.bus.agent_bus import START_MAX_BYTES
 from gcs.bus.latest import Latest
 from gcs.bus.messages import LeaderState, StartSignal
 from gcs.bus.session import open_session, session_spec_for
-from gcs.lockstep import LockstepClock, member_name
+from gcs.lockstep import LEADER_PHASE_S, LockstepClock, member_name
 from gcs.runtime import Clock, StopFlag, SystemClock
 from gcs.scenario.model import Scenario
 
@@ -31,9 +31,14 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock: Clock | None = None, z
             clock = LockstepClock(session, scenario.swarm_id, member_name("leader"), scenario.sim.epoch_s, stop.is_set)
         pub = session.declare_publisher(keys.leader(scenario.swarm_id))
         token = session.liveliness().declare_token(keys.alive(scenario.swarm_id, "leader", 0))
-        start: Latest[StartSignal] = Latest(session, keys.start(scenario.swarm_id), StartSignal.decode, START_MAX_BYTES)
+        start: Latest[StartSignal] = Latest(session, keys.start(scenario.swarm_id), StartSignal.decode, START_MAX_BYTES,
+                                             direct=scenario.sim.lockstep)
         try:
-            seq, next_t, t0 = 0, clock.now(), None
+            phase = 0.0
+            if isinstance(clock, LockstepClock):
+                clock.join()  # subscribed and publishing before anyone speaks
+                phase = LEADER_PHASE_S
+            seq, next_t, t0 = 0, clock.now() + phase, None
             log.info("leader publishing at %.0f Hz on %s", scenario.leader.rate_hz, keys.leader(scenario.swarm_id))
             while not stop.is_set():
                 now = clock.now()

@@ -33,6 +33,11 @@ _WAIT = struct.Struct("<4sIq")  # magic, sequence, wake time (us)
 _GRANT = struct.Struct("<4sIq")  # magic, grant number, granted time (us)
 WAIT_MAGIC, GRANT_MAGIC = b"LSW1", b"LSG1"
 STOP_POLL_S = 0.2  # how often a waiting member looks at its stop flag
+JOIN_S = 1e-6  # the first instant: every member has joined
+# Members that talk never step at the same instant (which of two would go first is a race): vehicle hosts on
+# the join's grid, the launcher 0.3 ms and the leader 0.6 ms past it, agents 1 ms past their period's start.
+LAUNCHER_PHASE_S = 0.0003
+LEADER_PHASE_S = 0.0006
 QUIET_S = 2.0  # a stopping member waits no longer once no grant has come for this long
 
 
@@ -151,6 +156,11 @@ class LockstepClock:
                     return
                 self._cond.wait(STOP_POLL_S)
         self._now_us = want
+
+    def join(self) -> None:
+        """Wait for every member before doing anything: no process talks before all are listening (a datagram
+        sent at time 0 to a socket not yet bound would be lost on one run and not on the next)."""
+        self.sleep_until(JOIN_S)
 
     def close(self) -> None:
         """This member leaves: the swarm no longer waits for it."""

@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
                 clock = LockstepClock(session, scenario.swarm_id, member_name("vehicle", ids), scenario.sim.epoch_s,
                                       stop.is_set)
                 try:
+                    clock.join()
                     run(scenario, ids, stop, clock)
                 finally:
                     clock.close()

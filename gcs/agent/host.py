@@ -10,6 +10,7 @@ samples, which a batched vehicle host does on one wake grid for all its vehicles
 from __future__ import annotations
 
 import logging
+import math
 from contextvars import ContextVar
 from typing import Callable, Sequence
 
@@ -33,12 +34,13 @@ class AgentTag(logging.Filter):
 
 
 class AgentHost:
-    def __init__(self, agents: Sequence[Agent]) -> None:
+    def __init__(self, agents: Sequence[Agent], phase_lock: bool = True) -> None:
+        """`phase_lock` False: ticks on whole multiples of the period (lockstep: every agent on the same instants)."""
         if not agents:
             raise ValueError("an agent host needs at least one agent")
         self.agents = list(agents)
         self.clock = agents[0].clock
-        self.pacer = Pacer(agents[0].params.dt, phase_lock=agents[0].pacer.phase_lock)
+        self.pacer = Pacer(agents[0].params.dt, phase_lock=phase_lock and agents[0].pacer.phase_lock)
 
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""
@@ -52,7 +54,8 @@ class AgentHost:
     def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:
         """Tick every agent until all have landed; 0 if every vehicle landed and disarmed."""
         now = self.clock.now()
-        self.pacer.start(now)
+        dt = self.pacer.dt
+        self.pacer.start(now if self.pacer.phase_lock else math.ceil(now / dt - 1e-9) * dt)
         end_at = None if duration_s is None else now + duration_s
         last: float | None = None
         flying = list(self.agents)

@@ -93,16 +93,20 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
             agents = []
             for i in ids:
                 link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
-                bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario))
+                bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario),
+                               clock=clock.now, direct=scenario.sim.lockstep,
+                               valid_by=clock.wall if scenario.sim.lockstep else None)
                 stack.callback(bus.close)
                 recorder = Recorder(run_dir, i)
                 stack.callback(recorder.close)
                 agent = Agent(scenario, i, link, bus, recorder, clock)
                 stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
                 agents.append(agent)
-            host = AgentHost(agents)
+            host = AgentHost(agents, phase_lock=not scenario.sim.lockstep)
             current = agents[0].bus.fetch_topology()  # a late joiner takes the current version
             host.each(lambda a: a.offer_topology(current))
+            if isinstance(clock, LockstepClock):
+                clock.join()  # every link bound and every subscription declared before anyone speaks
             connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
             log.info("hosting agents %s in one process", list(ids))
             return host.run(stop.is_set, duration_s)

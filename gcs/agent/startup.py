@@ -3,6 +3,7 @@ streams it uses, and say precisely what is wrong when nothing (or the wrong thin
 from __future__ import annotations
 
 import logging
+import math
 from typing import Callable
 
 from gcs.errors import SwarmlinkError
@@ -13,6 +14,7 @@ from .vehicle_client import STATE_STREAM
 
 log = logging.getLogger(__name__)
 POLL_S = 0.05
+POLL_PHASE_S = 0.001
 
 
 class AgentError(SwarmlinkError):
@@ -61,14 +63,16 @@ def connect(agent: Agent, stopping: Callable[[], bool], where: str) -> None:
 def connect_all(agents: list[Agent], stopping: Callable[[], bool], wheres: list[str]) -> None:
     """`connect` for the agents of one process, all at once (each vehicle's 1 Hz HEARTBEAT is awaited once)."""
     pending = [Connecting(a, w) for a, w in zip(agents, wheres)]
+    clock = agents[0].clock
     while not stopping():
+        # polls at 1 ms past whole multiples of POLL_S: never at an instant a vehicle host sends (lockstep)
+        clock.sleep_until(math.floor(clock.now() / POLL_S + 1.0) * POLL_S + POLL_PHASE_S)
         for c in pending:
             c.agent.serve(c.agent.clock.now())  # what has arrived, without waiting
-        now = agents[0].clock.now()
+        now = clock.now()
         pending = [c for c in pending if not c.step(now)]
         if not pending:
             return
-        agents[0].clock.sleep_until(now + POLL_S)
     raise AgentError(f"agents {[c.agent.id for c in pending]}: stopped before their vehicles connected")
 
 

@@ -8,6 +8,8 @@ import logging
 import threading
 import time
 
+from typing import Callable
+
 import zenoh
 
 from gcs.links.channel import Channel, link_seed
@@ -17,7 +19,7 @@ from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 
 from . import keys
 from .bounds import Bounds
-from .latest import Fresh, Hold, Latest
+from .latest import Fresh, Hold, Latest, ValidBy
 from .messages import AgentStatus, Estimate, LeaderState, StartSignal, SwarmCommand, TopologyAck
 
 log = logging.getLogger(__name__)
@@ -29,8 +31,14 @@ COMMAND_MAX_BYTES = 256  # a swarm command is ~60 bytes
 
 class AgentBus:
     def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader,
-                 links: LinksSpec | None = None, bounds: Bounds | None = None) -> None:
+                 links: LinksSpec | None = None, bounds: Bounds | None = None,
+                 clock: Callable[[], float] = time.monotonic, direct: bool = False,
+                 valid_by: Callable[[], float] | None = None) -> None:
+        """`clock`: the agent's (freshness is judged on it); `direct`: see `Latest`; `valid_by`: the agent's
+        wall clock, by which a neighbour's estimate must be valid to be seen (lockstep, see `ValidBy`)."""
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
+        self._opts = {"clock": clock, "direct": direct}
+        self._valid_by = valid_by
         self._links = links or LinksSpec()
         self._decode_estimate = bounds.estimate if bounds is not None else Estimate.decode
         self._decode_leader = bounds.leader if bounds is not None else LeaderState.decode
@@ -40,11 +48,13 @@ class AgentBus:
         self._token = session.liveliness().declare_token(keys.alive(swarm_id, "agent", agent_id))
         self._nbrs: dict[int, Latest[Estimate]] = {}
         self._leader: Latest[LeaderState] | None = None
-        self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES)
+        self._start: Latest[StartSignal] = Latest(session, keys.start(swarm_id), StartSignal.decode, START_MAX_BYTES,
+                                                  **self._opts)
         self._read_topology = topology
-        self._topology: Latest[TopologyDoc] = Latest(session, keys.topology(swarm_id), topology, topology.max_bytes)
+        self._topology: Latest[TopologyDoc] = Latest(session, keys.topology(swarm_id), topology, topology.max_bytes,
+                                                       **self._opts)
         self._command: Latest[SwarmCommand] = Latest(session, keys.command(swarm_id), SwarmCommand.decode,
-                                                     COMMAND_MAX_BYTES)
+                                                     COMMAND_MAX_BYTES, **self._opts)
         self._vehicle_token = None
         self._lock = threading.Lock()
         self.lost_agents: set[int] = set()  # liveliness tokens seen to go away
@@ -102,11 +112,12 @@ class AgentBus:
         for j in set(self._nbrs) - neighbour_ids:
             self._nbrs.pop(j).close()
         for j in sorted(neighbour_ids - set(self._nbrs)):
+            hold = ValidBy(self._valid_by, lambda e: e.t) if self._valid_by is not None else self._edge(j)
             self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), self._decode_estimate,
-                                   CONTROL_PAYLOAD_MAX_BYTES, hold=self._edge(j))
+                                   CONTROL_PAYLOAD_MAX_BYTES, hold=hold, **self._opts)
         if hears_leader and self._leader is None:
             self._leader = Latest(self._s, keys.leader(self._sid), self._decode_leader, CONTROL_PAYLOAD_MAX_BYTES,
-                                  hold=self._edge(LEADER))
+                                  hold=self._edge(LEADER), **self._opts)
         elif not hears_leader and self._leader is not None:
             self._leader.close()
             self._leader = None

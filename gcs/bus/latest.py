@@ -7,7 +7,9 @@ so no payload, however large or hostile, costs the tick more than reading one re
 from __future__ import annotations
 
 import logging
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Generic, Protocol, TypeVar
 
@@ -40,7 +42,9 @@ class Hold(Protocol[T]):
 
 class Latest(Generic[T]):
     def __init__(self, session: zenoh.Session, key: str, decode: Callable[[bytes], T], max_bytes: int,
-                 clock: Callable[[], float] = time.monotonic, hold: Hold[T] | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, hold: Hold[T] | None = None, direct: bool = False) -> None:
+        """`direct`: decode in Zenoh's receiving thread (in arrival order with every other sample of the link,
+        as lockstep needs) instead of zenoh-python's own callback thread."""
         self.key = key
         self._decode, self._max_bytes, self._clock = decode, max_bytes, clock
         self._hold = hold
@@ -49,7 +53,8 @@ class Latest(Generic[T]):
         self.count = 0
         self.dropped = 0
         self.closed = False
-        self._sub = session.declare_subscriber(key, self._on_sample)
+        handler = zenoh.handlers.Callback(self._on_sample, indirect=False) if direct else self._on_sample
+        self._sub = session.declare_subscriber(key, handler)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if self.closed:
@@ -88,3 +93,31 @@ class Latest(Generic[T]):
     def close(self) -> None:
         self.closed = True
         self._sub.undeclare()
+
+
+class ValidBy(Generic[T]):
+    """Lockstep's hold for estimates: a sample is seen once the reader's (simulated) wall clock reaches the time
+    it is stamped valid for. Agents tick at the same instants; an estimate made at T is stamped T + dt, so every
+    reader at T sees the one made at T - dt, whichever of the two processes ran first."""
+
+    TOLERANCE_S = 1e-4  # well below a control period, well above the rounding of epoch-based wall times
+
+    def __init__(self, wall: Callable[[], float], stamp: Callable[[T], float], keep: int = 4) -> None:
+        self._wall, self._stamp = wall, stamp
+        self._recent: deque[Fresh[T]] = deque(maxlen=keep)
+        self._lock = threading.Lock()
+        self._slot: Fresh[T] | None = None
+
+    def push(self, fresh: Fresh[T]) -> None:
+        with self._lock:
+            self._recent.append(fresh)
+
+    def release(self, now: float) -> Fresh[T] | None:
+        by = self._wall() + self.TOLERANCE_S
+        with self._lock:
+            for f in reversed(self._recent):
+                if self._stamp(f.value) <= by:
+                    if self._slot is None or f.count > self._slot.count:
+                        self._slot = f
+                    break
+            return self._slot
