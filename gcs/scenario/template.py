@@ -68,7 +68,19 @@ def scenario_text(name: str, n: int, shape: str, spacing_m: float, rule: Topolog
                          pins=", ".join(str(p) for p in rule.pins), min_sep=min_separation_m,
                          topology_inline=inline, k_obs=k_obs, k_note=k_note, rate=CONTROL_RATE_HZ)
     lines = [f"  - {{id: {i + 1}, offset_m: [{_num(x)}, {_num(y)}, 0.0]}}" for i, (x, y, _) in enumerate(offsets)]
-    return text + "\n".join(lines) + "\n"
+    return text + "\n".join(lines) + "\n" + _ports(n)
+
+
+PX4_PORT_SPAN = 40  # PX4's 14540 + i (agent) and 14580 + i (vehicle) overlap from 41 instances on
+
+
+def _ports(n: int) -> str:
+    """Beyond PX4's 40 instances, each port family gets a block of its own (up to 1000 agents)."""
+    if n <= PX4_PORT_SPAN:
+        return ""
+    return ("\n# More instances than PX4's port convention holds (14540 + i and 14580 + i meet at 41): a block each.\n"
+            "mavlink: {gcs_base_port: 20000, vehicle_base_port: 21000, gcs_link_base_port: 22000, "
+            "relay_base_port: 23000}\n")
 
 
 def observer_gain(ids: tuple[int, ...], rule: TopologyRule, offsets: np.ndarray) -> float:
