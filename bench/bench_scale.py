@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+PROFILE_S = 6.0
 
 
 def cpu_by_role(pid: int) -> dict[str, float]:
@@ -67,25 +68,33 @@ def scenario(n: int, folder: Path) -> Path:
 
 
 def profile(pid: int, seconds: float, out: Path) -> list[str]:
-    """py-spy's top functions (own time) of one process, or why there are none."""
+    """py-spy's top functions of one process (own time, and cumulative for this project's code), or why not."""
     if shutil.which("py-spy") is None:
         return ["(py-spy not installed: pip install py-spy)"]
     raw = out.with_suffix(".txt")
+    # --gil: only samples that hold the GIL (idle waits in select, sleeps and Zenoh's threads are not work)
     res = subprocess.run(["py-spy", "record", "--pid", str(pid), "--duration", str(int(seconds)), "--format", "raw",
-                          "--output", str(raw), "--nonblocking"], capture_output=True, text=True)
+                          "--output", str(raw), "--nonblocking", "--gil"], capture_output=True, text=True)
     if res.returncode != 0 or not raw.exists():
         return [f"(py-spy failed: {res.stderr.strip()[-200:]})"]
     own: dict[str, int] = {}
+    cum: dict[str, int] = {}
     total = 0
     for line in raw.read_text().splitlines():
         stack, _, count = line.rpartition(" ")
         if not count.isdigit():
             continue
-        leaf = stack.split(";")[-1]
-        own[leaf] = own.get(leaf, 0) + int(count)
+        frames = stack.split(";")
+        own[frames[-1]] = own.get(frames[-1], 0) + int(count)
+        for f in {f.split(" (")[0] for f in frames if "(gcs/" in f or "(simvehicle/" in f}:
+            cum[f] = cum.get(f, 0) + int(count)
         total += int(count)
-    top = sorted(own.items(), key=lambda kv: -kv[1])[:12]
-    return [f"{100.0 * c / max(1, total):5.1f} %  {name[:110]}" for name, c in top]
+    pct = lambda c: f"{100.0 * c / max(1, total):5.1f} %"  # noqa: E731
+    lines = [f"{total} samples holding the GIL; own time:"]
+    lines += [f"  {pct(c)}  {name[:110]}" for name, c in sorted(own.items(), key=lambda kv: -kv[1])[:10]]
+    lines += ["cumulative (this project's functions):"]
+    lines += [f"  {pct(c)}  {name[:110]}" for name, c in sorted(cum.items(), key=lambda kv: -kv[1])[2:14]]
+    return lines
 
 
 def engaged(run_dir: Path) -> bool:
@@ -100,7 +109,9 @@ def engaged(run_dir: Path) -> bool:
 def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int) -> dict:
     cfg = scenario(n, folder)
     run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
-    argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(duration), "--run-dir", str(run_dir),
+    window = max(1.0, min(duration, 10.0) - 3.0)
+    flight = duration + (PROFILE_S + 2.0 if want_profile else 0.0)  # the profile comes after the CPU window
+    argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(flight), "--run-dir", str(run_dir),
             "--set", f"sim.agents_per_process={min(n, per_process)}"]
     if lockstep:
         argv.append("--lockstep")
@@ -110,17 +121,15 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
         time.sleep(0.2)
     time.sleep(2.0)
     cpu_a, t_a = cpu_by_role(p.pid), time.monotonic()
+    time.sleep(window)
+    cpu_b, t_b = cpu_by_role(p.pid), time.monotonic()
     prof: dict[str, list[str]] = {}
-    window = max(1.0, min(duration, 10.0) - 3.0)
     if want_profile and p.poll() is None:
         agents, hosts = pids_of(p.pid, " agent "), pids_of(p.pid, "simvehicle")
         if agents:
-            prof["agent"] = profile(agents[0], window, folder / f"prof-agent-{n}")
-        if hosts:
-            prof["vehicle host"] = profile(hosts[0], 2.0, folder / f"prof-vehicle-{n}")
-    else:
-        time.sleep(window)
-    cpu_b, t_b = cpu_by_role(p.pid), time.monotonic()
+            prof["agent process"] = profile(agents[0], PROFILE_S, folder / f"prof-agent-{n}")
+        if hosts and p.poll() is None:
+            prof["vehicle host"] = profile(hosts[0], PROFILE_S / 2, folder / f"prof-vehicle-{n}")
     p.wait()
     wall = time.monotonic() - t_start
     summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}

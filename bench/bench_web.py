@@ -37,6 +37,9 @@ ALL_FLYING = "SL.state.frame && SL.state.frame.flight_t !== null && SL.state.fra
              " && SL.state.frame.agents.every(a => a.phase === 'flying')"
 
 
+AGENTS_PER_PROCESS = [16]  # set from --agents-per-process
+
+
 def ring_scenario(tmp: Path, n: int) -> Path:
     """square4's vehicles and gains, n agents on a circle 2 m apart, a directed ring pinned at agent 1."""
     def mutate(raw: dict) -> None:
@@ -47,6 +50,7 @@ def ring_scenario(tmp: Path, n: int) -> Path:
                            "B": [1] + [0] * (n - 1)}
         for key in ("vehicle_base_port", "gcs_base_port", "gcs_link_base_port"):
             raw["mavlink"][key] = free_port_block(n)
+        raw["sim"] = {"agents_per_process": min(n, AGENTS_PER_PROCESS[0])}  # hosted agents (gcs agent --ids)
     if n == 4:
         return scenario_copy(tmp)
     sub = tmp / f"n{n}"
@@ -225,7 +229,9 @@ def main() -> None:
     ap.add_argument("--sizes", default="32,16,8", help="swarm sizes to try for the page rate, largest first")
     ap.add_argument("--edits", type=int, default=30)
     ap.add_argument("--cpu-window", type=float, default=10.0)
+    ap.add_argument("--agents-per-process", type=int, default=16, help="sim.agents_per_process of the N-agent runs")
     args = ap.parse_args()
+    AGENTS_PER_PROCESS[0] = args.agents_per_process
     if chromium_path() is None:
         print("bench_web needs Debian's chromium (apt-get install -y chromium)")
         return
