@@ -4,6 +4,7 @@ outside is dropped and counted at decoding (never clamped into a setpoint): a fi
 as a NaN."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,14 +25,18 @@ class Bounds:
     max_speed_mps: float
     max_accel_mps2: float = MAX_ACCEL_MPS2
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_box", tuple(zip(np.asarray(self.lo, float).tolist(), np.asarray(self.hi, float).tolist())))
+
     def _check(self, what: str, p: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
-        if np.any(p < self.lo) or np.any(p > self.hi):
+        # on plain floats: this runs for every sample, in Zenoh's callback thread
+        if any(not lo <= x <= hi for x, (lo, hi) in zip(p.tolist(), self._box)):  # type: ignore[attr-defined]
             raise MessageError(f"{what}: position {np.round(p, 1).tolist()} outside the arena "
                                f"{self.lo.tolist()}..{self.hi.tolist()}")
-        speed = float(np.linalg.norm(v))
+        speed = math.sqrt(sum(x * x for x in v.tolist()))
         if speed > self.max_speed_mps:
             raise MessageError(f"{what}: speed {speed:.3g} m/s above {self.max_speed_mps:g} m/s")
-        accel = float(np.linalg.norm(a))
+        accel = math.sqrt(sum(x * x for x in a.tolist()))
         if accel > self.max_accel_mps2:
             raise MessageError(f"{what}: acceleration {accel:.3g} m/s^2 above {self.max_accel_mps2:g} m/s^2")
 
