@@ -13,7 +13,7 @@ import numpy as np
 
 from .bus import keys
 from .bus.latest import Latest
-from .bus.messages import MAX_JSON_BYTES, AgentStatus, StartSignal, TopologyStatus
+from .bus.messages import MAX_JSON_BYTES, AgentStatus, StartSignal, SwarmCommand, TopologyStatus
 from .bus.session import open_session, session_spec_for
 from .control.formation import formation_error
 from .links.relay import agent_connection, relay_ports
@@ -219,10 +219,17 @@ def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: 
                 stop.wait(LOOP_PERIOD_S)
         if stop.is_set():
             log.info("%s: landing the swarm", stop.signal_name)
-        if isinstance(clock, LockstepClock):
-            clock.close()  # the landing runs on without the launcher's steps
         land_wait = scenario.control.land_timeout_s + SHUTDOWN_MARGIN_S
         topology.membership.shutting_down = True
+        if isinstance(clock, LockstepClock) and coordinator is not None:
+            # the landing order in simulated time (a signal would arrive at whichever step it happens to), then
+            # the landing runs on without the launcher's steps
+            if not stop.is_set():
+                land = session.declare_publisher(keys.command(scenario.swarm_id))
+                land.put(SwarmCommand(SwarmCommand.LAND, 1, clock.wall()).encode())
+                land.undeclare()
+            clock.close()
+            sup.wait_role("agent", land_wait / max(coordinator.real_time_factor(), 0.05))
         sup.signal_role("agent")
         if not sup.wait_role("agent", land_wait / (coordinator.real_time_factor() if coordinator else 1.0)):
             log.error("agents still running %.0f s after the landing request", land_wait)

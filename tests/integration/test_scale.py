@@ -1,5 +1,5 @@
-"""Swarms beyond the paper's four: a generated 16-agent ring flown in real time by hosted vehicles and agents,
-and lockstep (every process on one simulated clock): deterministic, and in agreement with `gcs sim`."""
+"""Swarms beyond the paper's four: a generated 16-agent ring flown by hosted vehicles and agents, and lockstep
+(every process on one simulated clock): deterministic, and in agreement with `gcs sim`."""
 from __future__ import annotations
 
 import csv
@@ -30,18 +30,27 @@ def _up(launch, cfg, run_dir, *args: str, timeout: float = 240):
     return p.returncode, out, err, json.loads((run_dir / "summary.json").read_text())
 
 
-def test_sixteen_agents_fly_in_real_time_from_two_processes_each(tmp_path, launch):
+def test_sixteen_agents_fly_from_hosted_processes_and_agree_with_gcs_sim(tmp_path, launch):
+    """16 agents, two processes of 8, the vehicles in one host. In lockstep: this 2-core machine flies 16 in real
+    time only at its limit (bench/bench_scale.py: 70-90 Hz loops), and a test must not depend on the load."""
     cfg = _generated(tmp_path, 16)
     run_dir = tmp_path / "run"
-    code, out, err, summary = _up(launch, cfg, run_dir, "--duration", "10", "--set", "sim.agents_per_process=8")
+    code, out, err, summary = _up(launch, cfg, run_dir, "--duration", "10", "--lockstep",
+                                  "--set", "sim.agents_per_process=8")
     assert code == 0 and summary["passed"], (out[-3000:], err[-2000:])
-    assert summary["clock"]["kind"] == "real time"
+    assert summary["clock"]["kind"] == "lockstep"
     logs = sorted(p.name for p in (run_dir / "logs").iterdir())
-    assert logs == ["agents-1-8.log", "agents-9-16.log", "leader.log", "vehicles-1-16.log"]
+    assert logs == ["agents-1-8.log", "agents-9-16.log", "leader.log", "router.log", "vehicles-1-16.log"]
     for a in summary["agents"]:
-        assert a["final_phase"] == "done" and a["steady_max_m"] <= 0.1
-    # every hosted agent kept its own link: its own tlog, its own vehicle's system id in every setpoint
+        assert a["final_phase"] == "done" and a["steady_max_m"] <= 0.1 and a["loop_hz"] > 99.0
+    # every hosted agent kept its own link: its own tlog
     assert all((run_dir / f"agent_{i}.tlog").stat().st_size > 10_000 for i in range(1, 17))
+    sim_dir = tmp_path / "sim"
+    subprocess.run([sys.executable, "-m", "gcs", "sim", str(cfg), "--duration", "10", "--run-dir", str(sim_dir)],
+                   cwd=ROOT, check=True, capture_output=True, timeout=120)
+    sim = {s["id"]: s for s in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+    for a in summary["agents"]:
+        assert abs(a["steady_max_m"] - sim[a["id"]]["steady_max_m"]) < 0.02, (a, sim[a["id"]])
     assert processes_mentioning(str(cfg)) == []
 
 
