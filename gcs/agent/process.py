@@ -27,6 +27,8 @@ from .startup import connect, connect_all
 
 log = logging.getLogger(__name__)
 
+DEPART_AFTER_PERIODS = 0.5  # lockstep: a finished host departs half a period after its last tick
+
 
 def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -> MavlinkLink:
     """The agent's MAVLink endpoint: the scenario's connection string, or PX4 SITL's ports."""
@@ -109,7 +111,12 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
                 clock.join()  # every link bound and every subscription declared before anyone speaks
             connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
             log.info("hosting agents %s in one process", list(ids))
-            return host.run(stop.is_set, duration_s)
+            code = host.run(stop.is_set, duration_s)
+            if isinstance(clock, LockstepClock):
+                # leave between the swarm's ticks: agents of other processes tick at the instant this one
+                # finished, and must not see its tokens go away on one run and not on the next
+                clock.sleep_until(clock.now() + DEPART_AFTER_PERIODS * agents[0].params.dt)
+            return code
     finally:
         for h in handlers:
             h.removeFilter(tag)

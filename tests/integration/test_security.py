@@ -350,7 +350,9 @@ def test_a_locked_down_single_machine_swarm_flies_and_takes_only_signed_changes(
     run_dir = tmp_path / "run"
     p = launch("up", str(cfg), "--duration", "8", "--run-dir", str(run_dir), marker=str(cfg))
     log1 = run_dir / "logs" / "agent-1.log"
-    assert wait_for(lambda: "synchronised start" in _text(log1) or "formation control engaged" in _text(log1), 60)
+    assert wait_for(lambda: p.poll() is not None or "formation control engaged" in _text(log1), 60)
+    assert p.poll() is None, p.communicate()[1][-3000:]  # gcs up still flying (else: why it ended)
+    assert "formation control engaged" in _text(log1)
     with open_session(session_spec_for(sc.zenoh, role="agent1")) as a1:  # a logged-in agent, straight to the launcher
         answers = _answers(a1, keys.topology_propose(sc.swarm_id), _proposal({"B": [0, 0, 0, 0]}, force=True))
     refusal = ProposalReply.decode(answers[0])
