@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections import deque
+from itertools import islice
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ class LoopStats:
 
     def recent(self) -> tuple[float, float]:
         """(loop Hz, period p99 ms) over the last ticks."""
-        recent = list(self.periods_ms)[-RECENT_TICKS:]
+        recent = list(islice(reversed(self.periods_ms), RECENT_TICKS))  # not a copy of the whole window
         if not recent:
             return 0.0, 0.0
         return float(1000.0 / np.mean(recent)), float(np.percentile(recent, 99))

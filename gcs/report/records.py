@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from dataclasses import dataclass, fields
+from operator import attrgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -110,19 +112,24 @@ def agent_json_path(run_dir: Path, agent_id: int) -> Path:
     return run_dir / f"agent_{agent_id}.json"
 
 
-def _cell(kind: str, value: Any) -> list[str]:
-    if kind in AXES:
-        return [_float(x) for x in value]
-    if kind == "f":
-        return [_float(value)]
-    if kind in ("b", "i"):
-        return [str(int(value))]
-    return [str(value)]
+_FIELD_FORMAT = {"f": "%.6f", "b": "%d", "i": "%d", "s": "%s"}
+_ROW_FORMAT = ",".join(",".join(["%.6f"] * 3) if kind in AXES else _FIELD_FORMAT[kind] for _, kind in SCHEMA) + "\n"
+_ROW_FIELDS = attrgetter(*(name for name, _ in SCHEMA))
+_IS_AXES = tuple(kind in AXES for _, kind in SCHEMA)
+_NOT_FINITE = re.compile(r"-?inf")
 
 
-def _float(x: Any) -> str:
-    x = float(x)
-    return f"{x:.6f}" if np.isfinite(x) else "nan"
+def format_row(row: AgentRow) -> str:
+    """One CSV line (as write_table writes them): floats to 6 decimals, every non-finite as "nan" (one format
+    string for the row: the agent writes one per tick)."""
+    flat: list[Any] = []
+    for value, axes in zip(_ROW_FIELDS(row), _IS_AXES):
+        if axes:
+            flat.extend(value)
+        else:
+            flat.append(value)
+    line = _ROW_FORMAT % tuple(flat)
+    return _NOT_FINITE.sub("nan", line) if "inf" in line else line
 
 
 class RowWriter:
@@ -133,12 +140,11 @@ class RowWriter:
     def __init__(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[str] | None = path.open("w", newline="", buffering=self.BUFFER_BYTES)
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(COLUMNS)
+        self._file.write(",".join(COLUMNS) + "\n")
 
     def write(self, row: AgentRow) -> None:
         if self._file is not None:
-            self._writer.writerow([c for name, kind in SCHEMA for c in _cell(kind, getattr(row, name))])
+            self._file.write(format_row(row))
 
     def close(self) -> None:
         if self._file is not None:
@@ -153,15 +159,20 @@ def write_table(path: Path, table: AgentTable) -> None:
     for name, kind in SCHEMA:
         arr = np.asarray(getattr(table, name))
         if kind in AXES:
-            cols += [np.char.mod("%.6f", arr[:, k]) for k in range(3)]
+            cols += [_floats(arr[:, k]) for k in range(3)]
         elif kind == "f":
-            cols.append(np.where(np.isfinite(arr.astype(float)), np.char.mod("%.6f", arr.astype(float)), "nan"))
+            cols.append(_floats(arr))
         elif kind in ("b", "i"):
             cols.append(arr.astype(int).astype(str))
         else:
             cols.append(arr.astype(str))
     lines = [",".join(COLUMNS)] + [",".join(r) for r in zip(*cols)]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _floats(column: np.ndarray) -> np.ndarray:
+    x = column.astype(float)
+    return np.where(np.isfinite(x), np.char.mod("%.6f", x), "nan")
 
 
 def read_table(path: Path) -> AgentTable:
