@@ -4,7 +4,7 @@ Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequ
 Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
 sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
 session, and one loop that wakes once per control period for all of them (not once per datagram), drains
-every link and ticks every agent. The grid is phase-locked to when the first agent's vehicle takes its
+every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`). The grid is phase-locked to when the first agent's vehicle takes its
 samples, which a batched vehicle host does on one wake grid for all its vehicles.
 """
 from __future__ import annotations
@@ -14,6 +14,7 @@ import math
 from contextvars import ContextVar
 from typing import Callable, Sequence
 
+from .batch import PendingTick, solve_many
 from .loop import Agent
 from .pacer import Pacer
 
@@ -63,15 +64,23 @@ class AgentHost:
             self.clock.sleep_until(self.pacer.next_t + AFTER_TELEMETRY_S)  # the one wait of the period
             now = self.clock.now()
             stop = stopping() or (end_at is not None and now >= end_at)
-            done = []
+            # every agent's input, then the law for all of them at once, then every agent's output
+            pending: list[tuple[Agent, PendingTick]] = []
             for a in flying:
                 token = TICKING.set(a.id)
                 try:
-                    if a.step(now, last, stop):
-                        done.append(a)
+                    t = a.prepare(now, a.begin(now, last, stop))
+                    if t is not None:
+                        pending.append((a, t))
                 finally:
                     TICKING.reset(token)
-            flying = [a for a in flying if a not in done]
+            for (a, t), out in zip(pending, solve_many([t.law for _, t in pending])):
+                token = TICKING.set(a.id)
+                try:
+                    a.complete(t, out)
+                finally:
+                    TICKING.reset(token)
+            flying = [a for a in flying if not a.done]
             last = now
             # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them
             v = flying[0].view if flying else None

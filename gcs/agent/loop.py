@@ -15,13 +15,14 @@ from typing import Callable
 import numpy as np
 
 from gcs.bus.messages import Estimate
-from gcs.control.formation import FormationParams, Setpoint, formation_tick
+from gcs.control.formation import FormationParams, Setpoint
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.report.records import AgentRow
 from gcs.runtime import Clock
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import TopologyDoc
 
+from .batch import LawInputs, LawOutputs, PendingTick, solve
 from .compensator import Compensator
 from .guard import HOLD_AFTER_S, SetpointGuard
 from .reporting import facts_of, status_of
@@ -30,7 +31,7 @@ from .offboard import OffboardSequencer, Phase, obey
 from .pacer import Pacer
 from .ports import SwarmBus, VehicleLink
 from .recorder import Recorder
-from .safety import breach, hover_thrust_update
+from .safety import check_limits, hover_thrust_update, watch_link
 from .stats import LoopStats
 from .vehicle_client import VehicleClient
 from .vehicle_view import VehicleView
@@ -40,8 +41,6 @@ log = logging.getLogger(__name__)
 STATUS_EVERY_TICKS = 10
 RATE_MATCH_TOL_HZ = 1e-9
 VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
-STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming (outage, or HOLD)
-SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}
 NO_SETPOINT = (np.full(3, np.nan), float("nan"))
 
 
@@ -106,8 +105,14 @@ class Agent:
             return np.zeros(3), np.zeros(3), np.zeros(3), 0.0, False
         return *self.comp.leader(f.value, wall), f.value.u, self.b_i, True  # p0, v0 carried along u0 (eq. 5)
 
-    # -- the control tick -------------------------------------------------------------------------
+    # -- the control tick: prepare (inputs), the law (eqs. 8, 13-15, 19), complete (outputs) ----------------
     def tick(self, now: float, period_ms: float) -> None:
+        pending = self.prepare(now, period_ms)
+        if pending is not None:
+            self.complete(pending, solve(pending.law))
+
+    def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
+        """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
         self.serve(now)
         self.client.keep_up(now, self.view)  # HEARTBEAT, TIMESYNC, stream requests awaiting their ACK
         if self.t0_wall is None:
@@ -117,8 +122,8 @@ class Agent:
         v = self.view
         self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if v.p is None or v.v is None:
-            return
-        link_ok = self._watch_link(now)
+            return None
+        link_ok = watch_link(self.seq, v, now)
         for cmd in self.seq.update(now, v, link_ok):
             self.client.command(cmd)
         engaged, wall = self._engaged(), self.clock.wall()
@@ -131,23 +136,29 @@ class Agent:
         own = self.comp.own_state(v.p, v.v, v.sample_time, now, uplink)  # the state when this setpoint acts
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
+        law = LawInputs(own.p, own.v, self.p_hat, self.v_hat, self.a_hat, self.offset, nbr, b, p0, v0, u0,
+                        self.engaged_wall is not None, own.lead_s, params)
+        return PendingTick(now, period_ms, wall, engaged, leader_fresh, own.gain_scale, nbr.n_fresh, law)
+
+    def complete(self, t: "PendingTick", out: LawOutputs) -> None:
+        """The law's outputs: the observer advances, the setpoint goes, the estimate and the record follow."""
+        now, wall, v = t.now, t.wall, self.view
         p_hat_now = self.p_hat
-        # eqs. 8, 13-15, 19: the estimate at this tick drives the law, then the observer advances
-        self.p_hat, self.v_hat, self.a_hat, sp = formation_tick(
-            own.p, own.v, self.p_hat, self.v_hat, self.offset, nbr.p_hat, nbr.v_hat, nbr.offset, nbr.w, np.array(b), p0,
-            v0, np.array(self.engaged_wall is not None), params, own.lead_s, a_hat=self.a_hat, nbr_a_hat=nbr.a_hat, u0=u0)
-        self._check_safety(now, engaged)
-        eta_d, thrust = self._send_setpoint(now, sp, engaged)
+        # the estimate at this tick drove the law (eq. 13); the observer has advanced one period (eq. 8)
+        self.p_hat, self.v_hat, self.a_hat = out.p_hat, out.v_hat, out.a_hat
+        if t.engaged:
+            check_limits(self.seq, self.spec.safety, v, now)
+        eta_d, thrust = self._send_setpoint(now, out.setpoint, t.engaged)
         age_s = self._state_age(now)
         self.tx_seq += 1
         # the estimate has advanced one period: it is stamped with the time it is valid for
         self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
                                            self.a_hat))
         if self.tx_seq % STATUS_EVERY_TICKS == 0:
-            self.publish_status(wall, own.gain_scale)
+            self.publish_status(wall, t.gain_scale)
         self.rec.row(AgentRow(
-            wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, engaged, v.p, v.v,
-            p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, period_ms, nbr.n_fresh, leader_fresh))
+            wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, t.engaged, v.p, v.v,
+            p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, t.period_ms, t.n_fresh, t.leader_fresh))
 
     def _uplink_delay(self) -> float:
         """Half the median TIMESYNC round trip: how long a setpoint takes to reach the vehicle."""
@@ -159,33 +170,12 @@ class Agent:
         sample = v.sample_time if v.sample_time is not None else v.state_at
         return now - sample if sample is not None else float("nan")
 
-    def _watch_link(self, now: float) -> bool:
-        """True while telemetry is fresh. A silent link in flight is an outage (the vehicle fails over on
-        its own); a link that carries frames but no position means a vehicle problem: HOLD."""
-        v = self.view
-        age = now - v.state_at if v.state_at is not None else np.inf
-        if age <= STATE_TIMEOUT_S:
-            return True
-        silent = v.frame_at is None or now - v.frame_at > STATE_TIMEOUT_S / 2  # other frames stopped too
-        if silent:
-            self.seq.link_lost(now, f"nothing from the vehicle for {age:.1f} s")
-        elif self.seq.engaged:
-            self.seq.request_safety(now, Px4Mode.HOLD, f"no position telemetry for {age:.1f} s")
-        return False
-
     def _engaged(self) -> bool:
         """Formation control runs from the synchronised start, once the vehicle is in OFFBOARD."""
         if self.engaged_wall is None and self.seq.engaged and self.t0_wall is not None:
             self.engaged_wall = self.clock.wall()
             log.info("OFFBOARD and synchronised start: formation control engaged, observer starts at own position")
         return self.engaged_wall is not None and self.seq.engaged
-
-    def _check_safety(self, now: float, engaged: bool) -> None:
-        v = self.view
-        if engaged and v.p is not None and v.v is not None:
-            reason = breach(self.spec.safety, v.p, v.v, v.eta)
-            if reason is not None:
-                self.seq.request_safety(now, SAFETY_MODE[self.spec.safety.action], reason)
 
     def _send_setpoint(self, now: float, sp: Setpoint, engaged: bool) -> tuple[np.ndarray, float]:
         """Stream the setpoint while the sequencer wants it; returns what was sent (NaN: nothing)."""
@@ -218,13 +208,21 @@ class Agent:
     # -- the loop ---------------------------------------------------------------------------------
     def step(self, now: float, last_tick: float | None, stopping: bool) -> bool:
         """One tick of the loop (landing first if asked to stop); True once the vehicle is down."""
+        self.tick(now, self.begin(now, last_tick, stopping))
+        return self.done
+
+    def begin(self, now: float, last_tick: float | None, stopping: bool) -> float:
+        """A tick's bookkeeping before its input (the period, a landing asked for); the period in ms."""
         period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
         if last_tick is not None:
             self.stats.periods_ms.append(period_ms)
         if stopping and self.seq.phase not in (Phase.LANDING, Phase.DONE, Phase.FAILED):
             log.info("landing (stop requested or end of run)")
             self.seq.request_land(now)
-        self.tick(now, period_ms)
+        return period_ms
+
+    @property
+    def done(self) -> bool:
         return self.seq.phase in (Phase.DONE, Phase.FAILED)
 
     def finish(self) -> int:

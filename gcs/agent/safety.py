@@ -1,11 +1,43 @@
-"""Per-vehicle safety limits checked on the measured state (pure)."""
+"""Per-vehicle safety limits checked on the measured state, and the telemetry watch (no I/O: they tell the
+offboard sequencer, which decides)."""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario.model import SafetyLimits
+
+if TYPE_CHECKING:
+    from .offboard import OffboardSequencer
+    from .vehicle_view import VehicleView
+
+STATE_TIMEOUT_S = 0.5  # no position telemetry for this long in flight: stop streaming (outage, or HOLD)
+SAFETY_MODE = {"hold": Px4Mode.HOLD, "land": Px4Mode.LAND}
+
+
+def watch_link(seq: "OffboardSequencer", v: "VehicleView", now: float) -> bool:
+    """True while telemetry is fresh. A silent link in flight is an outage (the vehicle fails over on
+    its own); a link that carries frames but no position means a vehicle problem: HOLD."""
+    age = now - v.state_at if v.state_at is not None else np.inf
+    if age <= STATE_TIMEOUT_S:
+        return True
+    silent = v.frame_at is None or now - v.frame_at > STATE_TIMEOUT_S / 2  # other frames stopped too
+    if silent:
+        seq.link_lost(now, f"nothing from the vehicle for {age:.1f} s")
+    elif seq.engaged:
+        seq.request_safety(now, Px4Mode.HOLD, f"no position telemetry for {age:.1f} s")
+    return False
+
+
+def check_limits(seq: "OffboardSequencer", limits: SafetyLimits, v: "VehicleView", now: float) -> None:
+    """A breached limit asks the sequencer for the scenario's safety action."""
+    if v.p is not None and v.v is not None:
+        reason = breach(limits, v.p, v.v, v.eta)
+        if reason is not None:
+            seq.request_safety(now, SAFETY_MODE[limits.action], reason)
 
 
 def breach(limits: SafetyLimits, p: np.ndarray, v: np.ndarray, eta: np.ndarray) -> str | None:

@@ -1,0 +1,104 @@
+"""The law of one tick (eqs. 8, 13-15, 19) for one agent or for every agent a host ticks at once.
+
+An agent's tick is split where the paper's math sits: `Agent.prepare` gathers the law's inputs, the law runs
+(`solve`), `Agent.complete` sends what it gave. A host of agents (`gcs agent --ids`) solves all of them in one
+call of `formation_tick` over arrays, as `gcs sim` does: the same law, vectorised over the agents instead of
+once per agent (most of the cost of the law on 3-vectors is numpy's per-call overhead). Agents whose
+parameters differ (per-agent observer gains, degraded gains) are solved in groups of equal parameters; the
+in-neighbours are padded to the longest list with weight 0, which eq. 8 leaves out.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from gcs.control.formation import FormationParams, Setpoint, formation_tick
+
+from .neighbours import NeighbourInputs
+
+
+@dataclass(frozen=True)
+class LawInputs:
+    p: np.ndarray  # (3,) the vehicle's state when the setpoint acts (predicted), world ENU
+    v: np.ndarray
+    p_hat: np.ndarray  # (3,) this agent's estimate at this tick
+    v_hat: np.ndarray
+    a_hat: np.ndarray
+    offset: np.ndarray  # (3,) f_i
+    nbr: NeighbourInputs  # (K, 3) the in-neighbours' estimates, (K,) weights
+    b: float  # b_i (0 when the leader's sample is stale or the agent is not pinned)
+    p0: np.ndarray
+    v0: np.ndarray
+    u0: np.ndarray
+    engaged: bool  # the observer runs (else held at the agent's own position)
+    lead_s: float
+    params: FormationParams
+
+
+@dataclass(frozen=True)
+class LawOutputs:
+    p_hat: np.ndarray  # the estimate one period on (eq. 8)
+    v_hat: np.ndarray
+    a_hat: np.ndarray
+    setpoint: Setpoint
+
+
+@dataclass(frozen=True)
+class PendingTick:
+    """What a tick has gathered before the law, for `Agent.complete`."""
+
+    now: float
+    period_ms: float
+    wall: float
+    engaged: bool  # formation control engaged (OFFBOARD and the synchronised start)
+    leader_fresh: bool
+    gain_scale: float
+    n_fresh: int
+    law: LawInputs
+
+
+def solve(law: LawInputs) -> LawOutputs:
+    """One agent's law."""
+    n = law.nbr
+    p_hat, v_hat, a_hat, sp = formation_tick(
+        law.p, law.v, law.p_hat, law.v_hat, law.offset, n.p_hat, n.v_hat, n.offset, n.w, np.array(law.b), law.p0,
+        law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat, nbr_a_hat=n.a_hat, u0=law.u0)
+    return LawOutputs(p_hat, v_hat, a_hat, sp)
+
+
+def solve_many(laws: Sequence[LawInputs]) -> list[LawOutputs]:
+    """Every agent's law, in groups of equal parameters, each group in one vectorised call."""
+    groups: dict[FormationParams, list[int]] = {}
+    for i, law in enumerate(laws):
+        groups.setdefault(law.params, []).append(i)
+    out: list[LawOutputs | None] = [None] * len(laws)
+    for params, members in groups.items():
+        if len(members) == 1:
+            out[members[0]] = solve(laws[members[0]])
+            continue
+        for i, res in zip(members, _solve_group([laws[i] for i in members], params)):
+            out[i] = res
+    return [o for o in out if o is not None]
+
+
+def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutputs]:
+    n, k = len(laws), max(len(law.nbr.w) for law in laws)
+    nbr_p, nbr_v, nbr_a, nbr_f = (np.zeros((n, k, 3)) for _ in range(4))
+    w = np.zeros((n, k))
+    for i, law in enumerate(laws):
+        m = len(law.nbr.w)
+        if m:
+            nb = law.nbr
+            nbr_p[i, :m], nbr_v[i, :m], nbr_a[i, :m], nbr_f[i, :m], w[i, :m] = nb.p_hat, nb.v_hat, nb.a_hat, nb.offset, nb.w
+
+    def rows(name: str) -> np.ndarray:
+        return np.array([getattr(law, name) for law in laws], dtype=float)
+
+    p_hat, v_hat, a_hat, sp = formation_tick(
+        rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), nbr_p, nbr_v, nbr_f, w, rows("b"),
+        rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"), a_hat=rows("a_hat"),
+        nbr_a_hat=nbr_a, u0=rows("u0"))
+    return [LawOutputs(p_hat[i].copy(), v_hat[i].copy(), a_hat[i].copy(),
+                       Setpoint(sp.eta_d[i].copy(), sp.thrust[i].copy(), sp.force_n[i].copy())) for i in range(n)]

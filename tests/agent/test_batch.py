@@ -1,0 +1,46 @@
+"""A host's agents solved in one vectorised call give what each agent's own call gives (eqs. 8, 13-15, 19)."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from gcs.agent.batch import LawInputs, solve, solve_many
+from gcs.agent.neighbours import NeighbourInputs
+from gcs.control.formation import FormationParams
+from gcs.scenario import load_scenario
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _params(config: str) -> FormationParams:
+    sc = load_scenario(CONFIGS / config)
+    c = sc.control
+    return FormationParams(sc.agent(sc.ids[0]).vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad,
+                           1.0 / c.rate_hz, c.observer_order, c.feedforward)
+
+
+def _law(rng: np.random.Generator, k: int, params: FormationParams) -> LawInputs:
+    v3 = lambda s=1.0: rng.normal(0.0, s, 3)  # noqa: E731
+    m = max(k, 1)
+    w = rng.uniform(0.5, 2.0, m) * (rng.random(m) > 0.3) if k else np.zeros(1)
+    nbr = NeighbourInputs(rng.normal(0, 3, (m, 3)), rng.normal(0, 1, (m, 3)), rng.normal(0, 0.5, (m, 3)),
+                          rng.normal(0, 3, (m, 3)), w, np.zeros(m), int(np.count_nonzero(w)))
+    return LawInputs(v3(3) + [0, 0, 3], v3(), v3(3), v3(), v3(0.3), v3(2), nbr, float(rng.choice([0.0, 1.0])),
+                     v3(3), v3(), v3(0.3), bool(rng.random() > 0.2), float(rng.uniform(0, 0.05)), params)
+
+
+def test_one_call_for_many_agents_equals_one_call_each():
+    rng = np.random.default_rng(3)
+    order2, order3 = _params("square4.yaml"), _params("ring16.yaml")
+    slow = replace(order2, position_gains=replace(order2.position_gains, k1=order2.position_gains.k1 * 0.5))
+    laws = [_law(rng, k, p) for k, p in zip([1, 2, 0, 3, 2, 1, 5, 2, 1, 2], [order2, order2, order2, order3, order3,
+                                                                             slow, order2, order3, order2, order2])]
+    together, alone = solve_many(laws), [solve(law) for law in laws]
+    assert len(together) == len(laws)
+    for a, b in zip(together, alone):
+        for x, y in ((a.p_hat, b.p_hat), (a.v_hat, b.v_hat), (a.a_hat, b.a_hat), (a.setpoint.eta_d, b.setpoint.eta_d),
+                     (a.setpoint.thrust, b.setpoint.thrust), (a.setpoint.force_n, b.setpoint.force_n)):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+            assert np.shape(x) == np.shape(y)
