@@ -95,7 +95,7 @@ class Compensator:
         ring with the order-3 observer in `gcs up`."""
         if not self.spec.enabled or nbr.n_fresh == 0:
             return nbr
-        age = np.clip(now_wall - nbr.t, -self.period_s, self.spec.covered_s)[:, None]
+        age = np.minimum(np.maximum(now_wall - nbr.t, -self.period_s), self.spec.covered_s)[:, None]
         return replace(nbr, p_hat=nbr.p_hat + nbr.v_hat * age + 0.5 * nbr.a_hat * age * age,
                        v_hat=nbr.v_hat + nbr.a_hat * age)
 

@@ -19,11 +19,14 @@ MAX_YAW_RAD = 2 * math.pi
 
 
 def valid(eta_d: np.ndarray, thrust: float) -> bool:
-    if not (np.all(np.isfinite(eta_d)) and math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
+    """Checked on floats (every setpoint)."""
+    phi, theta, psi = (float(x) for x in eta_d)
+    if not (math.isfinite(phi) and math.isfinite(theta) and math.isfinite(psi) and math.isfinite(thrust)
+            and 0.0 <= thrust <= 1.0):
         return False
-    if abs(eta_d[0]) > MAX_TILT_AXIS_RAD or abs(eta_d[1]) > MAX_TILT_AXIS_RAD or abs(eta_d[2]) > MAX_YAW_RAD:
+    if abs(phi) > MAX_TILT_AXIS_RAD or abs(theta) > MAX_TILT_AXIS_RAD or abs(psi) > MAX_YAW_RAD:
         return False
-    return abs(float(np.linalg.norm(euler_to_quat(eta_d))) - 1.0) < UNIT_TOL
+    return abs(math.sqrt(sum(x * x for x in euler_to_quat(eta_d).tolist())) - 1.0) < UNIT_TOL
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """Loop statistics of an agent: tick periods and state ages, bounded, summarised for agent_<i>.json."""
 from __future__ import annotations
 
+import math
 from collections import deque
 from itertools import islice
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ class LoopStats:
         recent = list(islice(reversed(self.periods_ms), RECENT_TICKS))  # not a copy of the whole window
         if not recent:
             return 0.0, 0.0
-        return float(1000.0 / np.mean(recent)), float(np.percentile(recent, 99))
+        return 1000.0 * len(recent) / math.fsum(recent), percentile(recent, 99.0)
 
     def summary(self) -> dict[str, float]:
         per = np.array(list(self.periods_ms) or [np.nan])
@@ -34,3 +35,12 @@ class LoopStats:
             "state_age_p50_ms": float(np.nanpercentile(age, 50)) if np.any(np.isfinite(age)) else float("nan"),
             "state_age_p99_ms": float(np.nanpercentile(age, 99)) if np.any(np.isfinite(age)) else float("nan"),
         }
+
+
+def percentile(values: list[float], q: float) -> float:
+    """numpy's default (linear) percentile of a short list, without numpy's per-call cost."""
+    s = sorted(values)
+    pos = (len(s) - 1) * q / 100.0
+    lo = int(pos)
+    hi = min(lo + 1, len(s) - 1)
+    return s[lo] + (s[hi] - s[lo]) * (pos - lo)

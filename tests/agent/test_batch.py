@@ -44,3 +44,11 @@ def test_one_call_for_many_agents_equals_one_call_each():
                      (a.setpoint.thrust, b.setpoint.thrust), (a.setpoint.force_n, b.setpoint.force_n)):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
             assert np.shape(x) == np.shape(y)
+
+
+def test_the_status_lines_percentile_is_numpys():
+    from gcs.agent.stats import percentile
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 3, 50, 100):
+        x = list(rng.normal(10.0, 1.0, n))
+        assert abs(percentile(x, 99.0) - np.percentile(x, 99)) < 1e-12
