@@ -96,8 +96,7 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
             for i in ids:
                 link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
                 bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario),
-                               clock=clock.now, direct=scenario.sim.lockstep,
-                               valid_by=clock.wall if scenario.sim.lockstep else None)
+                               clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None)
                 stack.callback(bus.close)
                 recorder = Recorder(run_dir, i)
                 stack.callback(recorder.close)

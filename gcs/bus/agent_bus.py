@@ -32,9 +32,10 @@ COMMAND_MAX_BYTES = 256  # a swarm command is ~60 bytes
 class AgentBus:
     def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader,
                  links: LinksSpec | None = None, bounds: Bounds | None = None,
-                 clock: Callable[[], float] = time.monotonic, direct: bool = False,
+                 clock: Callable[[], float] = time.monotonic, direct: bool = True,
                  valid_by: Callable[[], float] | None = None) -> None:
-        """`clock`: the agent's (freshness is judged on it); `direct`: see `Latest`; `valid_by`: the agent's
+        """`clock`: the agent's (freshness is judged on it); `direct`: see `Latest` (on by default: an agent's
+        samples are small and decoded size-checked; bench/bench_scale.py); `valid_by`: the agent's
         wall clock, by which a neighbour's estimate must be valid to be seen (lockstep, see `ValidBy`)."""
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
         self._opts = {"clock": clock, "direct": direct}

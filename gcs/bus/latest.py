@@ -44,7 +44,8 @@ class Latest(Generic[T]):
     def __init__(self, session: zenoh.Session, key: str, decode: Callable[[bytes], T], max_bytes: int,
                  clock: Callable[[], float] = time.monotonic, hold: Hold[T] | None = None, direct: bool = False) -> None:
         """`direct`: decode in Zenoh's receiving thread (in arrival order with every other sample of the link,
-        as lockstep needs) instead of zenoh-python's own callback thread."""
+        as lockstep needs) instead of handing each sample to zenoh-python's own callback thread: a third less
+        CPU for a host of 16 agents (bench/bench_scale.py). The callback only size-checks and decodes."""
         self.key = key
         self._decode, self._max_bytes, self._clock = decode, max_bytes, clock
         self._hold = hold
