@@ -62,7 +62,7 @@ def measure(kind: str, seconds: float) -> tuple[np.ndarray, int, int]:
     extra = (("transport/link/rx/max_message_size", MAX_MESSAGE[0]),) if MAX_MESSAGE[0] else ()
     with open_session(SessionSpec(listen=(f"tcp/127.0.0.1:{port}",), connect=(), extra=extra)) as session:
         bounds = Bounds(np.array([-100.0, -100.0, -10.0]), np.array([100.0, 100.0, 100.0]), 30.0)
-        latest = Latest(session, KEY, bounds.estimate, 256)  # decoded and range-checked as the agent does
+        latest = Latest(session, KEY, bounds.estimate, 256, direct=True)  # decoded and range-checked as the agent does
         pub = subprocess.Popen([sys.executable, "-c", PUBLISHER, kind, str(ROOT), str(port), str(seconds)])
         late: list[float] = []
         try:
