@@ -10,6 +10,7 @@ host: every wake runs the physics steps that are due, then serves every vehicle'
 from __future__ import annotations
 
 import logging
+import selectors
 import time
 from collections import deque
 from contextvars import ContextVar
@@ -20,6 +21,7 @@ import numpy as np
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_step_c
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
+from gcs.mavlink.udp import UdpTransport
 from gcs.runtime import Clock, SystemClock
 from gcs.scenario.model import Scenario
 
@@ -87,6 +89,7 @@ class VehicleHost:
     def __init__(self, scenario: Scenario, ids: Sequence[int], now: float, loop: LoopConfig = LoopConfig(),
                  transports: TransportFactory = udp_transport, wall: float | None = None) -> None:
         self.loop = loop
+        self._selector: selectors.BaseSelector | None = None
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window), wake_late_s=deque(maxlen=loop.stats_window))
         self.vehicles: list[SimVehicle] = []
         try:
@@ -103,6 +106,7 @@ class VehicleHost:
         self.batches = [PhysicsBatch(g, now, self.stats) for g in groups.values() if len(g) > 1]
         for v in self.vehicles:
             v.stats = self.stats  # one wake grid, one set of figures
+        self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
 
     @property
     def physics_groups(self) -> int:
@@ -113,17 +117,36 @@ class VehicleHost:
             batch.step(now)
         for v in self.alone:
             v.step_physics(now)
+        # one readiness check for every link of every vehicle, then reads only where datagrams wait
+        readable = None if self._selector is None else {key.data for key, _ in self._selector.select(0)}
         for v in self.vehicles:
             token = SERVING.set(v.agent.id)
             try:
-                v.serve(now)
+                v.serve(now, readable)
             finally:
                 SERVING.reset(token)
         self.stats.wakes += 1
 
     def close(self) -> None:
+        if self._selector is not None:
+            self._selector.close()
         for v in self.vehicles:
             v.close()
+
+
+def _selector_for(servers: list) -> selectors.BaseSelector | None:
+    """A selector over every server's UDP socket (one per transport for its life), or None: then every server
+    polls its transport."""
+    if len(servers) <= 2 or not all(isinstance(server.transport, UdpTransport) for server in servers):
+        return None  # one vehicle (its reads cost what a readiness check costs), or a transport of another kind
+    sel = selectors.DefaultSelector()
+    try:
+        for server in servers:
+            sel.register(server.transport, selectors.EVENT_READ, server)
+    except (OSError, ValueError):
+        sel.close()
+        return None
+    return sel
 
 
 def run(

@@ -191,13 +191,14 @@ class SimVehicle:
         """The body after this wake's physics (from `step_physics` or a host's batch)."""
         self.inner = state
 
-    def serve(self, now: float) -> None:
-        """Everything but the physics: MAVLink in, the state machine, the command the inner loop tracks,
-        telemetry out on its deadlines."""
+    def serve(self, now: float, readable: "set[object] | None" = None) -> None:
+        """Everything but the physics: MAVLink in (from the servers in `readable`, or all), the state machine,
+        the command the inner loop tracks, telemetry out on its deadlines."""
         self._now = now
         self._snapshot_cache = None  # one telemetry snapshot per wake, shared by every link
         for server in self.servers:
-            server.poll(now)
+            if readable is None or server in readable:
+                server.poll(now)
         body = self.inner.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
         self._update_command(now)

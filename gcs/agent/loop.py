@@ -94,7 +94,9 @@ class Agent:
     # -- input ------------------------------------------------------------------------------------
     def serve(self, until: float) -> None:
         """Wait (at most until `until`) for MAVLink input, and decode whatever is waiting."""
-        self.link.wait(until - self.clock.now())
+        timeout = until - self.clock.now()
+        if timeout > 0:  # a host has waited once for all its agents: no select per agent
+            self.link.wait(timeout)
         now = self.clock.now()
         for msg in self.link.poll():
             self.view.handle(msg, now)

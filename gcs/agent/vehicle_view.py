@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -75,7 +76,7 @@ def _heartbeat(v: VehicleView, m, now: float) -> None:
 
 def _local_position(v: VehicleView, m, now: float) -> None:
     vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-    if v.frame != "origin" or not all(np.isfinite(vals)) or not _newer(v, m.time_boot_ms):
+    if v.frame != "origin" or not all(map(math.isfinite, vals)) or not _newer(v, m.time_boot_ms):
         return
     v.p, v.v = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
     _new_state(v, now, m.time_boot_ms)

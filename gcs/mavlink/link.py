@@ -123,7 +123,8 @@ class MavlinkLink:
         now = self.clock()
         for data, source in self.transport.recv():
             decoded = self.codec.decode(data)
-            self.counters.dropped_by.update(decoded.dropped)
+            if decoded.dropped:
+                self.counters.dropped_by.update(decoded.dropped)
             valid = False
             for msg in decoded.messages:
                 if not self._from_vehicle(msg, source, now):
