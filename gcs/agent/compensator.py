@@ -96,8 +96,9 @@ class Compensator:
         if not self.spec.enabled or nbr.n_fresh == 0:
             return nbr
         age = np.minimum(np.maximum(now_wall - nbr.t, -self.period_s), self.spec.covered_s)[:, None]
-        return replace(nbr, p_hat=nbr.p_hat + nbr.v_hat * age + 0.5 * nbr.a_hat * age * age,
-                       v_hat=nbr.v_hat + nbr.a_hat * age)
+        a_age = nbr.a_hat * age
+        return NeighbourInputs(nbr.p_hat + nbr.v_hat * age + 0.5 * a_age * age, nbr.v_hat + a_age, nbr.a_hat,
+                               nbr.offset, nbr.w, nbr.t, nbr.n_fresh)
 
     @staticmethod
     def scaled(gains: TsmcGains, scale: float) -> TsmcGains:

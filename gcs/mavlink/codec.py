@@ -7,7 +7,8 @@ spliced onto the next datagram; a byte stream keeps its tail for the next call),
   2. with signing in force: the signature verified first, then the replay guard (so a forged frame
      can never move the replay state: pymavlink records a stream's timestamp before it checks the
      signature); unsigned frames pass only for `UNSIGNED_ALLOWED` ids;
-  3. pymavlink's decoder (never given the key) unpacks the payload.
+  3. the payload unpacked into pymavlink's message object (`unpack.py`: what pymavlink's decoder does
+     after its own checks, which here are done once).
 Each dropped frame is counted under one reason (`DropReason`). `encode(msg)` packs (and signs) with an
 increasing sequence number, which receivers use to compute loss.
 """
@@ -20,6 +21,7 @@ from enum import Enum
 
 from .px4 import mavlink2
 from .signing import UNSIGNED_ALLOWED, Signing, signature
+from .unpack import unpack
 
 V1_MARKER = mavlink2.PROTOCOL_MARKER_V1
 V2_MARKER = mavlink2.PROTOCOL_MARKER_V2
@@ -63,7 +65,6 @@ class MavCodec:
 
     def __init__(self, system_id: int, component_id: int, *, stream: bool = False, signing: Signing | None = None) -> None:
         self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # packer and builder
-        self._parser = mavlink2.MAVLink(None)  # never holds a key: signatures are checked here, first
         self.stream = stream
         self._pending = b""
         self.signing: Signing | None = None
@@ -154,8 +155,8 @@ class MavCodec:
             if reason is not None:
                 return None, reason
         try:
-            msg = self._parser.decode(bytearray(frame))
-        except mavlink2.MAVError:
+            msg = unpack(frame, v2, signed, msg_type)
+        except (struct.error, TypeError, ValueError, mavlink2.MAVError):
             return None, DropReason.BAD_DATA
         msg._signed = signed
         return msg, None
