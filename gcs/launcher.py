@@ -48,7 +48,7 @@ class Monitor:
     def __init__(self, session, scenario: Scenario) -> None:
         self.sc = scenario
         self.subs = {a.id: Latest(session, keys.status(scenario.swarm_id, a.id), AgentStatus.decode, MAX_JSON_BYTES,
-                                  direct=scenario.sim.lockstep)
+                                  direct=True)  # decoded in Zenoh's thread: no Python thread woken per status
                      for a in scenario.agents}
 
     def latest(self) -> dict[int, AgentStatus | None]:
