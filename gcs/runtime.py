@@ -9,11 +9,16 @@ import signal
 import sys
 import threading
 import time
-from typing import Protocol
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Any, Callable, ClassVar, Iterator, Protocol, TypeVar
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 PARENT_POLL_S = 0.5
+
+
+T = TypeVar("T")
 
 
 class Clock(Protocol):
@@ -76,6 +81,47 @@ class RateLimitedWarnings(logging.Filter):
 
 
 WARNINGS = RateLimitedWarnings()  # the process's one filter, installed by setup_logging
+
+
+class HostedTag(logging.Filter):
+    """In a process hosting several agents or vehicles, each line logged while one of them runs says which
+    (`class AgentTag(HostedTag, label="agent")`; `AgentTag.run(i, fn, ...)`; `with AgentTag.installed():`)."""
+
+    label: ClassVar[str]
+    current: ClassVar[ContextVar[int | None]]
+
+    def __init_subclass__(cls, label: str, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.label, cls.current = label, ContextVar(f"hosted_{label}", default=None)
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        ident = self.current.get()
+        if ident is not None and not getattr(record, "hosted_tagged", False):
+            record.msg, record.hosted_tagged = f"{self.label} {ident}: {record.msg}", True
+        return True
+
+    @classmethod
+    def run(cls, ident: int, fn: Callable[..., T], *args: Any) -> T:
+        """fn(*args), its log lines tagged with `ident`."""
+        token = cls.current.set(ident)
+        try:
+            return fn(*args)
+        finally:
+            cls.current.reset(token)
+
+    @classmethod
+    @contextmanager
+    def installed(cls, enabled: bool = True) -> Iterator[None]:
+        """The tag on every root handler while the block runs."""
+        handlers = logging.getLogger().handlers if enabled else []
+        tag = cls()
+        for h in handlers:
+            h.addFilter(tag)
+        try:
+            yield
+        finally:
+            for h in handlers:
+                h.removeFilter(tag)
 
 
 def setup_logging(level: str = "INFO", name: str = "") -> None:

@@ -13,7 +13,6 @@ import logging
 import selectors
 import time
 from collections import deque
-from contextvars import ContextVar
 from typing import Sequence
 
 import numpy as np
@@ -22,24 +21,15 @@ from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_st
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.udp import UdpTransport
-from gcs.runtime import Clock, SystemClock
+from gcs.runtime import Clock, HostedTag, SystemClock
 from gcs.scenario.model import Scenario
 
 from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, paced_deadline, udp_transport
 
 log = logging.getLogger(__name__)
 
-SERVING: ContextVar[int | None] = ContextVar("simvehicle_serving", default=None)  # the vehicle being served
-
-
-class VehicleTag(logging.Filter):
+class VehicleTag(HostedTag, label="vehicle"):
     """In a hosted process, each line a vehicle logs says which vehicle it is."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        vid = SERVING.get()
-        if vid is not None and not getattr(record, "vehicle_tagged", False):
-            record.msg, record.vehicle_tagged = f"vehicle {vid}: {record.msg}", True
-        return True
 
 
 class PhysicsBatch:
@@ -120,11 +110,7 @@ class VehicleHost:
         # one readiness check for every link of every vehicle, then reads only where datagrams wait
         readable = None if self._selector is None else {key.data for key, _ in self._selector.select(0)}
         for v in self.vehicles:
-            token = SERVING.set(v.agent.id)
-            try:
-                v.serve(now, readable)
-            finally:
-                SERVING.reset(token)
+            VehicleTag.run(v.agent.id, v.serve, now, readable)
         self.stats.wakes += 1
 
     def close(self) -> None:
@@ -167,29 +153,24 @@ def run(
         log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",
                  v.agent.id, ep.system_id, ep.component_id, ep.host, ep.vehicle_port, ep.host, ep.gcs_port,
                  v.spec.physics_hz, v.spec.attitude_hz)
-    tag = VehicleTag()
-    handlers = logging.getLogger().handlers if len(ids) > 1 else []
-    for h in handlers:
-        h.addFilter(tag)
-    if len(ids) > 1:
-        log.info("hosting %d vehicles, physics in %d batch(es) and %d alone", len(ids), len(host.batches), len(host.alone))
-    cpu0 = time.process_time()
-    wake = start
-    try:
-        while not stop.is_set():
-            now = clock.now()
-            host.stats.wake_late_s.append(now - wake)
-            host.tick(now)
-            wake += loop.wake_period_s
-            if wake < now:  # overran a wake: keep the grid, skip the missed wakes
-                wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
-            clock.sleep_until(wake)
-    finally:
-        host.stats.wall_s = clock.now() - start
-        host.stats.cpu_s = time.process_time() - cpu0
-        host.close()
-        for h in handlers:
-            h.removeFilter(tag)
+    with VehicleTag.installed(len(ids) > 1):
+        if len(ids) > 1:
+            log.info("hosting %d vehicles, physics in %d batch(es) and %d alone", len(ids), len(host.batches), len(host.alone))
+        cpu0 = time.process_time()
+        wake = start
+        try:
+            while not stop.is_set():
+                now = clock.now()
+                host.stats.wake_late_s.append(now - wake)
+                host.tick(now)
+                wake += loop.wake_period_s
+                if wake < now:  # overran a wake: keep the grid, skip the missed wakes
+                    wake += loop.wake_period_s * (1 + int((now - wake) / loop.wake_period_s))
+                clock.sleep_until(wake)
+        finally:
+            host.stats.wall_s = clock.now() - start
+            host.stats.cpu_s = time.process_time() - cpu0
+            host.close()
     physics_hz = host.vehicles[0].spec.physics_hz * host.physics_groups
     log.info("%s", host.stats.summary(physics_hz))
     return host.stats

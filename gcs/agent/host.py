@@ -4,15 +4,17 @@ Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequ
 Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
 sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
 session, and one loop that wakes once per control period for all of them (not once per datagram), drains
-every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`). The grid is phase-locked to when the first agent's vehicle takes its
-samples, which a batched vehicle host does on one wake grid for all its vehicles.
+every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`). The
+grid is phase-locked to when the first agent's vehicle takes its samples, which a batched vehicle host does on
+one wake grid for all its vehicles.
 """
 from __future__ import annotations
 
 import logging
 import math
-from contextvars import ContextVar
 from typing import Callable, Sequence
+
+from gcs.runtime import HostedTag
 
 from .batch import PendingTick, solve_many
 from .loop import Agent
@@ -21,17 +23,10 @@ from .pacer import Pacer
 log = logging.getLogger(__name__)
 
 AFTER_TELEMETRY_S = 0.001  # tick this long after the telemetry's phase, so this period's samples are in
-TICKING: ContextVar[int | None] = ContextVar("gcs_agent_ticking", default=None)  # the agent being ticked
 
 
-class AgentTag(logging.Filter):
+class AgentTag(HostedTag, label="agent"):
     """In a hosting process each line an agent logs says which agent it is."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        aid = TICKING.get()
-        if aid is not None and not getattr(record, "agent_tagged", False):
-            record.msg, record.agent_tagged = f"agent {aid}: {record.msg}", True
-        return True
 
 
 class AgentHost:
@@ -46,11 +41,7 @@ class AgentHost:
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""
         for a in self.agents:
-            token = TICKING.set(a.id)
-            try:
-                fn(a)
-            finally:
-                TICKING.reset(token)
+            AgentTag.run(a.id, fn, a)
 
     def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:
         """Tick every agent until all have landed; 0 if every vehicle landed and disarmed."""
@@ -65,21 +56,13 @@ class AgentHost:
             now = self.clock.now()
             stop = stopping() or (end_at is not None and now >= end_at)
             # every agent's input, then the law for all of them at once, then every agent's output
-            pending: list[tuple[Agent, PendingTick]] = []
-            for a in flying:
-                token = TICKING.set(a.id)
-                try:
-                    t = a.prepare(now, a.begin(now, last, stop))
-                    if t is not None:
-                        pending.append((a, t))
-                finally:
-                    TICKING.reset(token)
+            def gather(a: Agent) -> PendingTick | None:
+                return a.prepare(now, a.begin(now, last, stop))
+
+            ticks = [(a, AgentTag.run(a.id, gather, a)) for a in flying]
+            pending = [(a, t) for a, t in ticks if t is not None]
             for (a, t), out in zip(pending, solve_many([t.law for _, t in pending])):
-                token = TICKING.set(a.id)
-                try:
-                    a.complete(t, out)
-                finally:
-                    TICKING.reset(token)
+                AgentTag.run(a.id, a.complete, t, out)
             flying = [a for a in flying if not a.done]
             last = now
             # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them

@@ -77,45 +77,37 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
                             "or certificate per agent) run one agent per process (gcs agent --id)")
     session_spec = session_spec_for(z, role=f"agent{ids[0]}", mode=zenoh_mode,
                                     connect=zenoh_connect or scenario.agent(ids[0]).zenoh_connect)
-    tag = AgentTag()
-    handlers = logging.getLogger().handlers
-    for h in handlers:
-        h.addFilter(tag)
-    try:
-        with ExitStack() as stack:
-            session = stack.enter_context(open_session(session_spec))
-            clock: Clock = SystemClock()
-            if scenario.sim.lockstep:  # the swarm's simulated clock: this process is one member of the lockstep
-                lockstep = LockstepClock(session, scenario.swarm_id, member_name("agent", ids), scenario.sim.epoch_s,
-                                         stop.is_set)
-                stack.callback(lockstep.close)
-                clock = lockstep
-            topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
-                                      scenario.control.observer_order)
-            agents = []
-            for i in ids:
-                link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
-                bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario),
-                               clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None)
-                stack.callback(bus.close)
-                recorder = Recorder(run_dir, i)
-                stack.callback(recorder.close)
-                agent = Agent(scenario, i, link, bus, recorder, clock)
-                stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
-                agents.append(agent)
-            host = AgentHost(agents, phase_lock=not scenario.sim.lockstep)
-            current = agents[0].bus.fetch_topology()  # a late joiner takes the current version
-            host.each(lambda a: a.offer_topology(current))
-            if isinstance(clock, LockstepClock):
-                clock.join()  # every link bound and every subscription declared before anyone speaks
-            connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
-            log.info("hosting agents %s in one process", list(ids))
-            code = host.run(stop.is_set, duration_s)
-            if isinstance(clock, LockstepClock):
-                # leave between the swarm's ticks: agents of other processes tick at the instant this one
-                # finished, and must not see its tokens go away on one run and not on the next
-                clock.sleep_until(clock.now() + DEPART_AFTER_PERIODS * agents[0].params.dt)
-            return code
-    finally:
-        for h in handlers:
-            h.removeFilter(tag)
+    with AgentTag.installed(), ExitStack() as stack:
+        session = stack.enter_context(open_session(session_spec))
+        clock: Clock = SystemClock()
+        if scenario.sim.lockstep:  # the swarm's simulated clock: this process is one member of the lockstep
+            lockstep = LockstepClock(session, scenario.swarm_id, member_name("agent", ids), scenario.sim.epoch_s,
+                                     stop.is_set)
+            stack.callback(lockstep.close)
+            clock = lockstep
+        topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
+                                  scenario.control.observer_order)
+        agents = []
+        for i in ids:
+            link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
+            bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario),
+                           clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None)
+            stack.callback(bus.close)
+            recorder = Recorder(run_dir, i)
+            stack.callback(recorder.close)
+            agent = Agent(scenario, i, link, bus, recorder, clock)
+            stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
+            agents.append(agent)
+        host = AgentHost(agents, phase_lock=not scenario.sim.lockstep)
+        current = agents[0].bus.fetch_topology()  # a late joiner takes the current version
+        host.each(lambda a: a.offer_topology(current))
+        if isinstance(clock, LockstepClock):
+            clock.join()  # every link bound and every subscription declared before anyone speaks
+        connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
+        log.info("hosting agents %s in one process", list(ids))
+        code = host.run(stop.is_set, duration_s)
+        if isinstance(clock, LockstepClock):
+            # leave between the swarm's ticks: agents of other processes tick at the instant this one
+            # finished, and must not see its tokens go away on one run and not on the next
+            clock.sleep_until(clock.now() + DEPART_AFTER_PERIODS * agents[0].params.dt)
+        return code
