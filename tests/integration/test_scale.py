@@ -30,9 +30,17 @@ def _up(launch, cfg, run_dir, *args: str, timeout: float = 240):
     return p.returncode, out, err, json.loads((run_dir / "summary.json").read_text())
 
 
+def _sim_agents(tmp_path, cfg, duration_s: float) -> dict[int, dict]:
+    """`gcs sim` of the same scenario: its per-agent summary by id."""
+    sim_dir = tmp_path / "sim"
+    subprocess.run([sys.executable, "-m", "gcs", "sim", str(cfg), "--duration", str(duration_s), "--run-dir",
+                    str(sim_dir)], cwd=ROOT, check=True, capture_output=True, timeout=120)
+    return {s["id"]: s for s in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+
+
 def test_sixteen_agents_fly_from_hosted_processes_and_agree_with_gcs_sim(tmp_path, launch):
-    """16 agents, two processes of 8, the vehicles in one host. In lockstep: this 2-core machine flies 16 in real
-    time only at its limit (bench/bench_scale.py: 70-90 Hz loops), and a test must not depend on the load."""
+    """16 agents, two processes of 8, the vehicles in one host. In lockstep: the real-time figures are the
+    benchmark's (bench/bench_scale.py); a test must not depend on what else shares the 2 cores."""
     cfg = _generated(tmp_path, 16)
     run_dir = tmp_path / "run"
     code, out, err, summary = _up(launch, cfg, run_dir, "--duration", "10", "--lockstep",
@@ -45,10 +53,7 @@ def test_sixteen_agents_fly_from_hosted_processes_and_agree_with_gcs_sim(tmp_pat
         assert a["final_phase"] == "done" and a["steady_max_m"] <= 0.1 and a["loop_hz"] > 99.0
     # every hosted agent kept its own link: its own tlog
     assert all((run_dir / f"agent_{i}.tlog").stat().st_size > 10_000 for i in range(1, 17))
-    sim_dir = tmp_path / "sim"
-    subprocess.run([sys.executable, "-m", "gcs", "sim", str(cfg), "--duration", "10", "--run-dir", str(sim_dir)],
-                   cwd=ROOT, check=True, capture_output=True, timeout=120)
-    sim = {s["id"]: s for s in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+    sim = _sim_agents(tmp_path, cfg, 10)
     for a in summary["agents"]:
         assert abs(a["steady_max_m"] - sim[a["id"]]["steady_max_m"]) < 0.02, (a, sim[a["id"]])
     assert processes_mentioning(str(cfg)) == []
@@ -78,10 +83,7 @@ def test_lockstep_runs_repeat_exactly_and_agree_with_gcs_sim(tmp_path, launch):
     (a_dir, a), (b_dir, b) = runs
     for i in (1, 2, 3, 4):  # the same records to the last digit, whatever the machine was doing
         assert _rows(a_dir, i, _epoch(a_dir)) == _rows(b_dir, i, _epoch(b_dir))
-    sim_dir = tmp_path / "sim"
-    subprocess.run([sys.executable, "-m", "gcs", "sim", str(cfg), "--duration", "6", "--run-dir", str(sim_dir)],
-                   cwd=ROOT, check=True, capture_output=True, timeout=120)
-    sim = {s["id"]: s for s in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+    sim = _sim_agents(tmp_path, cfg, 6)
     for ag in a["agents"]:
         assert abs(ag["steady_max_m"] - sim[ag["id"]]["steady_max_m"]) < 0.02, (ag, sim[ag["id"]])
     assert yaml.safe_load((a_dir / "scenario.yaml").read_text())["name"]
