@@ -21,41 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from procs import cpu_by_role, pids_of  # bench/procs.py
+
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE_S = 6.0
-
-
-def cpu_by_role(pid: int) -> dict[str, float]:
-    """CPU seconds of the launcher's children by role, read while they run."""
-    out: dict[str, float] = {}
-    tick = os.sysconf("SC_CLK_TCK")
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except (OSError, IndexError):
-            continue
-        if int(stat[1]) != pid:
-            continue
-        role = "vehicle" if "simvehicle" in cmd else "agent" if " agent " in cmd else "leader" if " leader " in cmd else "other"
-        out[role] = out.get(role, 0.0) + (int(stat[11]) + int(stat[12])) / tick
-    return out
-
-
-def pids_of(parent: int, needle: str) -> list[int]:
-    found = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-            except (OSError, IndexError):
-                continue
-            if int(stat[1]) == parent and needle in cmd:
-                found.append(int(d.name))
-    return found
 
 
 def scenario(n: int, folder: Path) -> Path:

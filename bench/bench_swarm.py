@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from procs import cpu_by_role  # bench/procs.py
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -37,33 +39,13 @@ def udp_one_way_us(n: int = 2000) -> float:
     return statistics.median(samples)
 
 
-def cpu_of_children(pid: int) -> dict[str, float]:
-    """CPU seconds of the launcher's children by role (read before they exit)."""
-    out: dict[str, float] = {}
-    tick = os.sysconf("SC_CLK_TCK")
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text().split()
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        if int(stat[3]) != pid:
-            continue
-        role = "vehicle" if "simvehicle" in cmd else ("agent" if " agent " in cmd else "leader")
-        out.setdefault(role, 0.0)
-        out[role] += (int(stat[13]) + int(stat[14])) / tick
-    return out
-
-
 def one_run(duration: float, run_dir: Path) -> dict:
     p = subprocess.Popen([sys.executable, "-m", "gcs", "up", "configs/square4.yaml", "--duration", str(duration),
                           "--run-dir", str(run_dir)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(3.0)
-    cpu_a, t_a = cpu_of_children(p.pid), time.monotonic()
+    cpu_a, t_a = cpu_by_role(p.pid), time.monotonic()
     time.sleep(max(1.0, duration - 2.0))
-    cpu_b, t_b = cpu_of_children(p.pid), time.monotonic()
+    cpu_b, t_b = cpu_by_role(p.pid), time.monotonic()
     p.wait()
     counts = {"vehicle": 4, "agent": 4, "leader": 1}
     cpu = {role: 100.0 * (cpu_b.get(role, 0) - cpu_a.get(role, 0)) / (t_b - t_a) / counts[role] for role in counts}
