@@ -13,7 +13,7 @@ from gcs.bus.latest import Latest
 from gcs.bus.messages import LeaderState, StartSignal
 from gcs.bus.session import open_session, session_spec_for
 from gcs.lockstep import LEADER_PHASE_S, LockstepClock, member_name
-from gcs.runtime import Clock, StopFlag, SystemClock
+from gcs.runtime import Clock, StopFlag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario
 
 log = logging.getLogger(__name__)
@@ -38,6 +38,7 @@ def run_leader(scenario: Scenario, stop: StopFlag, clock: Clock | None = None, z
             if isinstance(clock, LockstepClock):
                 clock.join()  # subscribed and publishing before anyone speaks
                 phase = LEADER_PHASE_S
+            settle_heap()
             seq, next_t, t0 = 0, clock.now() + phase, None
             log.info("leader publishing at %.0f Hz on %s", scenario.leader.rate_hz, keys.leader(scenario.swarm_id))
             while not stop.is_set():

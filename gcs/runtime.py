@@ -3,6 +3,7 @@ with the parent."""
 from __future__ import annotations
 
 import ctypes
+import gc
 import logging
 import os
 import signal
@@ -48,6 +49,15 @@ class SystemClock:
         delay = t - time.monotonic()
         if delay > 0:
             time.sleep(delay)
+
+
+def settle_heap() -> None:
+    """Call once before a real-time loop starts. Everything alive by then (modules, the MAVLink dialect,
+    sessions, tables) is collected once and then frozen out of the garbage collector's reach (`gc.freeze`).
+    A full collection then scans only what the flight allocates, not the ~35,000 startup objects. Without this
+    a full collection takes ~12 ms on this machine, at random ticks, which is longer than a control period."""
+    gc.collect()
+    gc.freeze()
 
 
 class RateLimitedWarnings(logging.Filter):

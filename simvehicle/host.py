@@ -21,7 +21,7 @@ from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_st
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.udp import UdpTransport
-from gcs.runtime import Clock, HostedTag, SystemClock
+from gcs.runtime import Clock, HostedTag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario
 
 from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, paced_deadline, udp_transport
@@ -156,6 +156,7 @@ def run(
     with VehicleTag.installed(len(ids) > 1):
         if len(ids) > 1:
             log.info("hosting %d vehicles, physics in %d batch(es) and %d alone", len(ids), len(host.batches), len(host.alone))
+        settle_heap()
         cpu0 = time.process_time()
         wake = start
         try:

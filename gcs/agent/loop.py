@@ -156,7 +156,7 @@ class Agent:
         # the estimate has advanced one period: it is stamped with the time it is valid for
         self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
                                            self.a_hat))
-        if self.tx_seq % STATUS_EVERY_TICKS == 0:
+        if (self.tx_seq + self.id) % STATUS_EVERY_TICKS == 0:  # hosted agents take turns, not one burst
             self.publish_status(wall, t.gain_scale)
         self.rec.row(AgentRow(
             wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, t.engaged, v.p, v.v,

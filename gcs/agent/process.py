@@ -16,7 +16,7 @@ from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER
 from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.lockstep import LockstepClock, member_name
-from gcs.runtime import Clock, StopFlag, SystemClock
+from gcs.runtime import Clock, StopFlag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario, ScenarioError
 from gcs.scenario.topology import TopologyReader
 
@@ -63,6 +63,7 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
         stack.callback(lambda: recorder.facts(agent.facts()))
         agent.offer_topology(bus.fetch_topology())  # a late joiner takes the current version
         connect(agent, stop.is_set, link.transport.description)
+        settle_heap()
         return agent.run(stop.is_set, duration_s)
 
 
@@ -105,6 +106,7 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
             clock.join()  # every link bound and every subscription declared before anyone speaks
         connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
         log.info("hosting agents %s in one process", list(ids))
+        settle_heap()
         code = host.run(stop.is_set, duration_s)
         if isinstance(clock, LockstepClock):
             # leave between the swarm's ticks: agents of other processes tick at the instant this one

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 import struct
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -181,7 +181,8 @@ class JsonMessage:
     WHAT = "message"
 
     def encode(self) -> bytes:
-        return json.dumps(asdict(self)).encode()  # type: ignore[call-overload]
+        # the fields are flat (numbers, strings, lists and dicts of them): no deep copy (asdict) needed
+        return json.dumps({f.name: getattr(self, f.name) for f in fields(self)}).encode()  # type: ignore[arg-type]
 
     @classmethod
     def decode(cls, payload: bytes):  # type: ignore[no-untyped-def]
