@@ -125,7 +125,7 @@ def format_row(row: AgentRow) -> str:
     flat: list[Any] = []
     for value, axes in zip(_ROW_FIELDS(row), _IS_AXES):
         if axes:
-            flat.extend(value)
+            flat.extend(value.tolist() if isinstance(value, np.ndarray) else value)  # floats format faster
         else:
             flat.append(value)
     line = _ROW_FORMAT % tuple(flat)
