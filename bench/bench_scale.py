@@ -132,7 +132,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--lockstep", action="store_true", help="also fly each size in lockstep")
     ap.add_argument("--profile", action="store_true", help="py-spy one agent and one vehicle host per size")
-    ap.add_argument("--agents-per-process", type=int, default=16,
+    ap.add_argument("--agents-per-process", type=int, default=32,
                     help="sim.agents_per_process (1: one process per agent, the default of gcs up)")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
