@@ -22,25 +22,20 @@ class StreamScheduler:
         self._defaults = dict(ONBOARD_STREAM_RATES_HZ if rates_hz is None else rates_hz)
         self._interval: dict[int, float] = {m: 1.0 / hz for m, hz in self._defaults.items()}
         self._next: dict[int, float] = {m: now for m in self._interval}
+        self._soonest = now  # the earliest deadline in _next
 
     def set_interval(self, now: float, msg_id: int, interval_us: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: > 0 us interval, -1 disable, 0 default. False if unknown."""
         if msg_id not in ENCODERS or not math.isfinite(interval_us):
             return False
-        if interval_us < 0:
+        if interval_us < 0 or (interval_us == 0 and msg_id not in self._defaults):
             self._interval.pop(msg_id, None)
             self._next.pop(msg_id, None)
-            return True
-        if interval_us == 0:
-            if msg_id not in self._defaults:
-                self._interval.pop(msg_id, None)
-                self._next.pop(msg_id, None)
-                return True
-            interval = 1.0 / self._defaults[msg_id]
         else:
-            interval = max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ)
-        self._interval[msg_id] = interval
-        self._next[msg_id] = now
+            self._interval[msg_id] = 1.0 / self._defaults[msg_id] if interval_us == 0 else \
+                max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ)
+            self._next[msg_id] = now
+        self._soonest = min(self._next.values(), default=math.inf)
         return True
 
     def interval_us(self, msg_id: int) -> int:
@@ -54,14 +49,18 @@ class StreamScheduler:
         """Streams due by `now + early_s`: a loop that wakes every W seconds passes W / 2, so each
         message goes out at the wake nearest its deadline (not the next one: a 10 ms stream on a 5 ms
         wake grid would otherwise flip between 5 and 15 ms intervals on the slightest jitter)."""
+        limit = now + early_s
+        if limit < self._soonest:  # most wakes: nothing due (a vehicle host asks 200 times a second per link)
+            return []
         out = []
         for msg_id, t in self._next.items():
-            if t <= now + early_s:
+            if t <= limit:
                 out.append(msg_id)
                 iv = self._interval[msg_id]
                 t += iv
                 self._next[msg_id] = t if t > now - iv else now + iv
+        self._soonest = min(self._next.values(), default=math.inf)
         return out
 
     def next_due(self) -> float:
-        return min(self._next.values(), default=math.inf)
+        return self._soonest
