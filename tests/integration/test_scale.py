@@ -59,6 +59,20 @@ def test_sixteen_agents_fly_from_hosted_processes_and_agree_with_gcs_sim(tmp_pat
     assert processes_mentioning(str(cfg)) == []
 
 
+def test_sixteen_agents_fly_in_real_time_from_one_agent_host(tmp_path, launch):
+    """The issue's real-time 16: one process of 16 agents, one of 16 vehicles, on the wall clock, passing the
+    generated scenario's own criteria (bench/bench_scale.py measures the figures: ~4.5 % of a core an agent)."""
+    cfg = _generated(tmp_path, 16)
+    run_dir = tmp_path / "run"
+    code, out, err, summary = _up(launch, cfg, run_dir, "--duration", "10", "--set", "sim.agents_per_process=16")
+    assert code == 0 and summary["passed"], (out[-3000:], err[-2000:])
+    assert summary["clock"]["kind"] == "real time"
+    logs = sorted(p.name for p in (run_dir / "logs").iterdir())
+    assert logs == ["agents-1-16.log", "leader.log", "vehicles-1-16.log"]  # no router: lockstep only
+    assert all(a["final_phase"] == "done" for a in summary["agents"])
+    assert processes_mentioning(str(cfg)) == []
+
+
 def _rows(run_dir, aid: int, epoch: float) -> list[tuple]:
     """An agent's records with times relative to the run's simulated epoch (everything else verbatim)."""
     with (run_dir / f"agent_{aid}.csv").open() as fh:
