@@ -359,8 +359,6 @@ def sim(sn: Node) -> SimSpec:
     if per is not None and (isinstance(per, bool) or not isinstance(per, int) or per < 1):
         sn.fail(f"expected auto or a whole number of vehicles >= 1, got {raw!r}", "vehicles_per_process")
     affinity = sn.raw("cpu_affinity", "auto")
-    if affinity is False:  # YAML reads a bare `off` as false
-        affinity = "off"
     if affinity not in CPU_AFFINITY_CHOICES:
         sn.fail(f"expected one of {', '.join(CPU_AFFINITY_CHOICES)}, got {affinity!r}", "cpu_affinity")
     spec = SimSpec(vehicles_per_process=per, agents_per_process=sn.integer("agents_per_process", 1, min_value=1),

@@ -96,9 +96,6 @@ def test_sim_cpu_affinity_is_auto_or_off_and_a_bad_value_names_the_key(tmp_path)
     assert load_scenario(SQUARE4).sim.cpu_affinity == "auto"
     off = write(tmp_path, lambda raw: raw.setdefault("sim", {}).update(cpu_affinity="off"))
     assert load_scenario(off).sim.cpu_affinity == "off"
-    bare = tmp_path / "bare.yaml"  # `cpu_affinity: off` unquoted, as a user writes it (YAML: false)
-    bare.write_text(SQUARE4.read_text() + "\nsim: {cpu_affinity: off}\n")
-    assert load_scenario(bare).sim.cpu_affinity == "off"
     bad = write(tmp_path, lambda raw: raw.setdefault("sim", {}).update(cpu_affinity="fast"))
     with pytest.raises(ScenarioError) as exc:
         load_scenario(bad)
