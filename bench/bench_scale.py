@@ -8,7 +8,6 @@ simulated clock, with the real-time factor and the gap to `gcs sim`. With --prof
 of one agent and one vehicle host in flight. Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
-                                [--agents-per-process 32] [--cpu-affinity auto|off|both]
 """
 from __future__ import annotations
 
@@ -76,14 +75,13 @@ def engaged(run_dir: Path) -> bool:
     return False
 
 
-def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int,
-            affinity: str = "auto") -> dict:
+def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int) -> dict:
     cfg = scenario(n, folder)
-    run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}-{affinity}"
+    run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
     window = max(1.0, min(duration, 10.0) - 3.0)
     flight = duration + (PROFILE_S + 2.0 if want_profile else 0.0)  # the profile comes after the CPU window
     argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(flight), "--run-dir", str(run_dir),
-            "--set", f"sim.agents_per_process={min(n, per_process)}", "--set", f"sim.cpu_affinity={affinity}"]
+            "--set", f"sim.agents_per_process={min(n, per_process)}"]
     if lockstep:
         argv.append("--lockstep")
     t_start = time.monotonic()
@@ -136,26 +134,20 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true", help="py-spy one agent and one vehicle host per size")
     ap.add_argument("--agents-per-process", type=int, default=32,
                     help="sim.agents_per_process (1: one process per agent, the default of gcs up)")
-    ap.add_argument("--cpu-affinity", default="auto", choices=["auto", "off", "both"],
-                    help="sim.cpu_affinity; both: each size with auto, then with off, side by side")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
           f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
-    print("   N mode      veh/N  agt/N  sum/N  loop_hz  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed"
-          + ("  cpu_affinity" if args.cpu_affinity == "both" else ""))
-    affinities = ("auto", "off") if args.cpu_affinity == "both" else (args.cpu_affinity,)
+    print("   N mode      veh/N  agt/N  sum/N  loop_hz  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
     results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             for mode in ("real time", "lockstep") if args.lockstep else ("real time",):
-                for affinity in affinities if mode == "real time" else ("auto",):
-                    s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time",
-                                args.agents_per_process, affinity)
-                    if affinity == affinities[0]:
-                        results[mode][n] = s
-                    print(row(n, s, mode) + (f"  {affinity}" if len(affinities) > 1 else ""), flush=True)
+                s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time",
+                            args.agents_per_process)
+                results[mode][n] = s
+                print(row(n, s, mode), flush=True)
                 for who, lines in s["profile"].items():
                     print(f"     py-spy, one {who} at N = {n} (own time):")
                     for line in lines:

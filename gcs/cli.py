@@ -107,8 +107,6 @@ def _agent_args(p: argparse.ArgumentParser) -> None:
                        "Zenoh session and one loop for all, each with its own link and subscriptions)")
     p.add_argument("--run-dir", type=Path, default=None, help="write agent_<id>.csv/json here")
     p.add_argument("--duration", type=float, default=None, help="land after this many seconds (default: until SIGTERM)")
-    p.add_argument("--control-cpu", type=int, default=None, metavar="CPU",
-                   help="run the control loop on this CPU only (gcs up gives each agent host one, sim.cpu_affinity)")
     _zenoh_flags(p)
     _set(p)
 
@@ -120,10 +118,8 @@ def _agent(args: argparse.Namespace, stop: StopFlag) -> int:
         ids = args.ids or (args.id,)
         for i in ids:
             scenario.agent(i)  # a ScenarioError names an unknown id
-        return run_agents(scenario, ids, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect),
-                          args.control_cpu)
-    return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect),
-                     args.control_cpu)
+        return run_agents(scenario, ids, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
+    return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
 
 
 def _leader_args(p: argparse.ArgumentParser) -> None:

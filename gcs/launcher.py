@@ -20,10 +20,10 @@ from .links.relay import agent_connection, relay_ports
 from .report.summary import format_table, summarise
 from .launch_lockstep import router_child, wait_for_router
 from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
-from .runtime import WARNINGS, Clock, StopFlag, SystemClock, pin_this_thread, usable_cpus
+from .runtime import WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
-from .supervisor import Supervisor, placement, swarm_commands, vehicle_groups, web_command
+from .supervisor import Supervisor, swarm_commands, vehicle_groups, web_command
 from .topology.service import TopologyService
 from .web.access import Listen
 
@@ -114,19 +114,12 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     shutil.copyfile(config, run_dir / "scenario.yaml")
     log.info("run directory %s", run_dir)
     lockstep = scenario.sim.lockstep
-    cpus_before = usable_cpus()
-    control_cpus = _place(scenario)
-    try:
-        with Supervisor(run_dir / "logs") as sup:
-            if lockstep:  # the router first: every process reaches the swarm (and the clock) through it
-                sup.start(router_child(config, overrides, scenario))
-                wait_for_router(scenario, sup)
-            with open_session(session_spec_for(scenario.zenoh, role="launcher", launcher=True)) as session:
-                code, t0, extra = _fly(scenario, config, overrides, duration, run_dir, stop, out, web, session, sup,
-                                       control_cpus)
-    finally:
-        if control_cpus:
-            pin_this_thread(cpus_before)  # as it was: the rest of this process is no longer the swarm's
+    with Supervisor(run_dir / "logs") as sup:
+        if lockstep:  # the router first: every process reaches the swarm (and the clock) through it
+            sup.start(router_child(config, overrides, scenario))
+            wait_for_router(scenario, sup)
+        with open_session(session_spec_for(scenario.zenoh, role="launcher", launcher=True)) as session:
+            code, t0, extra = _fly(scenario, config, overrides, duration, run_dir, stop, out, web, session, sup)
     summary = summarise(scenario, run_dir, t0, extra=extra)
     out.write(format_table(summary) + "\n")
     out.write(f"run directory: {run_dir}\n")
@@ -134,20 +127,8 @@ def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration
     return code if summary["passed"] else 1
 
 
-def _place(scenario: Scenario) -> tuple[int, ...]:
-    """`sim.cpu_affinity` (`supervisor.placement`): this process, and so the Zenoh threads it starts and every
-    child, on the shared CPUs; each agent host's loop gets its own CPU (the returned tuple, by host)."""
-    plan = placement(scenario.sim, scenario.n, usable_cpus())
-    if plan is None or not pin_this_thread(plan.shared):
-        return ()
-    log.info("CPUs: each agent host's loop on one of its own (%s), the rest of the swarm on %s (sim.cpu_affinity: "
-             "off leaves it to the kernel)", ", ".join(map(str, plan.control)), ", ".join(map(str, sorted(plan.shared))))
-    return plan.control
-
-
 def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: float, run_dir: Path, stop: StopFlag,
-         out, web: Listen | None, session, sup: Supervisor, control_cpus: tuple[int, ...] = ()
-         ) -> tuple[int, float | None, dict]:
+         out, web: Listen | None, session, sup: Supervisor) -> tuple[int, float | None, dict]:
     """Start the swarm, run the flight, land it: (exit code before the criteria, t0, the summary's extras).
     Flight time is the swarm's: the wall clock, or in lockstep the simulated one (the launcher is a member)."""
     t0: float | None = None
@@ -169,7 +150,7 @@ def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: 
         if len(groups) < scenario.n:
             log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
         children = swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups,
-                                  scenario.sim.agents_per_process, control_cpus)
+                                  scenario.sim.agents_per_process)
         if scenario.sim.lockstep:
             members = [c.name for c in children if c.role in ("vehicle", "agent", "leader")] + [member_name("launcher")]
             coordinator = Coordinator(session, scenario.swarm_id, members)

@@ -12,8 +12,7 @@ import threading
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
-from typing import AbstractSet, Any, Callable, ClassVar, Iterable, Iterator, Protocol, TypeVar
+from typing import Any, Callable, ClassVar, Iterator, Protocol, TypeVar
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
@@ -59,43 +58,6 @@ def settle_heap() -> None:
     a full collection takes ~12 ms on this machine, at random ticks, which is longer than a control period."""
     gc.collect()
     gc.freeze()
-
-
-@dataclass(frozen=True)
-class CpuPlan:
-    """Where a SITL swarm of hosted agents runs on this machine (`sim.cpu_affinity: auto`): the control loop of
-    each agent host on a CPU of its own, every other process and thread of the swarm (vehicle hosts, leader,
-    launcher, Zenoh's threads, the web view) on the CPUs left. A host's loop then never waits behind a vehicle
-    host's 200 Hz wakes: at 32 agents on 2 cores this kept loops at 100 Hz where they fell to 97-99 Hz."""
-
-    control: tuple[int, ...]  # one CPU per agent host, in the order the launcher starts them
-    shared: frozenset[int]
-
-
-def cpu_plan(agent_hosts: int, cpus: Iterable[int]) -> CpuPlan | None:
-    """One CPU for each agent host and at least one for the rest; None (the kernel places everything) if the
-    machine has too few."""
-    order = sorted(set(cpus))
-    if agent_hosts < 1 or len(order) < agent_hosts + 1:
-        return None
-    return CpuPlan(tuple(order[:agent_hosts]), frozenset(order[agent_hosts:]))
-
-
-def usable_cpus() -> set[int]:
-    """The CPUs this process may run on (none known where the platform does not say)."""
-    return set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set()
-
-
-def pin_this_thread(cpus: AbstractSet[int]) -> bool:
-    """Run the calling thread only on `cpus` (threads and processes it starts afterwards inherit them; threads
-    already running keep theirs). False where the platform or the machine refuses."""
-    if not hasattr(os, "sched_setaffinity"):
-        return False
-    try:
-        os.sched_setaffinity(0, cpus)  # 0: the calling thread (Linux sets affinity per thread)
-    except (OSError, ValueError):
-        return False
-    return True
 
 
 class RateLimitedWarnings(logging.Filter):

@@ -14,11 +14,9 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
 
 from .lockstep import member_name
-from .runtime import PARENT_PID_ENV, CpuPlan, cpu_plan
-from .scenario.model import SimSpec
+from .runtime import PARENT_PID_ENV
 from .web.access import WEB_TOKEN_ENV, Listen
 
 log = logging.getLogger(__name__)
@@ -53,25 +51,13 @@ def _ids_arg(group: tuple[int, ...]) -> tuple[str, ...]:
     return ("--ids", f"{group[0]}-{group[-1]}" if contiguous else ",".join(str(i) for i in group))
 
 
-def agent_hosts(n_agents: int, agents_per_process: int) -> int:
-    return -(-n_agents // agents_per_process)
-
-
-def placement(sim: SimSpec, n_agents: int, cpus: Iterable[int]) -> CpuPlan | None:
-    """`sim.cpu_affinity: auto`: a CPU for each agent host's loop when the agents are hosted (several to a
-    process) and run in real time, and the machine has a CPU left for the rest; else None."""
-    if sim.cpu_affinity != "auto" or sim.agents_per_process < 2 or sim.lockstep:
-        return None
-    return cpu_plan(agent_hosts(n_agents, sim.agents_per_process), cpus)
-
-
 def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path,
                    agent_links: dict[int, str] | None = None,
                    vehicles: list[tuple[int, ...]] | None = None,
-                   agents_per_process: int = 1, control_cpus: tuple[int, ...] = ()) -> list[ChildSpec]:
+                   agents_per_process: int = 1) -> list[ChildSpec]:
     """The command lines of a whole swarm (pure). With `agent_links` (agent id -> connection string) the
     MAVLink links are emulated: a relay sits between each vehicle and its agent. `vehicles` groups the
-    vehicles into processes (default: one each); `control_cpus` gives the k-th agent process's loop its CPU."""
+    vehicles into processes (default: one each)."""
     sets = tuple(x for o in overrides for x in ("--set", o))
     py = sys.executable
     out = []
@@ -83,14 +69,12 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
         out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group)) + sets))
     out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets))
     position = {i: k for k, i in enumerate(ids)}
-    groups = [ids[k:k + agents_per_process] for k in range(0, len(ids), agents_per_process)]
-    for k, group in enumerate(groups):
+    for group in (ids[k:k + agents_per_process] for k in range(0, len(ids), agents_per_process)):
         links = tuple(x for i in group for x in ("--set", f"agents.{position[i]}.mavlink.connection={agent_links[i]}")) \
             if agent_links else ()
-        cpu = ("--control-cpu", str(control_cpus[k])) if k < len(control_cpus) else ()
         name = member_name("agent", group)
         out.append(ChildSpec(name, "agent", (py, "-m", "gcs", "agent", "--config", config, *_ids_arg(group),
-                                             "--run-dir", str(run_dir)) + sets + links + cpu))
+                                             "--run-dir", str(run_dir)) + sets + links))
     return out
 
 

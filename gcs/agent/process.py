@@ -16,7 +16,7 @@ from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER
 from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.lockstep import LockstepClock, member_name
-from gcs.runtime import Clock, StopFlag, SystemClock, pin_this_thread, settle_heap
+from gcs.runtime import Clock, StopFlag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario, ScenarioError
 from gcs.scenario.topology import TopologyReader
 
@@ -45,22 +45,9 @@ def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -
                        target_component=spec.link.target_component, tlog=tlog)
 
 
-def ready_to_fly(control_cpu: int | None) -> None:
-    """Just before the loop: the startup heap frozen, and the loop (this thread) on its CPU if it has one
-    (Zenoh's threads, started before, stay where the launcher put the process)."""
-    settle_heap()
-    if control_cpu is None:
-        return
-    if pin_this_thread({control_cpu}):
-        log.info("control loop on CPU %d", control_cpu)
-    else:
-        log.warning("could not run the control loop on CPU %d only (this platform or machine refuses); "
-                    "the kernel places it", control_cpu)
-
-
 def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
               duration_s: float | None = None, zenoh_mode: str | None = None,
-              zenoh_connect: tuple[str, ...] = (), control_cpu: int | None = None) -> int:
+              zenoh_connect: tuple[str, ...] = ()) -> int:
     session_spec = session_spec_for(scenario.zenoh, role=f"agent{agent_id}", mode=zenoh_mode,
                                     connect=zenoh_connect or scenario.agent(agent_id).zenoh_connect)
     with ExitStack() as stack:
@@ -76,13 +63,13 @@ def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: Sto
         stack.callback(lambda: recorder.facts(agent.facts()))
         agent.offer_topology(bus.fetch_topology())  # a late joiner takes the current version
         connect(agent, stop.is_set, link.transport.description)
-        ready_to_fly(control_cpu)
+        settle_heap()
         return agent.run(stop.is_set, duration_s)
 
 
 def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, stop: StopFlag,
                duration_s: float | None = None, zenoh_mode: str | None = None,
-               zenoh_connect: tuple[str, ...] = (), control_cpu: int | None = None) -> int:
+               zenoh_connect: tuple[str, ...] = ()) -> int:
     """Several agents in this process (`AgentHost`): one Zenoh session, a link and a bus of its own each."""
     z = scenario.zenoh
     if z.credentials_file or z.tls_cert:
@@ -119,7 +106,7 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
             clock.join()  # every link bound and every subscription declared before anyone speaks
         connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
         log.info("hosting agents %s in one process", list(ids))
-        ready_to_fly(control_cpu)
+        settle_heap()
         code = host.run(stop.is_set, duration_s)
         if isinstance(clock, LockstepClock):
             # leave between the swarm's ticks: agents of other processes tick at the instant this one

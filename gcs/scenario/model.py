@@ -165,9 +165,6 @@ class ZenohSpec:
     tls_key: str | None = None  # and its private key (e.g. certs/{role}.key)
 
 
-CPU_AFFINITY_CHOICES = ("auto", "off")
-
-
 @dataclass(frozen=True)
 class SimSpec:
     """How `gcs up` runs the SITL swarm on this machine (not what it flies)."""
@@ -176,7 +173,6 @@ class SimSpec:
     agents_per_process: int = 1  # several: `gcs agent --ids` (one Zenoh session, one loop for them all)
     lockstep: bool = False  # vehicles, agents and leader on one simulated clock (`gcs up --lockstep`)
     epoch_s: float = 0.0  # lockstep: the wall time simulated time 0 stands for (set by the launcher)
-    cpu_affinity: str = "auto"  # auto: hosted agents in real time get a CPU per host's loop if there are enough; off
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ from gcs.mavlink.endpoint import EndpointError, parse_endpoint
 from gcs.mavlink.signing import SigningSpec
 
 from .model import (
-    CPU_AFFINITY_CHOICES,
     AgentLink,
     AgentSpec,
     ControlSpec,
@@ -358,11 +357,7 @@ def sim(sn: Node) -> SimSpec:
     per = None if raw == "auto" else raw
     if per is not None and (isinstance(per, bool) or not isinstance(per, int) or per < 1):
         sn.fail(f"expected auto or a whole number of vehicles >= 1, got {raw!r}", "vehicles_per_process")
-    affinity = sn.raw("cpu_affinity", "auto")
-    if affinity not in CPU_AFFINITY_CHOICES:
-        sn.fail(f"expected one of {', '.join(CPU_AFFINITY_CHOICES)}, got {affinity!r}", "cpu_affinity")
     spec = SimSpec(vehicles_per_process=per, agents_per_process=sn.integer("agents_per_process", 1, min_value=1),
-                   lockstep=boolean(sn, "lockstep", False), epoch_s=sn.number("epoch_s", 0.0, min_value=0),
-                   cpu_affinity=affinity)
+                   lockstep=boolean(sn, "lockstep", False), epoch_s=sn.number("epoch_s", 0.0, min_value=0))
     sn.finish()
     return spec

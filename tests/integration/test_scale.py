@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import subprocess
 import sys
 
@@ -71,8 +70,6 @@ def test_sixteen_agents_fly_in_real_time_from_one_agent_host(tmp_path, launch):
     logs = sorted(p.name for p in (run_dir / "logs").iterdir())
     assert logs == ["agents-1-16.log", "leader.log", "vehicles-1-16.log"]  # no router: lockstep only
     assert all(a["final_phase"] == "done" for a in summary["agents"])
-    if len(os.sched_getaffinity(0)) >= 2:  # sim.cpu_affinity: auto gave the host's loop a CPU of its own
-        assert "control loop on CPU" in (run_dir / "logs" / "agents-1-16.log").read_text()
     assert processes_mentioning(str(cfg)) == []
 
 

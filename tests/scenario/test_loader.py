@@ -90,13 +90,3 @@ def test_mavlink_limits_apply_only_to_flown_swarms(tmp_path):
     assert s.n == 300
     with pytest.raises(ScenarioError, match=r"system ids go up to 254.*ranges .* overlap"):
         check_flyable(s)
-
-
-def test_sim_cpu_affinity_is_auto_or_off_and_a_bad_value_names_the_key(tmp_path):
-    assert load_scenario(SQUARE4).sim.cpu_affinity == "auto"
-    off = write(tmp_path, lambda raw: raw.setdefault("sim", {}).update(cpu_affinity="off"))
-    assert load_scenario(off).sim.cpu_affinity == "off"
-    bad = write(tmp_path, lambda raw: raw.setdefault("sim", {}).update(cpu_affinity="fast"))
-    with pytest.raises(ScenarioError) as exc:
-        load_scenario(bad)
-    assert "bad.yaml" in str(exc.value) and "cpu_affinity" in str(exc.value) and "auto, off" in str(exc.value)
