@@ -73,6 +73,6 @@ agents:                           # f_i: each spawns on the ground under its slo
   - {id: 32, offset_m: [20.0125, -3.9807, 0.0]}
 
 # How gcs up runs it: the vehicles in one batched simvehicle host (the launcher's choice), the agents in one
-# process (one Zenoh session, their law solved as arrays: about 80 % of a core). A machine of 2 cores flies it
+# process (one Zenoh session, their law solved as arrays: 75-95 % of a core). A machine of 2 cores flies it
 # in real time; add --lockstep (every process on one simulated clock) for results that do not depend on the load.
 sim: {agents_per_process: 32}
