@@ -8,6 +8,7 @@ from pathlib import Path
 
 from gcs.bus.agent_bus import AgentBus
 from gcs.bus.bounds import bounds_for
+from gcs.bus.latest import SharedDecoding
 from gcs.bus.session import open_session, session_spec_for
 from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.endpoint import Endpoint, parse_endpoint
@@ -89,10 +90,11 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
                                   scenario.control.observer_order)
         agents = []
+        bounds, shared = bounds_for(scenario), SharedDecoding()  # one decode per sample for the whole host
         for i in ids:
             link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
-            bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds_for(scenario),
-                           clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None)
+            bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds,
+                           clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None, shared=shared)
             stack.callback(bus.close)
             recorder = Recorder(run_dir, i)
             stack.callback(recorder.close)

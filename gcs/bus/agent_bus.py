@@ -8,7 +8,7 @@ import logging
 import threading
 import time
 
-from typing import Callable
+from typing import Callable, TypeVar
 
 import zenoh
 
@@ -19,10 +19,11 @@ from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 
 from . import keys
 from .bounds import Bounds
-from .latest import Fresh, Hold, Latest, ValidBy
+from .latest import Fresh, Hold, Latest, SharedDecoding, ValidBy
 from .messages import AgentStatus, Estimate, LeaderState, StartSignal, SwarmCommand, TopologyAck
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 TOPOLOGY_QUERY_TIMEOUT_S = 1.0  # a late joiner asks the launcher this long for the current topology
 CONTROL_PAYLOAD_MAX_BYTES = 256  # estimates and leader samples are ~100 bytes
 START_MAX_BYTES = 256
@@ -33,13 +34,15 @@ class AgentBus:
     def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader,
                  links: LinksSpec | None = None, bounds: Bounds | None = None,
                  clock: Callable[[], float] = time.monotonic, direct: bool = True,
-                 valid_by: Callable[[], float] | None = None) -> None:
+                 valid_by: Callable[[], float] | None = None, shared: SharedDecoding | None = None) -> None:
         """`clock`: the agent's (freshness is judged on it); `direct`: see `Latest` (on by default: an agent's
         samples are small and decoded size-checked; bench/bench_scale.py); `valid_by`: the agent's
-        wall clock, by which a neighbour's estimate must be valid to be seen (lockstep, see `ValidBy`)."""
+        wall clock, by which a neighbour's estimate must be valid to be seen (lockstep, see `ValidBy`);
+        `shared`: the decoders of a host's agents, one decode per estimate and leader sample for them all."""
         self._s, self._sid, self.agent_id = session, swarm_id, agent_id
         self._opts = {"clock": clock, "direct": direct}
         self._valid_by = valid_by
+        self._shared = shared
         self._links = links or LinksSpec()
         self._decode_estimate = bounds.estimate if bounds is not None else Estimate.decode
         self._decode_leader = bounds.leader if bounds is not None else LeaderState.decode
@@ -114,14 +117,19 @@ class AgentBus:
             self._nbrs.pop(j).close()
         for j in sorted(neighbour_ids - set(self._nbrs)):
             hold = ValidBy(self._valid_by, lambda e: e.t) if self._valid_by is not None else self._edge(j)
-            self._nbrs[j] = Latest(self._s, keys.estimate(self._sid, j), self._decode_estimate,
-                                   CONTROL_PAYLOAD_MAX_BYTES, hold=hold, **self._opts)
+            key = keys.estimate(self._sid, j)
+            self._nbrs[j] = Latest(self._s, key, self._decoder(key, self._decode_estimate), CONTROL_PAYLOAD_MAX_BYTES,
+                                   hold=hold, **self._opts)
         if hears_leader and self._leader is None:
-            self._leader = Latest(self._s, keys.leader(self._sid), self._decode_leader, CONTROL_PAYLOAD_MAX_BYTES,
+            key = keys.leader(self._sid)
+            self._leader = Latest(self._s, key, self._decoder(key, self._decode_leader), CONTROL_PAYLOAD_MAX_BYTES,
                                   hold=self._edge(LEADER), **self._opts)
         elif not hears_leader and self._leader is not None:
             self._leader.close()
             self._leader = None
+
+    def _decoder(self, key: str, decode: Callable[[bytes], T]) -> Callable[[bytes], T]:
+        return self._shared.of(key, decode) if self._shared is not None else decode
 
     def _edge(self, sender: int) -> Hold | None:
         """The emulated impairment of the edge this agent hears `sender` on (None: a clean edge)."""

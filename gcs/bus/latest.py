@@ -11,7 +11,8 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
-from typing import Callable, Generic, Protocol, TypeVar
+from functools import lru_cache
+from typing import Any, Callable, Generic, Protocol, TypeVar
 
 import zenoh
 
@@ -38,6 +39,20 @@ class Hold(Protocol[T]):
 
     def push(self, fresh: Fresh[T]) -> None: ...
     def release(self, now: float) -> Fresh[T] | None: ...
+
+
+class SharedDecoding:
+    """One decode per sample for all the subscribers of a key in one process: in a host of agents each estimate
+    is heard by its co-hosted out-neighbours, and the pinned agents all hear the leader. A decoder is a pure
+    function of the payload, so the last payload of each (key, decoder) and its value are kept, and another
+    subscriber handed an equal payload gets the same value (decoded values are immutable). A payload that does
+    not decode raises for every subscriber, so each drops and counts it as before."""
+
+    def __init__(self) -> None:
+        self._by_key: dict[tuple[str, Callable[[bytes], Any]], Callable[[bytes], Any]] = {}
+
+    def of(self, key: str, decode: Callable[[bytes], T]) -> Callable[[bytes], T]:
+        return self._by_key.setdefault((key, decode), lru_cache(maxsize=1)(decode))
 
 
 class Latest(Generic[T]):

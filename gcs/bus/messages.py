@@ -70,6 +70,7 @@ class Estimate:
         if not math.isfinite(v[3]):
             raise MessageError("estimate: time is not finite")
         a = np.array(v[4:16])
+        a.flags.writeable = False  # one decoded value may serve several subscribers (SharedDecoding)
         return cls(v[2], v[3], a[0:3], a[3:6], a[9:12], a[6:9])
 
 
@@ -98,6 +99,7 @@ class LeaderState:
         if not (math.isfinite(v[3]) and math.isfinite(v[4])):
             raise MessageError("leader state: time is not finite")
         a = np.array(v[5:14])
+        a.flags.writeable = False  # see Estimate.decode
         return cls(v[2], v[3], v[4], a[0:3], a[3:6], a[6:9])
 
 

@@ -9,6 +9,8 @@ import numpy as np
 
 from gcs.bus import keys
 from gcs.bus.agent_bus import AgentBus
+from gcs.bus.bounds import Bounds
+from gcs.bus.latest import SharedDecoding
 from gcs.bus.messages import Estimate
 from gcs.bus.session import SessionSpec, open_session
 from gcs.scenario.topology import TopologyReader
@@ -87,3 +89,44 @@ def test_malformed_estimate_is_dropped_and_counted():
             assert bus.neighbour_estimates()[2] is None
         finally:
             bus.close()
+
+
+def test_co_hosted_agents_decode_each_sample_once_and_each_counts_its_own_drops():
+    """Two agents of one host hear agent 3 on one Zenoh session: one decode per sample for both (SharedDecoding),
+    each with its own value slot, and a bad sample dropped and counted by each."""
+    port = _port()
+    with open_session(SessionSpec(listen=(f"tcp/127.0.0.1:{port}",))) as s_pub, \
+            open_session(SessionSpec(listen=("tcp/127.0.0.1:0",), connect=(f"tcp/127.0.0.1:{port}",))) as s_host:
+        shared, calls = SharedDecoding(), []
+
+        class CountingBounds(Bounds):
+            def estimate(self, payload: bytes) -> Estimate:
+                calls.append(payload)
+                return super().estimate(payload)
+
+        bounds = CountingBounds(np.full(3, -100.0), np.full(3, 100.0), 30.0)  # the host's one (bounds_for)
+        buses = [AgentBus(s_host, "t", i, TopologyReader((1, 2, 3)), bounds=bounds, shared=shared) for i in (1, 2)]
+        for bus in buses:
+            bus.set_neighbours({3}, hears_leader=False)
+        try:
+            seq = 0
+
+            def both_heard() -> bool:
+                nonlocal seq
+                seq += 1
+                s_pub.put(keys.estimate("t", 3), Estimate(seq, time.time(), np.full(3, 3.0), np.zeros(3),
+                                                          np.zeros(3)).encode())
+                time.sleep(0.01)
+                got = [b.neighbour_estimates()[3] for b in buses]
+                return all(g is not None and g.value.seq == seq for g in got)
+
+            assert _wait(both_heard)
+            values = [b.neighbour_estimates()[3].value for b in buses]
+            assert values[0] is values[1]  # one decode served both
+            assert len(calls) <= seq  # never one decode per subscriber per sample
+            assert not values[0].p_hat.flags.writeable  # a shared value cannot be changed by one of them
+            s_pub.put(keys.estimate("t", 3), b"garbage")
+            assert _wait(lambda: all(b.dropped == 1 for b in buses))
+        finally:
+            for bus in buses:
+                bus.close()
