@@ -31,10 +31,10 @@ class StreamScheduler:
         if interval_us < 0 or (interval_us == 0 and msg_id not in self._defaults):
             self._interval.pop(msg_id, None)
             self._next.pop(msg_id, None)
+        elif interval_us == 0:
+            self._interval[msg_id], self._next[msg_id] = 1.0 / self._defaults[msg_id], now
         else:
-            self._interval[msg_id] = 1.0 / self._defaults[msg_id] if interval_us == 0 else \
-                max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ)
-            self._next[msg_id] = now
+            self._interval[msg_id], self._next[msg_id] = max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ), now
         self._soonest = min(self._next.values(), default=math.inf)
         return True
 
