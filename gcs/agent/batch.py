@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.control.formation import FormationParams, Setpoint, formation_tick
 
-from .neighbours import NeighbourInputs
+from .neighbours import A, F, P, ROW, V, Carry, NeighbourInputs, carry
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,9 @@ class LawInputs:
     v_hat: np.ndarray
     a_hat: np.ndarray
     offset: np.ndarray  # (3,) f_i
-    nbr: NeighbourInputs  # (K, 3) the in-neighbours' estimates, (K,) weights
+    nbr: NeighbourInputs  # (K, 12) the in-neighbours' estimates as received, (K,) weights and stamps
+    now_wall: float  # the estimates are carried to this wall time ...
+    carry: Carry  # ... as far as delay compensation carries them
     b: float  # b_i (0 when the leader's sample is stale or the agent is not pinned)
     p0: np.ndarray
     v0: np.ndarray
@@ -61,10 +63,11 @@ class PendingTick:
 
 def solve(law: LawInputs) -> LawOutputs:
     """One agent's law."""
-    n = law.nbr
+    n, c = law.nbr, law.carry
+    x = carry(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
     p_hat, v_hat, a_hat, sp = formation_tick(
-        law.p, law.v, law.p_hat, law.v_hat, law.offset, n.p_hat, n.v_hat, n.offset, n.w, np.array(law.b), law.p0,
-        law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat, nbr_a_hat=n.a_hat, u0=law.u0)
+        law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, P], x[:, V], x[:, F], n.w, np.array(law.b), law.p0,
+        law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat, nbr_a_hat=x[:, A], u0=law.u0)
     return LawOutputs(p_hat, v_hat, a_hat, sp)
 
 
@@ -85,20 +88,22 @@ def solve_many(laws: Sequence[LawInputs]) -> list[LawOutputs]:
 
 def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutputs]:
     n, k = len(laws), max(len(law.nbr.w) for law in laws)
-    nbr_p, nbr_v, nbr_a, nbr_f = (np.zeros((n, k, 3)) for _ in range(4))
-    w = np.zeros((n, k))
-    for i, law in enumerate(laws):
-        m = len(law.nbr.w)
-        if m:
-            nb = law.nbr
-            nbr_p[i, :m], nbr_v[i, :m], nbr_a[i, :m], nbr_f[i, :m], w[i, :m] = nb.p_hat, nb.v_hat, nb.a_hat, nb.offset, nb.w
+    x, w, t = np.zeros((n, k, ROW)), np.zeros((n, k)), np.zeros((n, k))
+    for i, law in enumerate(laws):  # each agent's rows in one copy, padded with weight 0 (left out of eq. 8)
+        nb = law.nbr
+        m = len(nb.w)
+        x[i, :m], w[i, :m], t[i, :m] = nb.x, nb.w, nb.t
 
     def rows(name: str) -> np.ndarray:
         return np.array([getattr(law, name) for law in laws], dtype=float)
 
+    def limits(name: str) -> np.ndarray:
+        return np.array([getattr(law.carry, name) for law in laws])[:, None]
+
+    x = carry(x, t, rows("now_wall")[:, None], limits("back_s"), limits("covered_s"))
     p_hat, v_hat, a_hat, sp = formation_tick(
-        rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), nbr_p, nbr_v, nbr_f, w, rows("b"),
-        rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"), a_hat=rows("a_hat"),
-        nbr_a_hat=nbr_a, u0=rows("u0"))
+        rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), x[..., P], x[..., V], x[..., F], w,
+        rows("b"), rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"),
+        a_hat=rows("a_hat"), nbr_a_hat=x[..., A], u0=rows("u0"))
     return [LawOutputs(p_hat[i].copy(), v_hat[i].copy(), a_hat[i].copy(),
                        Setpoint(sp.eta_d[i].copy(), sp.thrust[i].copy(), sp.force_n[i].copy())) for i in range(n)]

@@ -15,13 +15,13 @@ import numpy as np
 
 from gcs.bus.messages import LeaderState
 from gcs.control.numerics import split3
-from gcs.control.predictor import Command, FilterState, PredictorParams, advance, at_rest, gain_scale, predict
-from gcs.control.predictor import commanded_accel_c
+from gcs.control.predictor import Command, FilterState, PredictorParams, advance, at_rest, carried, gain_scale, predict
+from gcs.control.predictor import commanded_accel_c, sample_age
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
 from gcs.scenario.model import DelayCompensation, VehicleSpec
 
-from .neighbours import NeighbourInputs
+from .neighbours import Carry
 
 MAX_COMMANDS = 512  # setpoints remembered (5 s at 100 Hz: far beyond any horizon we predict over)
 
@@ -44,6 +44,8 @@ class Compensator:
         self.filter: FilterState | None = None
         self.horizons_ms: deque[float] = deque(maxlen=360_000)
         self.degraded_ticks = 0
+        # how far the neighbours' estimates are carried to this agent's tick (see `neighbours.carry`)
+        self.carry = Carry(period_s, spec.covered_s) if spec.enabled else Carry()
 
     @classmethod
     def for_vehicle(cls, spec: DelayCompensation, vehicle: VehicleSpec, period_s: float) -> "Compensator":
@@ -84,21 +86,7 @@ class Compensator:
         """(p0, v0) carried forward by the sample's age along u0 (eq. 5)."""
         if not self.spec.enabled:
             return ls.p, ls.v
-        age = float(np.clip(now_wall - ls.t, 0.0, self.spec.covered_s))
-        return ls.p + ls.v * age + 0.5 * ls.u * age * age, ls.v + ls.u * age
-
-    def neighbours(self, nbr: NeighbourInputs, now_wall: float) -> NeighbourInputs:
-        """Each estimate carried to now by its age (the estimated leader moves at vhat, accelerates at ahat).
-        An estimate is stamped with the time it is valid for, one period after its sender's tick, so a receiver
-        whose tick falls within that period uses it early: it is carried back (up to one period). Taken as it
-        is, it would put every hop ahead of the leader by half a period on average, 20-30 ms over square4's
-        ring with the order-3 observer in `gcs up`."""
-        if not self.spec.enabled or nbr.n_fresh == 0:
-            return nbr
-        age = np.minimum(np.maximum(now_wall - nbr.t, -self.period_s), self.spec.covered_s)[:, None]
-        a_age = nbr.a_hat * age
-        return NeighbourInputs(nbr.p_hat + nbr.v_hat * age + 0.5 * a_age * age, nbr.v_hat + a_age, nbr.a_hat,
-                               nbr.offset, nbr.w, nbr.t, nbr.n_fresh)
+        return carried(ls.p, ls.v, ls.u, float(sample_age(now_wall, ls.t, 0.0, self.spec.covered_s)))
 
     @staticmethod
     def scaled(gains: TsmcGains, scale: float) -> TsmcGains:

@@ -132,14 +132,13 @@ class Agent:
         nbr, said = self.neighbours.inputs(now, self.bus.neighbour_estimates(), self.bus.lost(), self.seq.engaged)
         for line in said:
             log.warning("%s", line)
-        nbr = self.comp.neighbours(nbr, wall)
         p0, v0, u0, b, leader_fresh = self._leader(now, wall)
         uplink = self._uplink_delay()
         own = self.comp.own_state(v.p, v.v, v.sample_time, now, uplink)  # the state when this setpoint acts
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
-        law = LawInputs(own.p, own.v, self.p_hat, self.v_hat, self.a_hat, self.offset, nbr, b, p0, v0, u0,
-                        self.engaged_wall is not None, own.lead_s, params)
+        law = LawInputs(own.p, own.v, self.p_hat, self.v_hat, self.a_hat, self.offset, nbr, wall, self.comp.carry, b,
+                        p0, v0, u0, self.engaged_wall is not None, own.lead_s, params)
         return PendingTick(now, period_ms, wall, engaged, leader_fresh, own.gain_scale, nbr.n_fresh, law)
 
     def complete(self, t: "PendingTick", out: LawOutputs) -> None:

@@ -9,19 +9,65 @@ import numpy as np
 
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import Estimate
+from gcs.control.predictor import carried, sample_age
+
+
+P, V, A, F = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)  # the columns of an estimate row
+ROW = 12
 
 
 @dataclass(frozen=True)
 class NeighbourInputs:
-    """(K, 3) estimates and slots of the in-neighbours, (K,) weights (0 = left out of eq. 8)."""
+    """The in-neighbours' estimates, one (K, 12) row each (p_hat, v_hat, a_hat, offset), their (K,) weights
+    (0 = left out of eq. 8) and (K,) stamps. One array per agent, so a host stacks its agents' in one copy."""
 
-    p_hat: np.ndarray
-    v_hat: np.ndarray
-    a_hat: np.ndarray
-    offset: np.ndarray
+    x: np.ndarray
     w: np.ndarray
     t: np.ndarray  # (K,) the senders' wall time of each estimate
     n_fresh: int
+
+    @classmethod
+    def of(cls, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray, w: np.ndarray,
+           t: np.ndarray, n_fresh: int) -> "NeighbourInputs":
+        return cls(np.concatenate([p_hat, v_hat, a_hat, offset], axis=-1), w, t, n_fresh)
+
+    @property
+    def p_hat(self) -> np.ndarray:
+        return self.x[..., P]
+
+    @property
+    def v_hat(self) -> np.ndarray:
+        return self.x[..., V]
+
+    @property
+    def a_hat(self) -> np.ndarray:
+        return self.x[..., A]
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self.x[..., F]
+
+
+@dataclass(frozen=True)
+class Carry:
+    """How far the in-neighbours' estimates are carried to the receiver's tick (delay compensation; the default
+    leaves them as they are). An estimate is stamped with the time it is valid for, one period after its sender's
+    tick, so a receiver whose tick falls within that period uses it early: it is carried back, by at most
+    `back_s` (one period). Taken as it is, it would put every hop ahead of the leader by half a period on
+    average, 20-30 ms over square4's ring with the order-3 observer in `gcs up`."""
+
+    back_s: float = 0.0
+    covered_s: float = 0.0  # carried forward by at most this
+
+
+def carry(x: np.ndarray, t: np.ndarray, now_wall: np.ndarray | float, back_s: np.ndarray | float,
+          covered_s: np.ndarray | float) -> np.ndarray:
+    """(..., K, 12) estimate rows stamped t (..., K), each carried to now_wall by its age: the estimated leader
+    moves at vhat and accelerates at ahat. One agent's rows, or a host's agents' stacked with (..., 1) limits."""
+    age = sample_age(now_wall, t, back_s, covered_s)[..., None]
+    out = x.copy()
+    out[..., P], out[..., V] = carried(x[..., P], x[..., V], x[..., A], age)
+    return out
 
 
 @dataclass
@@ -46,8 +92,7 @@ class NeighbourTable:
                engaged: bool) -> tuple[NeighbourInputs, list[str]]:
         """This tick's eq. 8 inputs, and what changed (for the log)."""
         k = max(1, len(self.weights))
-        p, v, a, f, w, t = (np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k),
-                            np.zeros(k))
+        x, w, t = np.zeros((k, ROW)), np.zeros(k), np.zeros(k)
         n_fresh, said = 0, []
         for slot, (j, w_ij) in enumerate(sorted(self.weights.items())):
             if j in lost_ids:
@@ -59,8 +104,9 @@ class NeighbourTable:
             self.lost.discard(j)
             est = fresh.get(j)
             if est is not None and now - est.seen_at <= self.timeout_s:
-                e = est.value
-                p[slot], v[slot], a[slot], f[slot], w[slot], t[slot] = e.p_hat, e.v_hat, e.a_hat, e.offset, w_ij, e.t
+                e, row = est.value, x[slot]
+                row[P], row[V], row[A], row[F] = e.p_hat, e.v_hat, e.a_hat, e.offset
+                w[slot], t[slot] = w_ij, e.t
                 n_fresh += 1
                 if j in self.stale:
                     self.stale.discard(j)
@@ -69,4 +115,4 @@ class NeighbourTable:
                 self.stale.add(j)
                 self.events += 1
                 said.append(f"neighbour {j}: no estimate for {self.timeout_s:.1f} s; left out of the observer")
-        return NeighbourInputs(p, v, a, f, w, t, n_fresh), said
+        return NeighbourInputs(x, w, t, n_fresh), said

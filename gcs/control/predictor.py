@@ -19,6 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
+import numpy as np
+
 from .numerics import V3, Num
 
 class Command(NamedTuple):
@@ -125,3 +127,16 @@ def gain_scale(horizon_s: float, covered_s: float, floor: float) -> float:
     if horizon_s <= covered_s:
         return 1.0
     return max(floor, covered_s / horizon_s)
+
+
+def carried(p: Num, v: Num, a: Num, age: Num) -> tuple[Num, Num]:
+    """A sample (p, v) carried by `age` (s; < 0 carries it back) at its constant acceleration a: how the leader's
+    sample moves along u0 (eq. 5) and a neighbour's estimate along its ahat. Any shape that broadcasts."""
+    a_age = a * age
+    return p + v * age + 0.5 * a_age * age, v + a_age
+
+
+def sample_age(now: Num, stamp: Num, back_s: Num, covered_s: Num) -> Num:
+    """How far a sample stamped `stamp` is carried at `now`: forward by at most `covered_s`, back (a sample
+    stamped for a time still ahead) by at most `back_s`; (0, 0) leaves it where it is."""
+    return np.minimum(np.maximum(now - stamp, -back_s), covered_s)

@@ -8,7 +8,10 @@ import math
 import numpy as np
 
 from gcs.agent.compensator import Compensator
+from gcs.agent.neighbours import Carry
+from gcs.bus.messages import LeaderState
 from gcs.control.graph import Graph
+from gcs.control.predictor import carried, sample_age
 from gcs.control.trajectory import Trajectory
 from gcs.scenario.links import LEADER
 from gcs.scenario.model import Scenario
@@ -94,9 +97,8 @@ class _Impaired:
                 continue
             tl, (p, v, u) = line.latest[1]
             comp = self.comps.get(i)
-            if comp is not None and comp.spec.enabled:
-                age = float(np.clip(t - tl, 0.0, comp.spec.covered_s))
-                p, v = p + v * age + 0.5 * u * age * age, v + u * age
+            if comp is not None:
+                p, v = comp.leader(LeaderState(0, tl, 0.0, p, v, u), t)  # carried along u0 as the agent does
             lp0[i], lv0[i], lu0[i] = p, v, u
 
     def _estimates(self, t: float, nb_p: np.ndarray, nb_v: np.ndarray, nb_a: np.ndarray, nbr_idx: np.ndarray,
@@ -113,9 +115,9 @@ class _Impaired:
                     w[i, slot] = 0.0
                     continue
                 stamp, p_hat, v_hat, a_hat = line.latest[1]
-                age = float(np.clip(t - stamp, -comp.period_s, comp.spec.covered_s)) if comp is not None else 0.0
-                # carried forward as the agent's compensator does (a_hat = 0 for order 2)
-                nb_p[i, slot], nb_v[i, slot] = p_hat + v_hat * age + 0.5 * a_hat * age * age, v_hat + a_hat * age
+                c = comp.carry if comp is not None else Carry()
+                # carried as the agent's law carries it (a_hat = 0 for order 2)
+                nb_p[i, slot], nb_v[i, slot] = carried(p_hat, v_hat, a_hat, sample_age(t, stamp, c.back_s, c.covered_s))
                 nb_a[i, slot] = a_hat
 
     def publish(self, t: float, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, graph: Graph) -> None:

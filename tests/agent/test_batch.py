@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.agent.batch import LawInputs, solve, solve_many
-from gcs.agent.neighbours import NeighbourInputs
+from gcs.agent.neighbours import Carry, NeighbourInputs
 from gcs.control.formation import FormationParams
 from gcs.scenario import load_scenario
 
@@ -25,10 +25,12 @@ def _law(rng: np.random.Generator, k: int, params: FormationParams) -> LawInputs
     v3 = lambda s=1.0: rng.normal(0.0, s, 3)  # noqa: E731
     m = max(k, 1)
     w = rng.uniform(0.5, 2.0, m) * (rng.random(m) > 0.3) if k else np.zeros(1)
-    nbr = NeighbourInputs(rng.normal(0, 3, (m, 3)), rng.normal(0, 1, (m, 3)), rng.normal(0, 0.5, (m, 3)),
-                          rng.normal(0, 3, (m, 3)), w, np.zeros(m), int(np.count_nonzero(w)))
-    return LawInputs(v3(3) + [0, 0, 3], v3(), v3(3), v3(), v3(0.3), v3(2), nbr, float(rng.choice([0.0, 1.0])),
-                     v3(3), v3(), v3(0.3), bool(rng.random() > 0.2), float(rng.uniform(0, 0.05)), params)
+    nbr = NeighbourInputs.of(rng.normal(0, 3, (m, 3)), rng.normal(0, 1, (m, 3)), rng.normal(0, 0.5, (m, 3)),
+                             rng.normal(0, 3, (m, 3)), w, 100.0 - rng.uniform(-0.01, 0.05, m), int(np.count_nonzero(w)))
+    carry = Carry(0.01, 0.04) if rng.random() > 0.3 else Carry()  # with delay compensation and without
+    return LawInputs(v3(3) + [0, 0, 3], v3(), v3(3), v3(), v3(0.3), v3(2), nbr, 100.0 + rng.uniform(0, 0.002), carry,
+                     float(rng.choice([0.0, 1.0])), v3(3), v3(), v3(0.3), bool(rng.random() > 0.2),
+                     float(rng.uniform(0, 0.05)), params)
 
 
 def test_one_call_for_many_agents_equals_one_call_each():
