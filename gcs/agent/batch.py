@@ -105,5 +105,7 @@ def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutp
         rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), x[..., P], x[..., V], x[..., F], w,
         rows("b"), rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"),
         a_hat=rows("a_hat"), nbr_a_hat=x[..., A], u0=rows("u0"))
-    return [LawOutputs(p_hat[i].copy(), v_hat[i].copy(), a_hat[i].copy(),
-                       Setpoint(sp.eta_d[i].copy(), sp.thrust[i].copy(), sp.force_n[i].copy())) for i in range(n)]
+    for out in (p_hat, v_hat, a_hat, sp.eta_d, sp.thrust, sp.force_n):
+        out.flags.writeable = False  # each agent's outputs are views of these: none of them can change another's
+    return [LawOutputs(p_hat[i], v_hat[i], a_hat[i], Setpoint(sp.eta_d[i], sp.thrust[i], sp.force_n[i]))
+            for i in range(n)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,33 +19,54 @@ MAX_TILT_AXIS_RAD = math.pi / 2  # eq. 19 never asks for more roll or pitch than
 MAX_YAW_RAD = 2 * math.pi
 
 
-def valid(eta_d: np.ndarray, thrust: float) -> bool:
-    """Checked on floats (every setpoint)."""
-    phi, theta, psi = (float(x) for x in eta_d)
+def attitude_quat(eta_d: np.ndarray, thrust: float) -> np.ndarray | None:
+    """The unit quaternion (w, x, y, z, ENU/FLU) of a valid setpoint, None for an invalid one. Checked on floats
+    (every setpoint); the quaternion is what the client sends, so it is computed once."""
+    phi, theta, psi = eta_d.tolist()
     if not (math.isfinite(phi) and math.isfinite(theta) and math.isfinite(psi) and math.isfinite(thrust)
             and 0.0 <= thrust <= 1.0):
-        return False
+        return None
     if abs(phi) > MAX_TILT_AXIS_RAD or abs(theta) > MAX_TILT_AXIS_RAD or abs(psi) > MAX_YAW_RAD:
-        return False
-    return abs(math.sqrt(sum(x * x for x in euler_to_quat(eta_d).tolist())) - 1.0) < UNIT_TOL
+        return None
+    q = euler_to_quat(eta_d)
+    w, x, y, z = q.tolist()
+    return q if abs(math.sqrt(w * w + x * x + y * y + z * z) - 1.0) < UNIT_TOL else None
+
+
+def valid(eta_d: np.ndarray, thrust: float) -> bool:
+    return attitude_quat(np.asarray(eta_d, dtype=float), thrust) is not None
+
+
+class Checked(NamedTuple):
+    eta_d: np.ndarray  # what to send: this setpoint if good, else the last good one (or the fallback)
+    thrust: float
+    q: np.ndarray  # eta_d as a unit quaternion (w, x, y, z, ENU/FLU)
+    bad_s: float  # for how long setpoints have been bad (0: this one is good)
 
 
 @dataclass
 class SetpointGuard:
     fallback: tuple[np.ndarray, float]  # sent before any good setpoint exists (level, minimum thrust)
     refused: int = 0
-    _good: tuple[np.ndarray, float] | None = None
+    _good: Checked | None = None
     _bad_since: float | None = None
     history: list[float] = field(default_factory=list)  # when each bad episode began
 
-    def check(self, now: float, eta_d: np.ndarray, thrust: float) -> tuple[np.ndarray, float, float]:
-        """(what to send, for how long setpoints have been bad: 0 if this one is good)."""
-        if valid(eta_d, thrust):
-            self._good, self._bad_since = (np.array(eta_d, dtype=float), float(thrust)), None
-            return self._good[0], self._good[1], 0.0
+    def __post_init__(self) -> None:
+        eta, thrust = self.fallback
+        q = attitude_quat(np.asarray(eta, dtype=float), thrust)
+        if q is None:
+            raise ValueError(f"the fallback setpoint {eta!r}, {thrust!r} is not a valid one")
+        self._fallback = Checked(np.asarray(eta, dtype=float), float(thrust), q, 0.0)
+
+    def check(self, now: float, eta_d: np.ndarray, thrust: float) -> Checked:
+        eta_d = np.asarray(eta_d, dtype=float)
+        q = attitude_quat(eta_d, thrust)
+        if q is not None:
+            self._good, self._bad_since = Checked(eta_d.copy(), float(thrust), q, 0.0), None
+            return self._good
         self.refused += 1
         if self._bad_since is None:
             self._bad_since = now
             self.history.append(now)
-        eta, thr = self._good or self.fallback
-        return eta, thr, now - self._bad_since
+        return (self._good or self._fallback)._replace(bad_s=now - self._bad_since)

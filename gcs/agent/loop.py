@@ -189,10 +189,11 @@ class Agent:
             eta_d, thrust = self.guard.fallback
         else:
             eta_d, thrust = sp.eta_d, float(sp.thrust)
-        eta_d, thrust, bad_s = self.guard.check(now, eta_d, thrust)  # never a non-finite setpoint
-        if bad_s > HOLD_AFTER_S:
-            self.seq.request_safety(now, Px4Mode.HOLD, f"no valid setpoint for {bad_s:.2f} s")
-        self.client.setpoint(now, eta_d, thrust)
+        sent = self.guard.check(now, eta_d, thrust)  # never a non-finite setpoint
+        if sent.bad_s > HOLD_AFTER_S:
+            self.seq.request_safety(now, Px4Mode.HOLD, f"no valid setpoint for {sent.bad_s:.2f} s")
+        eta_d, thrust = sent.eta_d, sent.thrust
+        self.client.setpoint(now, sent.q, thrust)
         self.comp.sent(now, self._uplink_delay(), sp.force_n, v.v)
         self.stats.state_age_ms.append(self._state_age(now) * 1000.0)
         if engaged:

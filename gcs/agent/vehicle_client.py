@@ -6,7 +6,7 @@ from collections import deque
 
 import numpy as np
 
-from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
+from gcs.control.frames import quat_enu_flu_to_ned_frd
 from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, MESSAGE_INTERVAL_DISABLE_US, ONBOARD_STREAM_RATES_HZ, mavlink2
 
 from .offboard import Command
@@ -118,9 +118,9 @@ class VehicleClient:
             self.link.send(self.link.mav.timesync_encode(tc1=now_ns, ts1=ts1))
         view.timesync_requests.clear()
 
-    def setpoint(self, now: float, eta_d: np.ndarray, thrust: float) -> None:
-        """SET_ATTITUDE_TARGET: attitude (ENU/FLU ZYX, rad) and normalised thrust."""
-        q = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d))  # the one ENU/FLU -> NED/FRD conversion
+    def setpoint(self, now: float, q_enu_flu: np.ndarray, thrust: float) -> None:
+        """SET_ATTITUDE_TARGET: attitude (unit quaternion w, x, y, z, ENU/FLU) and normalised thrust."""
+        q = quat_enu_flu_to_ned_frd(q_enu_flu)  # the one ENU/FLU -> NED/FRD conversion
         self.link.send(self.link.mav.set_attitude_target_encode(
             time_boot_ms=int((now - self._boot_s) * MS_PER_S) & 0xFFFFFFFF, target_system=self.link.target_system,
             target_component=self.link.target_component, type_mask=ATTITUDE_THRUST_TYPE_MASK,
