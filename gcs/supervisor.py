@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.scenario.model import ONE_PROCESS_EACH_UP_TO, per_host
+
 from .lockstep import member_name
 from .runtime import PARENT_PID_ENV
 from .web.access import WEB_TOKEN_ENV, Listen
@@ -31,16 +33,13 @@ class ChildSpec:
     essential: bool = True  # False: its exit is logged and the swarm flies on (the web view)
 
 
-SINGLE_VEHICLE_PROCESSES_UP_TO = 4  # agents: up to this many, one process per vehicle (as PX4 SITL)
-MAX_VEHICLES_PER_HOST = 32  # a batched physics step costs about the same for 2 vehicles as for 32
 
 
 def vehicle_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[int, ...]]:
     """The vehicles of each simvehicle process: `per_process` each, or (None) one each for small swarms and
     otherwise as few hosts as hold them, of equal size (each host's wake and physics step are shared)."""
     if per_process is None:
-        hosts = -(-len(ids) // MAX_VEHICLES_PER_HOST)
-        per_process = 1 if len(ids) <= SINGLE_VEHICLE_PROCESSES_UP_TO else -(-len(ids) // hosts)
+        per_process = 1 if len(ids) <= ONE_PROCESS_EACH_UP_TO else per_host(len(ids))
     return [ids[k:k + per_process] for k in range(0, len(ids), per_process)]
 
 

@@ -165,6 +165,16 @@ class ZenohSpec:
     tls_key: str | None = None  # and its private key (e.g. certs/{role}.key)
 
 
+ONE_PROCESS_EACH_UP_TO = 4  # agents: up to this many, one process per vehicle (as PX4 SITL) and per agent
+MAX_PER_HOST = 32  # vehicles or agents in one hosting process (a batched step costs about the same for 2 as for 32)
+
+
+def per_host(n: int) -> int:
+    """As few hosts as hold n vehicles (or agents), of equal size: how many each host holds."""
+    hosts = -(-n // MAX_PER_HOST)
+    return -(-n // hosts) if n else 1
+
+
 @dataclass(frozen=True)
 class SimSpec:
     """How `gcs up` runs the SITL swarm on this machine (not what it flies)."""

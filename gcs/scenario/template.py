@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .generate import TopologyRule, edges, slots
+from .model import ONE_PROCESS_EACH_UP_TO, per_host
 
 PAPER_OBSERVER_GAIN = 30.0  # k1 = k2 of Section IV
 CONTROL_RATE_HZ = 100.0
@@ -68,7 +69,7 @@ def scenario_text(name: str, n: int, shape: str, spacing_m: float, rule: Topolog
                          pins=", ".join(str(p) for p in rule.pins), min_sep=min_separation_m,
                          topology_inline=inline, k_obs=k_obs, k_note=k_note, rate=CONTROL_RATE_HZ)
     lines = [f"  - {{id: {i + 1}, offset_m: [{_num(x)}, {_num(y)}, 0.0]}}" for i, (x, y, _) in enumerate(offsets)]
-    return text + "\n".join(lines) + "\n" + _ports(n)
+    return text + "\n".join(lines) + "\n" + _ports(n) + _sim(n)
 
 
 PX4_PORT_SPAN = 40  # PX4's 14540 + i (agent) and 14580 + i (vehicle) overlap from 41 instances on
@@ -81,6 +82,17 @@ def _ports(n: int) -> str:
     return ("\n# More instances than PX4's port convention holds (14540 + i and 14580 + i meet at 41): a block each.\n"
             "mavlink: {gcs_base_port: 20000, vehicle_base_port: 21000, gcs_link_base_port: 22000, "
             "relay_base_port: 23000}\n")
+
+
+def _sim(n: int) -> str:
+    """Beyond a few agents, `gcs up` hosts them (the loader's default stays one process per agent, the only mode
+    for real endpoints): one process per agent is too many processes for a small machine."""
+    if n <= ONE_PROCESS_EACH_UP_TO:
+        return ""
+    return ("\n# How gcs up runs it (SITL): the vehicles in batched simvehicle hosts (the launcher's choice), the agents\n"
+            f"# in hosts of up to {per_host(n)} (one Zenoh session and one loop each, their law solved as arrays). One\n"
+            "# process per agent, the default without this line, is too many processes for a small machine.\n"
+            f"sim: {{agents_per_process: {per_host(n)}}}\n")
 
 
 def observer_gain(ids: tuple[int, ...], rule: TopologyRule, offsets: np.ndarray) -> float:

@@ -70,6 +70,16 @@ def test_generated_text_loads_as_written(tmp_path, rule):
     assert len(s.topology.edges()) == len(edges(s.ids, rule, s.offsets))
 
 
+@pytest.mark.parametrize("n, hosted", [(4, 1), (5, 5), (16, 16), (32, 32), (40, 20), (64, 32)])
+def test_a_generated_swarm_beyond_four_agents_is_hosted_in_gcs_up(tmp_path, n, hosted):
+    """One process per agent (the loader's default) is too many processes for a small machine: a generated
+    scenario says how gcs up hosts its agents, in as few hosts of up to 32 as hold them, of equal size."""
+    path = tmp_path / "gen.yaml"
+    path.write_text(scenario_text("gen", n, "grid", 4.0, TopologyRule("bidirectional-ring", pins=(1,)), "scenario new"))
+    sim = load_scenario(path).sim
+    assert sim.agents_per_process == hosted and sim.vehicles_per_process is None and not sim.lockstep
+
+
 def _square4(tmp_path: Path, topology) -> Path:
     raw = yaml.safe_load(SQUARE4.read_text())
     raw["topology"] = topology
