@@ -3,8 +3,7 @@ use: most wakes send one or two streams (LOCAL_POSITION_NED, ATTITUDE_QUATERNION
 of the thirty. Local NED about the spawn point, FRD body, optional sensor noise (drawn once per wake)."""
 from __future__ import annotations
 
-from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Callable, Generic, TypeVar
 
 import numpy as np
 
@@ -23,8 +22,28 @@ from .telemetry import MissionStatus
 if TYPE_CHECKING:
     from .vehicle import SimVehicle
 
+T = TypeVar("T")
 NO_TARGET = np.full(3, np.nan)
 NO_TARGET.flags.writeable = False
+
+
+class lazy(Generic[T]):
+    """A field computed on first use and kept in the instance: `functools.cached_property` without the lock it
+    takes on every first use before Python 3.12 (a snapshot lives for one wake of one thread: 0.23 us against
+    0.51 us here for a new instance and its first read)."""
+
+    def __init__(self, fn: Callable[[Any], T]) -> None:
+        self._fn, self._name = fn, fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self._name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> T:
+        if obj is None:
+            return self  # type: ignore[return-value]
+        value = obj.__dict__[self._name] = self._fn(obj)  # later reads find it in __dict__, not here
+        return value
 
 
 class VehicleSnapshot:
@@ -35,22 +54,22 @@ class VehicleSnapshot:
         self._elapsed = now - vehicle.boot_s
 
     # --- the body, with sensor noise ---------------------------------------------------------
-    @cached_property
+    @lazy
     def _p_enu(self) -> np.ndarray:
         p, noise = self._v.inner.body.p, self._v.spec.noise
         return p + self._v.rng.normal(0.0, noise.position_m, 3) if noise.position_m > 0 else p
 
-    @cached_property
+    @lazy
     def _v_enu(self) -> np.ndarray:
         v, noise = self._v.inner.body.v, self._v.spec.noise
         return v + self._v.rng.normal(0.0, noise.velocity_mps, 3) if noise.velocity_mps > 0 else v
 
-    @cached_property
+    @lazy
     def _eta_enu(self) -> np.ndarray:
         eta, noise = self._v.inner.body.eta, self._v.spec.noise
         return eta + self._v.rng.normal(0.0, noise.attitude_rad, 3) if noise.attitude_rad > 0 else eta
 
-    @cached_property
+    @lazy
     def _geodetic(self) -> tuple[float, float, float]:
         h = self._v.home
         return enu_offset_to_geodetic(self._p_enu, h.lat_deg, h.lon_deg, h.alt_m)
@@ -61,84 +80,84 @@ class VehicleSnapshot:
         return fsm.armed and fsm.mode != Px4Mode.OFFBOARD and not fsm.ground_idle
 
     # --- time ------------------------------------------------------------------------------------
-    @cached_property
+    @lazy
     def time_boot_ms(self) -> int:
         return int(self._elapsed * 1e3) & 0xFFFFFFFF
 
-    @cached_property
+    @lazy
     def time_usec(self) -> int:
         return int(self._elapsed * 1e6)
 
-    @cached_property
+    @lazy
     def time_unix_usec(self) -> int:
         return int((self._v.wall0 + self._elapsed) * 1e6)
 
     # --- state in wire frames ------------------------------------------------------------------
-    @cached_property
+    @lazy
     def p_ned_m(self) -> np.ndarray:
         return enu_to_ned(self._p_enu - self._v.spawn)
 
-    @cached_property
+    @lazy
     def height_m(self) -> float:
         return float(self._p_enu[2] - self._v.spawn[2])
 
-    @cached_property
+    @lazy
     def v_ned_mps(self) -> np.ndarray:
         return enu_to_ned(self._v_enu)
 
-    @cached_property
+    @lazy
     def q_ned_frd(self) -> np.ndarray:
         return quat_enu_flu_to_ned_frd(euler_to_quat(self._eta_enu))
 
-    @cached_property
+    @lazy
     def euler_ned_rad(self) -> np.ndarray:
         return euler_enu_to_ned(self._eta_enu)
 
-    @cached_property
+    @lazy
     def rates_frd_rad_s(self) -> np.ndarray:
         return flu_to_frd(self._v.inner.body.omega)
 
-    @cached_property
+    @lazy
     def lat_deg(self) -> float:
         return self._geodetic[0]
 
-    @cached_property
+    @lazy
     def lon_deg(self) -> float:
         return self._geodetic[1]
 
-    @cached_property
+    @lazy
     def alt_amsl_m(self) -> float:
         return self._geodetic[2]
 
-    @cached_property
+    @lazy
     def specific_force_frd_mps2(self) -> np.ndarray:
         v = self._v
         f_up = v.model.gravity_mps2 if v.contact else v.command.thrust_n / v.model.mass_kg
         return np.array([0.0, 0.0, -f_up])  # along body z only: the sim has no drag model here
 
     # --- setpoints and targets -----------------------------------------------------------------
-    @cached_property
+    @lazy
     def target_q_ned_frd(self) -> np.ndarray:
         return quat_enu_flu_to_ned_frd(euler_to_quat(self._v.command.eta_sp_rad))
 
-    @cached_property
+    @lazy
     def target_euler_ned_rad(self) -> np.ndarray:
         return euler_enu_to_ned(self._v.command.eta_sp_rad)
 
-    @cached_property
+    @lazy
     def target_thrust(self) -> float:
         return self._v.command.thrust_normalised(self._v.model)
 
-    @cached_property
+    @lazy
     def target_type_mask(self) -> int:
         sp = self._v.fsm.setpoint
         return sp.type_mask if sp is not None else ATTITUDE_THRUST_TYPE_MASK
 
-    @cached_property
+    @lazy
     def target_p_ned_m(self) -> np.ndarray:
         return enu_to_ned(self._v.fsm.mode_target_m - self._v.spawn) if self._tracking else NO_TARGET
 
-    @cached_property
+    @lazy
     def target_v_ned_mps(self) -> np.ndarray:
         return enu_to_ned(self._v.fsm.mode_velocity_mps) if self._tracking else NO_TARGET
 
@@ -159,11 +178,11 @@ class VehicleSnapshot:
     def landed_state(self) -> int:
         return self._v.fsm.landed_state
 
-    @cached_property
+    @lazy
     def errors_comm(self) -> int:
         return sum(server.rejected_total for server in self._v.servers)
 
-    @cached_property
+    @lazy
     def drop_rate_comm(self) -> int:
         return round(10_000 * self._v.server.uplink.loss)
 
@@ -171,7 +190,7 @@ class VehicleSnapshot:
     def load_permille(self) -> int:
         return self._v.load_permille
 
-    @cached_property
+    @lazy
     def mission(self) -> MissionStatus:
         fsm = self._v.fsm
         return fsm.mission.status(fsm.mode == Px4Mode.MISSION) if fsm.mission is not None else MissionStatus()
