@@ -2,10 +2,11 @@
 rings with every 4th agent pinned (`gcs scenario new`), each a real `gcs up` of real processes.
 
 For each N: CPU per vehicle and per agent (the vehicle hosts' CPU divided by N, the agents' by N), loop
-rate, period p99, state age p99, settle and steady figures of the worst agent, and pass/fail against the
-scenario's criteria; then the largest N that passes. With --lockstep the same swarms on the shared
-simulated clock, with the real-time factor and the gap to `gcs sim`. With --profile, py-spy's top lines
-of one agent and one vehicle host in flight. Prints figures; asserts nothing.
+rate, the ticks skipped (a loop that falls more than 5 periods behind skips to now), period p99, state age
+p99, settle and steady figures of the worst agent, and pass/fail against the scenario's criteria; then the
+largest N that passes. With --lockstep the same swarms on the shared simulated clock, with the real-time
+factor and the gap to `gcs sim`. With --profile, py-spy's top lines of one agent and one vehicle host in
+flight. Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
 """
@@ -121,7 +122,8 @@ def row(n: int, s: dict, mode: str) -> str:
     rtf = s.get("clock", {}).get("real_time_factor")
     return (f"{n:4d} {mode:9s} {s['cpu_per_vehicle']:6.2f} {s['cpu_per_agent']:6.2f} "
             f"{s['cpu_per_vehicle'] + s['cpu_per_agent']:6.2f} {worst(s, 'loop_hz', min):7.1f} "
-            f"{worst(s, 'loop_period_p99_ms'):7.2f} {worst(s, 'state_age_p99_ms'):7.2f} "
+            f"{worst(s, 'skipped_ticks'):5.0f} {worst(s, 'loop_period_p99_ms'):7.2f} "
+            f"{worst(s, 'state_age_p99_ms'):7.2f} "
             f"{worst(s, 'settle_time_0p1_s'):7.2f} {100 * worst(s, 'steady_max_m'):8.1f} "
             f"{'' if rtf is None else f'{rtf:5.2f}':>5s} {clock:10s} {'yes' if passed else 'no'}")
 
@@ -139,7 +141,7 @@ def main() -> None:
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
           f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
-    print("   N mode      veh/N  agt/N  sum/N  loop_hz  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
+    print("   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
     results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:

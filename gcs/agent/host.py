@@ -37,6 +37,8 @@ class AgentHost:
         self.agents = list(agents)
         self.clock = agents[0].clock
         self.pacer = Pacer(agents[0].params.dt, phase_lock=phase_lock and agents[0].pacer.phase_lock)
+        for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
+            a.pacer = self.pacer
 
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""

@@ -3,10 +3,14 @@ position telemetry, and a tick fired on the first fresh sample inside a window a
 (or at the window's end without one), so the state a setpoint is computed from is fresh."""
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 TICK_WINDOW_EARLY = 0.3  # the window opens this fraction of a period before the deadline
 TICK_WINDOW_LATE = 0.5  # and closes this fraction after it
@@ -20,7 +24,8 @@ class Pacer:
     dt: float
     phase_lock: bool  # telemetry at the control rate: lock the grid onto its arrivals
     next_t: float = 0.0
-    late_ticks: int = 0
+    late_ticks: int = 0  # times the grid fell so far behind that it skipped to now
+    skipped_ticks: int = 0  # the deadlines those skips left out (the ticks the loop did not run)
 
     def start(self, now: float) -> None:
         self.next_t = now
@@ -43,6 +48,11 @@ class Pacer:
             err = (state_at - self.next_t + self.dt / 2) % self.dt - self.dt / 2
             nudge = float(np.clip(PHASE_LOCK_GAIN * err, -PHASE_LOCK_MAX_S, PHASE_LOCK_MAX_S))
         self.next_t += self.dt + nudge
-        if now - self.next_t > RESYNC_AFTER_PERIODS * self.dt:
+        behind = now - self.next_t
+        if behind > RESYNC_AFTER_PERIODS * self.dt:
+            skipped = math.floor(behind / self.dt) + 1
             self.late_ticks += 1
+            self.skipped_ticks += skipped
             self.next_t = now + self.dt
+            log.warning("the loop is %.0f ms past its next deadline (the machine is too busy): %d ticks skipped",
+                        behind * 1e3, skipped)

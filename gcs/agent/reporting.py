@@ -38,6 +38,7 @@ def facts_of(agent: "Agent") -> dict[str, Any]:
         "id": agent.id, "engaged_wall": agent.engaged_wall, "t0_wall": agent.t0_wall,
         "final_phase": agent.seq.phase.value, "failure": agent.seq.failure, "dropped_messages": agent.dropped,
         "stale_neighbour_events": agent.neighbours.events, "late_ticks": agent.pacer.late_ticks,
+        "skipped_ticks": agent.pacer.skipped_ticks,
         "mavlink": agent.link.counters.as_dict(),
         "hover_thrust_configured": agent.spec.vehicle.model.hover_thrust,
         "hover_thrust_estimate": agent.hover_estimate, **agent.stats.summary(),

@@ -72,7 +72,7 @@ def agent_metrics(scenario: Scenario, agent_id: int, data: AgentTable, facts: di
             out["observer_rms_m"] = float(np.sqrt(np.mean(obs[steady] ** 2)))
     for key in ("loop_hz", "loop_period_p99_ms", "state_age_p50_ms", "state_age_p99_ms", "rtt_p50_ms", "rtt_p99_ms",
                 "telemetry_loss", "setpoint_loss", "prediction_horizon_p50_ms", "degraded_ticks", "outages",
-                "dropped_messages", "stale_neighbour_events", "warnings", "final_phase", "failure"):
+                "dropped_messages", "stale_neighbour_events", "skipped_ticks", "warnings", "final_phase", "failure"):
         out[key] = facts.get(key)
     return out, settle[scenario.criteria.settle_threshold_m]
 

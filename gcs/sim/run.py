@@ -39,7 +39,7 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
         tables[a.id] = agent_table(scenario, result, i)
         facts[a.id] = {
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
-            "dropped_messages": 0, "stale_neighbour_events": 0, "loop_hz": 1000.0 / period_ms,
+            "dropped_messages": 0, "stale_neighbour_events": 0, "skipped_ticks": 0, "loop_hz": 1000.0 / period_ms,
             "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms,
             "state_age_p50_ms": float(np.percentile(ages_ms[:, i], 50)),
             "state_age_p99_ms": float(np.percentile(ages_ms[:, i], 99))}

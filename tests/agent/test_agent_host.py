@@ -70,3 +70,30 @@ def test_each_hosted_agent_logs_under_its_own_id(caplog):
         caplog.handler.removeFilter(tag)
     engaged = [r.getMessage() for r in caplog.records if "formation control engaged" in r.getMessage()]
     assert sorted(m.split(":")[0] for m in engaged) == ["agent 2", "agent 4"]
+
+
+class StallingClock(FakeClock):
+    """A machine too busy for a moment: the wait after `at_sleep` waits ends `stall_s` late."""
+
+    def __init__(self, at_sleep: int, stall_s: float) -> None:
+        super().__init__()
+        self.sleeps, self.at_sleep, self.stall_s = 0, at_sleep, stall_s
+
+    def sleep_until(self, t: float) -> None:
+        self.sleeps += 1
+        super().sleep_until(t + (self.stall_s if self.sleeps == self.at_sleep else 0.0))
+
+
+def test_a_host_that_falls_behind_skips_ticks_and_every_agent_reports_them(caplog):
+    sc, _, agents, links, buses = _hosted()
+    clock = StallingClock(at_sleep=150, stall_s=0.08)  # 80 ms late once: eight deadlines behind
+    for a, link, bus in zip(agents, links, buses):
+        a.clock = link.clock = bus.clock = clock
+    host = AgentHost(agents)
+    with caplog.at_level(logging.WARNING, logger="gcs.agent.pacer"):
+        assert host.run(lambda: False, duration_s=3.0) == 0
+    facts = [a.facts() for a in agents]
+    assert {f["late_ticks"] for f in facts} == {1}
+    assert {f["skipped_ticks"] for f in facts} == {8}  # the deadlines inside the stall, none after it
+    assert [r.getMessage() for r in caplog.records if "ticks skipped" in r.getMessage()] == [
+        "the loop is 71 ms past its next deadline (the machine is too busy): 8 ticks skipped"]  # 81 ms late - 10
