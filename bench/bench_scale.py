@@ -111,6 +111,23 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
     return summary
 
 
+def gap_to_sim(n: int, duration: float, folder: Path, summary: dict) -> str:
+    """`gcs sim` of the same scenario and duration, against a lockstep run: the steady max, agent by agent."""
+    sim_dir = folder / f"sim{n}"
+    subprocess.run([sys.executable, "-m", "gcs", "sim", str(folder / f"ring{n}.yaml"), "--duration", str(duration),
+                    "--run-dir", str(sim_dir)], cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
+    sim = {a["id"]: a for a in json.loads((sim_dir / "summary.json").read_text())["agents"]}
+    pairs = [(a["steady_max_m"], sim[a["id"]]["steady_max_m"]) for a in summary.get("agents", [])
+             if a.get("steady_max_m") is not None and sim.get(a["id"], {}).get("steady_max_m") is not None]
+    if not pairs:
+        return "no steady figures to compare"
+    lock, ref = zip(*pairs)
+    gap = max(abs(x - y) for x, y in pairs)
+    return (f"lockstep vs gcs sim, steady max agent by agent: at most {100 * gap:.3f} cm apart (lockstep "
+            f"{100 * min(lock):.1f}-{100 * max(lock):.1f} cm, gcs sim {100 * min(ref):.1f}-{100 * max(ref):.1f} cm)")
+
+
 def worst(s: dict, key: str, agg=max) -> float:
     vals = [a.get(key) for a in s.get("agents", [])]
     return agg(float("inf") if v is None else float(v) for v in vals) if vals else float("nan")
@@ -150,6 +167,8 @@ def main() -> None:
                             args.agents_per_process)
                 results[mode][n] = s
                 print(row(n, s, mode), flush=True)
+                if mode == "lockstep":
+                    print("     " + gap_to_sim(n, args.duration, Path(tmp), s), flush=True)
                 for who, lines in s["profile"].items():
                     print(f"     py-spy, one {who} at N = {n} (own time):")
                     for line in lines:
