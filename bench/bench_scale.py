@@ -114,9 +114,10 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
 def gap_to_sim(n: int, duration: float, folder: Path, summary: dict) -> str:
     """`gcs sim` of the same scenario and duration, against a lockstep run: the steady max, agent by agent."""
     sim_dir = folder / f"sim{n}"
-    subprocess.run([sys.executable, "-m", "gcs", "sim", str(folder / f"ring{n}.yaml"), "--duration", str(duration),
-                    "--run-dir", str(sim_dir)], cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
+    res = subprocess.run([sys.executable, "-m", "gcs", "sim", str(folder / f"ring{n}.yaml"), "--duration",
+                          str(duration), "--run-dir", str(sim_dir)], cwd=ROOT, capture_output=True, text=True)
+    if res.returncode != 0 or not (sim_dir / "summary.json").exists():
+        return f"gcs sim failed (exit {res.returncode}): {res.stderr.strip()[-200:]}"
     sim = {a["id"]: a for a in json.loads((sim_dir / "summary.json").read_text())["agents"]}
     pairs = [(a["steady_max_m"], sim[a["id"]]["steady_max_m"]) for a in summary.get("agents", [])
              if a.get("steady_max_m") is not None and sim.get(a["id"], {}).get("steady_max_m") is not None]
@@ -158,7 +159,8 @@ def main() -> None:
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
           f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
-    print("   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock      passed")
+    print("   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock"
+          "      passed")
     results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:

@@ -33,8 +33,6 @@ class ChildSpec:
     essential: bool = True  # False: its exit is logged and the swarm flies on (the web view)
 
 
-
-
 def vehicle_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[int, ...]]:
     """The vehicles of each simvehicle process: `per_process` each, or (None) one each for small swarms and
     otherwise as few hosts as hold them, of equal size (each host's wake and physics step are shared)."""

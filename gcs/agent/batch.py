@@ -68,6 +68,7 @@ def solve(law: LawInputs) -> LawOutputs:
     p_hat, v_hat, a_hat, sp = formation_tick(
         law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, P], x[:, V], x[:, F], n.w, np.array(law.b), law.p0,
         law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat, nbr_a_hat=x[:, A], u0=law.u0)
+    _read_only(p_hat, v_hat, a_hat, sp)
     return LawOutputs(p_hat, v_hat, a_hat, sp)
 
 
@@ -105,7 +106,13 @@ def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutp
         rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), x[..., P], x[..., V], x[..., F], w,
         rows("b"), rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"),
         a_hat=rows("a_hat"), nbr_a_hat=x[..., A], u0=rows("u0"))
-    for out in (p_hat, v_hat, a_hat, sp.eta_d, sp.thrust, sp.force_n):
-        out.flags.writeable = False  # each agent's outputs are views of these: none of them can change another's
+    _read_only(p_hat, v_hat, a_hat, sp)  # each agent's outputs are views of these: none can change another's
     return [LawOutputs(p_hat[i], v_hat[i], a_hat[i], Setpoint(sp.eta_d[i], sp.thrust[i], sp.force_n[i]))
             for i in range(n)]
+
+
+def _read_only(p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, sp: Setpoint) -> None:
+    """The law's outputs are values: read-only on every path (one agent's call and a host's)."""
+    for out in (p_hat, v_hat, a_hat, sp.eta_d, sp.thrust, sp.force_n):
+        if isinstance(out, np.ndarray):
+            out.flags.writeable = False

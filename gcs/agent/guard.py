@@ -10,13 +10,14 @@ from typing import NamedTuple
 import numpy as np
 
 from gcs.control.frames import euler_to_quat
+from gcs.scenario.model import MAX_YAW_DEG
 
 HOLD_AFTER_S = 0.2  # bad setpoints for this long: the vehicle is switched to HOLD
 UNIT_TOL = 1e-6
 
 
 MAX_TILT_AXIS_RAD = math.pi / 2  # eq. 19 never asks for more roll or pitch than this
-MAX_YAW_RAD = 2 * math.pi
+MAX_YAW_RAD = math.radians(MAX_YAW_DEG)
 
 
 def attitude_quat(eta_d: np.ndarray, thrust: float) -> np.ndarray | None:

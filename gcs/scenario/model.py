@@ -165,6 +165,7 @@ class ZenohSpec:
     tls_key: str | None = None  # and its private key (e.g. certs/{role}.key)
 
 
+MAX_YAW_DEG = 360.0  # the formation's yaw: within a full turn either way (the setpoint guard refuses more)
 ONE_PROCESS_EACH_UP_TO = 4  # agents: up to this many, one process per vehicle (as PX4 SITL) and per agent
 MAX_PER_HOST = 32  # vehicles or agents in one hosting process (a batched step costs about the same for 2 as for 32)
 

@@ -15,6 +15,7 @@ from gcs.mavlink.endpoint import EndpointError, parse_endpoint
 from gcs.mavlink.signing import SigningSpec
 
 from .model import (
+    MAX_YAW_DEG,
     AgentLink,
     AgentSpec,
     ControlSpec,
@@ -221,6 +222,14 @@ def _position_gains(cn: Node, dc: ControlSpec) -> tuple[TsmcGains, bool]:
     return gains, feedforward
 
 
+def yaw_deg(cn: Node) -> float:
+    """The formation's yaw (deg), within a full turn either way."""
+    yaw = cn.number("yaw_deg", 0.0)
+    if abs(yaw) > MAX_YAW_DEG:
+        cn.fail(f"expected a yaw within +-{MAX_YAW_DEG:g} degrees, got {yaw!r}", "yaw_deg")
+    return yaw
+
+
 def control(cn: Node) -> ControlSpec:
     dc = ControlSpec()
     observer, order = _observer(cn, dc)
@@ -239,7 +248,7 @@ def control(cn: Node) -> ControlSpec:
         position_gains=position_gains,
         feedforward=feedforward,
         limits=limits,
-        yaw_rad=math.radians(cn.number("yaw_deg", 0.0)),
+        yaw_rad=math.radians(yaw_deg(cn)),
         neighbour_timeout_s=cn.number("neighbour_timeout_s", dc.neighbour_timeout_s, positive=True),
         telemetry_hz=cn.number("telemetry_hz", dc.telemetry_hz, positive=True),
         offboard_prestream_s=cn.number("offboard_prestream_s", dc.offboard_prestream_s, min_value=0),

@@ -89,10 +89,11 @@ def _sim(n: int) -> str:
     for real endpoints): one process per agent is too many processes for a small machine."""
     if n <= ONE_PROCESS_EACH_UP_TO:
         return ""
-    return ("\n# How gcs up runs it (SITL): the vehicles in batched simvehicle hosts (the launcher's choice), the agents\n"
-            f"# in hosts of up to {per_host(n)} (one Zenoh session and one loop each, their law solved as arrays). One\n"
-            "# process per agent, the default without this line, is too many processes for a small machine.\n"
-            f"sim: {{agents_per_process: {per_host(n)}}}\n")
+    per = per_host(n)
+    return ("\n# How gcs up runs it (SITL): the vehicles in batched simvehicle hosts (the launcher's choice),\n"
+            f"# the agents in hosts of up to {per} (one Zenoh session and one loop each, their law solved as\n"
+            "# arrays). One process per agent, the default without this line, is too many for a small machine.\n"
+            f"sim: {{agents_per_process: {per}}}\n")
 
 
 def observer_gain(ids: tuple[int, ...], rule: TopologyRule, offsets: np.ndarray) -> float:

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gcs.agent.batch import solve
 from gcs.agent.loop import Agent
 from gcs.agent.offboard import Phase
 from gcs.agent.recorder import Recorder
@@ -73,6 +74,32 @@ def test_one_tick_sends_the_setpoint_the_paper_gives_for_a_known_state():
     np.testing.assert_allclose(bus.published[-1].p_hat, want_p)  # the estimate goes to the out-neighbours
     seqs = [m.get_seq() for m in link.sent]  # every frame leaves with the next sequence number
     assert len(seqs) > 256 and all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))
+
+
+def test_an_old_neighbour_estimate_enters_the_law_carried_to_the_agents_tick():
+    """The tick hands the law its wall time and its compensator's limits: a 30 ms old estimate moves on by its vhat
+    (delay compensation is on in square4), and the setpoint is the paper's for the carried estimate."""
+    sc, clock, vehicle, link, bus, agent = _agent(1)
+    _engage(agent, clock, bus, vehicle)
+    p_hat, v_hat = agent.p_hat.copy(), agent.v_hat.copy()
+    age = 0.03
+    assert sc.control.delay_compensation.enabled and age < sc.control.delay_compensation.covered_s
+    nbr = Estimate(1, clock.wall() - age, np.array([0.3, 4.1, 3.0]), np.array([0.4, -0.2, 0.0]),
+                   np.array(sc.agent(2).offset_m))
+    bus.hear(2, nbr)
+    p0, v0 = np.array([0.0, 1.0, 3.0]), np.array([0.5, 0.0, 0.0])
+    bus.hear_leader(p0, v0)
+    pending = agent.prepare(clock.now(), 10.0)
+    assert pending.law.now_wall == clock.wall() and pending.law.carry == agent.comp.carry
+    law = pending.law
+    want_p, _, _, want = formation_tick(
+        law.p, law.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), (nbr.p_hat + nbr.v_hat * age)[None],
+        nbr.v_hat[None], nbr.offset[None], np.array([1.0]), np.array(1.0), law.p0, law.v0, np.array(True),
+        agent.params, law.lead_s, a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
+    out = solve(law)
+    np.testing.assert_allclose(out.setpoint.eta_d, want.eta_d, atol=1e-12)
+    np.testing.assert_allclose(out.p_hat, want_p, atol=1e-12)
+    assert not out.p_hat.flags.writeable and not out.setpoint.eta_d.flags.writeable  # the law's outputs are values
 
 
 def test_a_stale_neighbour_is_left_out_of_the_observer():

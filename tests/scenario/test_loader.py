@@ -48,6 +48,7 @@ def test_square4_is_section_iv():
         (lambda r: r["vehicle"].update(hover_thrust=1.5), "vehicle", "hover_thrust must be in (0, 1)"),
         (lambda r: r["vehicle"]["attitude_gains"].update(beta=2), "vehicle.attitude_gains", "beta must be in (0, 1)"),
         (lambda r: r.pop("leader"), "leader", "is required"),
+        (lambda r: r["control"].update(yaw_deg=400), "control.yaw_deg", "expected a yaw within +-360 degrees"),
     ],
 )
 def test_bad_scenarios_name_file_key_and_expectation(tmp_path, mutate, key, expected):
