@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import shutil
 import sys
 import time
@@ -23,7 +24,7 @@ from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
 from .runtime import WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
-from .supervisor import Supervisor, swarm_commands, vehicle_groups, web_command
+from .supervisor import Supervisor, crowding, swarm_commands, vehicle_groups, web_command
 from .topology.service import TopologyService
 from .web.access import Listen
 
@@ -149,6 +150,10 @@ def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: 
         groups = vehicle_groups(scenario.ids, scenario.sim.vehicles_per_process)
         if len(groups) < scenario.n:
             log.info("%d vehicles in %d simvehicle process(es)", scenario.n, len(groups))
+        crowded = None if scenario.sim.lockstep else crowding(scenario.n, scenario.sim.agents_per_process,
+                                                                    os.cpu_count() or 1)
+        if crowded:
+            log.warning("%s", crowded)
         children = swarm_commands(config, overrides, scenario.ids, run_dir, agent_links, groups,
                                   scenario.sim.agents_per_process)
         if scenario.sim.lockstep:

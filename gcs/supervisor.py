@@ -33,6 +33,19 @@ class ChildSpec:
     essential: bool = True  # False: its exit is logged and the swarm flies on (the web view)
 
 
+AGENT_PROCESSES_PER_CORE = 4  # measured (issue 11): 8 one-agent processes keep real time on 2 cores, 12 do not
+
+
+def crowding(n_agents: int, agents_per_process: int, cores: int) -> str | None:
+    """Why a real-time SITL swarm of one-agent processes will not keep up on this machine (None if it should)."""
+    processes = -(-n_agents // agents_per_process)
+    if agents_per_process > 1 or processes <= AGENT_PROCESSES_PER_CORE * cores:
+        return None
+    return (f"{processes} agent processes on {cores} cores will not keep real time (about {AGENT_PROCESSES_PER_CORE} "
+            f"per core do): host them with sim.agents_per_process (e.g. --set sim.agents_per_process="
+            f"{per_host(n_agents)}), or fly with --lockstep")
+
+
 def vehicle_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[int, ...]]:
     """The vehicles of each simvehicle process: `per_process` each, or (None) one each for small swarms and
     otherwise as few hosts as hold them, of equal size (each host's wake and physics step are shared)."""

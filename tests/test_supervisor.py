@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.supervisor import swarm_commands, vehicle_groups
+from gcs.supervisor import crowding, swarm_commands, vehicle_groups
 
 
 @pytest.mark.parametrize("n, per, sizes", [
@@ -33,3 +33,18 @@ def test_hosts_get_one_command_each_with_their_ids():
     assert "1,3,4" in next(c for c in odd if c.role == "vehicle").argv
     single = swarm_commands("s.yaml", (), (1, 2), Path("run"))
     assert [c.name for c in single if c.role == "vehicle"] == ["vehicle-1", "vehicle-2"]
+
+
+@pytest.mark.parametrize("n, per, cores, crowded", [
+    (8, 1, 2, False),  # measured: 8 one-agent processes keep real time on 2 cores
+    (12, 1, 2, True),  # and 12 do not
+    (32, 1, 2, True),
+    (32, 32, 2, False),  # hosted: one process
+    (32, 1, 8, False),
+])
+def test_a_swarm_of_too_many_agent_processes_is_told_how_to_host_them(n, per, cores, crowded):
+    said = crowding(n, per, cores)
+    assert (said is not None) is crowded
+    if crowded:
+        assert f"{n} agent processes on {cores} cores" in said and "sim.agents_per_process=" in said
+        assert "--lockstep" in said
