@@ -33,7 +33,9 @@ class ChildSpec:
     essential: bool = True  # False: its exit is logged and the swarm flies on (the web view)
 
 
-AGENT_PROCESSES_PER_CORE = 4  # measured (issue 11): 8 one-agent processes keep real time on 2 cores, 12 do not
+# measured on 2 cores (bench_scale --agents-per-process 1): 8 one-agent processes keep real time; 12 pass at 99.0 Hz
+# with a state age p99 of 0.2 s and skipped ticks; 16 do not settle
+AGENT_PROCESSES_PER_CORE = 4
 
 
 def crowding(n_agents: int, agents_per_process: int, cores: int) -> str | None:

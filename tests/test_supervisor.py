@@ -37,7 +37,7 @@ def test_hosts_get_one_command_each_with_their_ids():
 
 @pytest.mark.parametrize("n, per, cores, crowded", [
     (8, 1, 2, False),  # measured: 8 one-agent processes keep real time on 2 cores
-    (12, 1, 2, True),  # and 12 do not
+    (12, 1, 2, True),  # 12 barely (a state age p99 of 0.2 s)
     (32, 1, 2, True),
     (32, 32, 2, False),  # hosted: one process
     (32, 1, 8, False),
