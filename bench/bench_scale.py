@@ -3,8 +3,8 @@ rings with every 4th agent pinned (`gcs scenario new`), each a real `gcs up` of 
 
 For each N: CPU per vehicle and per agent (the vehicle hosts' CPU divided by N, the agents' by N), loop
 rate, the ticks skipped (a loop that falls more than 5 periods behind skips to now), period p99, state age
-p99, settle and steady figures of the worst agent, and pass/fail against the scenario's criteria; then the
-largest N that passes. With --lockstep the same swarms on the shared simulated clock, with the real-time
+p99, settle and steady figures of the worst agent, and pass/fail against the scenario's criteria (at N = 32
+also against issue 11's targets, each met or missed); then the largest N that passes. With --lockstep the same swarms on the shared simulated clock, with the real-time
 factor and the gap to `gcs sim`. With --profile, py-spy's top lines of one agent and one vehicle host in
 flight. Prints figures; asserts nothing.
 
@@ -129,6 +129,21 @@ def gap_to_sim(n: int, duration: float, folder: Path, summary: dict) -> str:
             f"{100 * min(lock):.1f}-{100 * max(lock):.1f} cm, gcs sim {100 * min(ref):.1f}-{100 * max(ref):.1f} cm)")
 
 
+TARGET_N = 32  # issue 11's targets for a real-time run of 32 agents
+TARGETS = (("loop_hz", min, ">=", 99.5, "Hz"), ("loop_period_p99_ms", max, "<=", 15.0, "ms"),
+           ("steady_max_m", max, "<=", 0.05, "m"))
+
+
+def targets(s: dict) -> str:
+    """Issue 11's targets for 32 agents in real time, each with the worst agent's figure: met or missed."""
+    said = []
+    for key, agg, op, bound, unit in TARGETS:
+        x = worst(s, key, agg)
+        ok = x >= bound if op == ">=" else x <= bound
+        said.append(f"{key} {x:.4g} {op} {bound:g} {unit}: {'met' if ok else 'MISSED'}")
+    return "; ".join(said)
+
+
 def worst(s: dict, key: str, agg=max) -> float:
     vals = [a.get(key) for a in s.get("agents", [])]
     return agg(float("inf") if v is None else float(v) for v in vals) if vals else float("nan")
@@ -169,6 +184,8 @@ def main() -> None:
                             args.agents_per_process)
                 results[mode][n] = s
                 print(row(n, s, mode), flush=True)
+                if mode == "real time" and n == TARGET_N:
+                    print("     issue 11's targets: " + targets(s), flush=True)
                 if mode == "lockstep":
                     print("     " + gap_to_sim(n, args.duration, Path(tmp), s), flush=True)
                 for who, lines in s["profile"].items():
