@@ -4,9 +4,9 @@ rings with every 4th agent pinned (`gcs scenario new`), each a real `gcs up` of 
 For each N: CPU per vehicle and per agent (the vehicle hosts' CPU divided by N, the agents' by N), loop
 rate, the ticks skipped (a loop that falls more than 5 periods behind skips to now), period p99, state age
 p99, settle and steady figures of the worst agent, and pass/fail against the scenario's criteria (at N = 32
-also against issue 11's targets, each met or missed); then the largest N that passes. With --lockstep the same swarms on the shared simulated clock, with the real-time
-factor and the gap to `gcs sim`. With --profile, py-spy's top lines of one agent and one vehicle host in
-flight. Prints figures; asserts nothing.
+also against issue 11's targets, each met or missed); then the largest N that passes. With --lockstep the
+same swarms on the shared simulated clock, with the real-time factor and the gap to `gcs sim`. With
+--profile, py-spy's top lines of one agent and one vehicle host in flight. Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
 """

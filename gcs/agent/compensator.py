@@ -84,9 +84,14 @@ class Compensator:
 
     def leader(self, ls: LeaderState, now_wall: float) -> tuple[np.ndarray, np.ndarray]:
         """(p0, v0) carried forward by the sample's age along u0 (eq. 5)."""
+        return self.leader_at(ls.p, ls.v, ls.u, ls.t, now_wall)
+
+    def leader_at(self, p0: np.ndarray, v0: np.ndarray, u0: np.ndarray, stamp: float,
+                  now_wall: float) -> tuple[np.ndarray, np.ndarray]:
+        """The same for a leader sample (p0, v0, u0) taken at wall time `stamp` (gcs sim keeps its own)."""
         if not self.spec.enabled:
-            return ls.p, ls.v
-        return carried(ls.p, ls.v, ls.u, float(sample_age(now_wall, ls.t, 0.0, self.spec.covered_s)))
+            return p0, v0
+        return carried(p0, v0, u0, float(sample_age(now_wall, stamp, 0.0, self.spec.covered_s)))
 
     @staticmethod
     def scaled(gains: TsmcGains, scale: float) -> TsmcGains:

@@ -34,10 +34,6 @@ def attitude_quat(eta_d: np.ndarray, thrust: float) -> np.ndarray | None:
     return q if abs(math.sqrt(w * w + x * x + y * y + z * z) - 1.0) < UNIT_TOL else None
 
 
-def valid(eta_d: np.ndarray, thrust: float) -> bool:
-    return attitude_quat(np.asarray(eta_d, dtype=float), thrust) is not None
-
-
 class Checked(NamedTuple):
     eta_d: np.ndarray  # what to send: this setpoint if good, else the last good one (or the fallback)
     thrust: float

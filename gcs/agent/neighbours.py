@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.bus.latest import Fresh
+from gcs.bus.messages import ESTIMATE_A as A
+from gcs.bus.messages import ESTIMATE_F as F
+from gcs.bus.messages import ESTIMATE_P as P
+from gcs.bus.messages import ESTIMATE_V as V
+from gcs.bus.messages import ESTIMATE_VALUES as ROW
 from gcs.bus.messages import Estimate
 from gcs.control.predictor import carried, sample_age
-
-
-P, V, A, F = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)  # the columns of an estimate row
-ROW = 12
 
 
 @dataclass(frozen=True)
@@ -29,23 +30,8 @@ class NeighbourInputs:
     @classmethod
     def of(cls, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray, w: np.ndarray,
            t: np.ndarray, n_fresh: int) -> "NeighbourInputs":
+        """From (K, 3) columns; the row's columns are `P`, `V`, `A`, `F` (an estimate's wire order)."""
         return cls(np.concatenate([p_hat, v_hat, a_hat, offset], axis=-1), w, t, n_fresh)
-
-    @property
-    def p_hat(self) -> np.ndarray:
-        return self.x[..., P]
-
-    @property
-    def v_hat(self) -> np.ndarray:
-        return self.x[..., V]
-
-    @property
-    def a_hat(self) -> np.ndarray:
-        return self.x[..., A]
-
-    @property
-    def offset(self) -> np.ndarray:
-        return self.x[..., F]
 
 
 @dataclass(frozen=True)

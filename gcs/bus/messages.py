@@ -44,6 +44,12 @@ def _unpack(layout: struct.Struct, kind: bytes, payload: bytes, what: str) -> tu
     return values
 
 
+# An estimate's 12 values in wire order, as a receiver also keeps them (gcs.agent.neighbours): p_hat, v_hat,
+# a_hat, offset
+ESTIMATE_P, ESTIMATE_V, ESTIMATE_A, ESTIMATE_F = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+ESTIMATE_VALUES = 12
+
+
 @dataclass(frozen=True)
 class Estimate:
     """Agent i's observer output: phat_i, vhat_i, ahat_i (world ENU) and its slot f_i; seq increases per
@@ -69,9 +75,9 @@ class Estimate:
         _check_finite(v[4:], "estimate")
         if not math.isfinite(v[3]):
             raise MessageError("estimate: time is not finite")
-        a = np.array(v[4:16])
+        a = np.array(v[4:4 + ESTIMATE_VALUES])
         a.flags.writeable = False  # one decoded value may serve several subscribers (SharedDecoding)
-        return cls(v[2], v[3], a[0:3], a[3:6], a[9:12], a[6:9])
+        return cls(v[2], v[3], a[ESTIMATE_P], a[ESTIMATE_V], a[ESTIMATE_F], a[ESTIMATE_A])
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,6 @@ import numpy as np
 
 from gcs.agent.compensator import Compensator
 from gcs.agent.neighbours import Carry
-from gcs.bus.messages import LeaderState
 from gcs.control.graph import Graph
 from gcs.control.predictor import carried, sample_age
 from gcs.control.trajectory import Trajectory
@@ -98,7 +97,7 @@ class _Impaired:
             tl, (p, v, u) = line.latest[1]
             comp = self.comps.get(i)
             if comp is not None:
-                p, v = comp.leader(LeaderState(0, tl, 0.0, p, v, u), t)  # carried along u0 as the agent does
+                p, v = comp.leader_at(p, v, u, tl, t)  # carried along u0 as the agent does
             lp0[i], lv0[i], lu0[i] = p, v, u
 
     def _estimates(self, t: float, nb_p: np.ndarray, nb_v: np.ndarray, nb_a: np.ndarray, nbr_idx: np.ndarray,

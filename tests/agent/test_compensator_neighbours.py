@@ -4,6 +4,7 @@ import pytest
 
 from gcs.agent.compensator import Compensator
 from gcs.agent.neighbours import Carry, NeighbourInputs, carry
+from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.scenario.model import DelayCompensation
 
@@ -11,10 +12,18 @@ P, V, A = np.array([[1.0, 2.0, 3.0]]), np.array([[0.5, -0.2, 0.0]]), np.array([[
 F = np.array([[4.0, 0.0, -1.0]])
 
 
-def carried_by(comp: Compensator, stamp: float, now_wall: float) -> NeighbourInputs:
+class Carried:
+    """One neighbour's row after the carry, by column."""
+
+    def __init__(self, x: np.ndarray) -> None:
+        self.p_hat, self.v_hat = x[:, ESTIMATE_P], x[:, ESTIMATE_V]
+        self.a_hat, self.offset = x[:, ESTIMATE_A], x[:, ESTIMATE_F]
+
+
+def carried_by(comp: Compensator, stamp: float, now_wall: float) -> Carried:
     nbr = NeighbourInputs.of(P, V, A, F, np.ones(1), np.array([stamp]), 1)
     c = comp.carry
-    return NeighbourInputs(carry(nbr.x, nbr.t, now_wall, c.back_s, c.covered_s), nbr.w, nbr.t, nbr.n_fresh)
+    return Carried(carry(nbr.x, nbr.t, now_wall, c.back_s, c.covered_s))
 
 
 def compensator(enabled: bool = True) -> Compensator:

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.agent.guard import HOLD_AFTER_S, SetpointGuard, valid
+from gcs.agent.guard import HOLD_AFTER_S, SetpointGuard, attitude_quat
 from gcs.control.frames import euler_to_quat
 
 FALLBACK = (np.array([0.0, 0.0, 0.0]), 0.05)
@@ -21,7 +21,7 @@ FALLBACK = (np.array([0.0, 0.0, 0.0]), 0.05)
     ((0.0, 2.0, 0.0), 0.5, False),
 ])
 def test_validity(eta, thrust, ok):
-    assert valid(np.array(eta), thrust) is ok
+    assert (attitude_quat(np.array(eta), thrust) is not None) is ok
 
 
 def test_a_bad_setpoint_is_replaced_by_the_last_good_one_and_persistence_is_timed():
