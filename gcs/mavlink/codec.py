@@ -10,7 +10,8 @@ spliced onto the next datagram; a byte stream keeps its tail for the next call),
   3. the payload unpacked into pymavlink's message object (`unpack.py`: what pymavlink's decoder does
      after its own checks, which here are done once).
 Each dropped frame is counted under one reason (`DropReason`). `encode(msg)` packs (and signs) with an
-increasing sequence number, which receivers use to compute loss.
+increasing sequence number, which receivers use to compute loss (`pack.py`: pymavlink's bytes, without its
+per-frame objects).
 """
 from __future__ import annotations
 
@@ -18,7 +19,9 @@ import struct
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
+from .pack import Signer, crc16, frame
 from .px4 import mavlink2
 from .signing import UNSIGNED_ALLOWED, Signing, signature
 from .unpack import unpack
@@ -45,10 +48,9 @@ class DropReason(Enum):
     REPLAYED = "replayed"  # a correctly signed frame with an old timestamp
 
 
-@dataclass(frozen=True)
-class Decoded:
+class Decoded(NamedTuple):
     messages: list
-    dropped: Counter = field(default_factory=Counter)  # DropReason -> frames
+    dropped: Counter  # DropReason -> frames
 
 
 def _msg_id(frame: bytes | bytearray, v2: bool) -> int:
@@ -86,14 +88,16 @@ class MavCodec:
     # -- out ---------------------------------------------------------------------------------------
     def encode(self, msg: "mavlink2.MAVLink_message") -> bytes:
         """The frame of `msg`, with the next sequence number (and signed, if signing is in force)."""
-        if self.signing is not None:
+        mav = self.mav
+        signer = None
+        if self.signing is not None:  # the stamp: past our clock, every stamp sent and every one accepted
             guard = self.signing.guard
-            self.mav.signing.timestamp = max(self.mav.signing.timestamp, guard.timestamp)
-        frame = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256
-        if self.signing is not None:
-            self.signing.guard.timestamp = self.mav.signing.timestamp
-        return frame
+            stamp = max(mav.signing.timestamp, guard.timestamp)
+            signer = Signer(self.signing.key, self.signing.link_id, stamp)
+            mav.signing.timestamp = guard.timestamp = stamp + 1
+        out = frame(msg, mav.seq, mav.srcSystem, mav.srcComponent, signer)
+        mav.seq = (mav.seq + 1) % 256
+        return out
 
     # -- in ----------------------------------------------------------------------------------------
     def decode(self, data: bytes) -> Decoded:
@@ -146,9 +150,7 @@ class MavCodec:
             return None, DropReason.UNKNOWN_MESSAGE
         signed = bool(flags & SIGNED)
         body_end = len(frame) - (SIGNATURE_BLOCK_LEN if signed else 0)
-        crc = mavlink2.x25crc(frame[1:body_end - CRC_LEN])
-        crc.accumulate(bytes((msg_type.crc_extra,)))
-        if crc.crc != frame[body_end - 2] | (frame[body_end - 1] << 8):
+        if crc16(frame[1:body_end - CRC_LEN], msg_type.crc_extra) != frame[body_end - 2] | (frame[body_end - 1] << 8):
             return None, DropReason.BAD_CRC
         if self.signing is not None:
             reason = self._check_signature(frame, v2, signed, msg_id)

@@ -10,16 +10,23 @@ every message of the dialect).
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from .px4 import mavlink2
 
 CRC_LEN = 2
+HEADER_LEN_V1, HEADER_LEN_V2 = mavlink2.HEADER_LEN_V1, mavlink2.HEADER_LEN_V2
 SIGNATURE_BLOCK_LEN = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN
 
 
+class _Layout(NamedTuple):
+    fields: Callable[[tuple], list]  # the unpacked wire tuple to the constructor's arguments
+    strings: tuple[int, ...]  # which of those are strings (stripped of their zero padding)
+    size: int  # the payload's full length
+
+
 @lru_cache(maxsize=None)
-def _layout(msg_type: type) -> Callable[[tuple], list]:
+def _fields(msg_type: type) -> Callable[[tuple], list]:
     """How to turn the unpacked wire tuple of `msg_type` into its constructor's arguments."""
     orders, lengths = msg_type.orders, msg_type.lengths
     if sum(lengths) == len(lengths):  # no arrays: a permutation
@@ -35,29 +42,42 @@ def _layout(msg_type: type) -> Callable[[tuple], list]:
     return with_arrays
 
 
+_LAYOUTS: dict[type, _Layout] = {}
+
+
+def _layout(msg_type: type) -> _Layout:
+    layout = _LAYOUTS.get(msg_type)
+    if layout is None:
+        names = list(msg_type.fieldnames)
+        declared = dict(zip(names, msg_type.fieldtypes))
+        lengths = dict(zip(msg_type.ordered_fieldnames, msg_type.array_lengths))
+        strings = tuple(i for i, name in enumerate(names) if declared[name] == "char" and lengths[name] > 0)
+        layout = _LAYOUTS[msg_type] = _Layout(_fields(msg_type), strings, msg_type.unpacker.size)
+    return layout
+
+
 def unpack(frame: bytes, v2: bool, signed: bool, msg_type: type) -> "mavlink2.MAVLink_message":
     """The message of a frame whose length, CRC and signature are already checked. Raises struct.error or
     TypeError (a payload that does not unpack into the message) like pymavlink's decoder does."""
-    header_len = mavlink2.HEADER_LEN_V2 if v2 else mavlink2.HEADER_LEN_V1
     end = len(frame) - CRC_LEN - (SIGNATURE_BLOCK_LEN if signed else 0)
-    unpacker = msg_type.unpacker
-    payload = frame[header_len:end]
-    if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zeros
-        payload = payload + bytes(unpacker.size - len(payload))
-    fields = _layout(msg_type)(unpacker.unpack(payload[:unpacker.size]))
-    for i, f in enumerate(fields):
-        if isinstance(f, bytes):
-            fields[i] = f.rstrip(b"\x00")
+    layout = _layout(msg_type)
+    payload = frame[HEADER_LEN_V2 if v2 else HEADER_LEN_V1:end]
+    if len(payload) < layout.size:  # MAVLink 2 trims trailing zeros
+        payload = payload + bytes(layout.size - len(payload))
+    fields = layout.fields(msg_type.unpacker.unpack(payload[:layout.size]))
+    for i in layout.strings:
+        fields[i] = fields[i].rstrip(b"\x00")
     m = msg_type(*fields)
+    h = m._header  # the constructor's, filled in from the frame
     if v2:
-        incompat, compat, seq, src_system, src_component = frame[2], frame[3], frame[4], frame[5], frame[6]
-        msg_id = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+        h.incompat_flags, h.compat_flags = frame[2], frame[3]
+        h.seq, h.srcSystem, h.srcComponent = frame[4], frame[5], frame[6]
     else:
-        incompat, compat, seq, src_system, src_component, msg_id = 0, 0, frame[2], frame[3], frame[4], frame[5]
+        h.seq, h.srcSystem, h.srcComponent = frame[2], frame[3], frame[4]
+    h.mlen = frame[1]
     buf = bytearray(frame)
     m._signed = False  # as pymavlink reports it without a key: the codec sets its own verdict
     m._msgbuf = buf
     m._payload = buf[6:end]
     m._crc = frame[end] | (frame[end + 1] << 8)
-    m._header = mavlink2.MAVLink_header(msg_id, incompat, compat, frame[1], seq, src_system, src_component)
     return m
