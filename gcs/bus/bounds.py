@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from gcs.scenario.model import Scenario
 
-from .messages import Estimate, LeaderState, MessageError
+from .messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, Estimate, LeaderState, MessageError
 
 ARENA_MARGIN_M = 50.0  # an estimate may lie this far outside every geofence (the leader's slot, a big offset)
 SPEED_FACTOR = 3.0  # of the largest safety max_speed_mps
@@ -28,27 +29,29 @@ class Bounds:
     def __post_init__(self) -> None:
         object.__setattr__(self, "_box", tuple(zip(np.asarray(self.lo, float).tolist(), np.asarray(self.hi, float).tolist())))
 
-    def _check(self, what: str, p: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
-        # on plain floats: this runs for every sample, in Zenoh's callback thread
-        if any(not lo <= x <= hi for x, (lo, hi) in zip(p.tolist(), self._box)):  # type: ignore[attr-defined]
-            raise MessageError(f"{what}: position {np.round(p, 1).tolist()} outside the arena "
+    def _check(self, what: str, p: Sequence[float], v: Sequence[float], a: Sequence[float]) -> None:
+        # on the wire's floats: this runs for every sample, in Zenoh's callback thread
+        if any(not lo <= x <= hi for x, (lo, hi) in zip(p, self._box)):  # type: ignore[attr-defined]
+            raise MessageError(f"{what}: position {[round(x, 1) for x in p]} outside the arena "
                                f"{self.lo.tolist()}..{self.hi.tolist()}")
-        speed = math.sqrt(sum(x * x for x in v.tolist()))
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         if speed > self.max_speed_mps:
             raise MessageError(f"{what}: speed {speed:.3g} m/s above {self.max_speed_mps:g} m/s")
-        accel = math.sqrt(sum(x * x for x in a.tolist()))
+        accel = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
         if accel > self.max_accel_mps2:
             raise MessageError(f"{what}: acceleration {accel:.3g} m/s^2 above {self.max_accel_mps2:g} m/s^2")
 
     def estimate(self, payload: bytes) -> Estimate:
-        est = Estimate.decode(payload)
-        self._check("estimate", est.p_hat - est.offset, est.v_hat, est.a_hat)  # the estimated leader position
-        return est
+        v = Estimate.checked(payload)
+        x = v[4:]  # the 12 values
+        leader_p = [p - f for p, f in zip(x[ESTIMATE_P], x[ESTIMATE_F])]  # the estimated leader position
+        self._check("estimate", leader_p, x[ESTIMATE_V], x[ESTIMATE_A])
+        return Estimate.of(v)
 
     def leader(self, payload: bytes) -> LeaderState:
-        ls = LeaderState.decode(payload)
-        self._check("leader state", ls.p, ls.v, ls.u)
-        return ls
+        v = LeaderState.checked(payload)
+        self._check("leader state", v[5:8], v[8:11], v[11:14])
+        return LeaderState.of(v)
 
 
 def bounds_for(scenario: Scenario) -> Bounds:

@@ -66,18 +66,28 @@ class Estimate:
     LAYOUT = struct.Struct("<BBxxId12d")  # kind, version, seq, t, p_hat, v_hat, a_hat, f
 
     def encode(self) -> bytes:
-        return self.LAYOUT.pack(self.KIND[0], LAYOUT_VERSION, self.seq & 0xFFFFFFFF, self.t,
-                                *self.p_hat, *self.v_hat, *self.a_hat, *self.offset)
+        return self.LAYOUT.pack(self.KIND[0], LAYOUT_VERSION, self.seq & 0xFFFFFFFF, self.t, *self.p_hat.tolist(),
+                                *self.v_hat.tolist(), *self.a_hat.tolist(), *self.offset.tolist())
 
     @classmethod
-    def decode(cls, payload: bytes) -> "Estimate":
+    def checked(cls, payload: bytes) -> tuple:
+        """The wire values (kind, version, seq, t, then the 12 of ESTIMATE_*), size, kind, version and every
+        number checked (raises MessageError)."""
         v = _unpack(cls.LAYOUT, cls.KIND, payload, "estimate")
         _check_finite(v[4:], "estimate")
         if not math.isfinite(v[3]):
             raise MessageError("estimate: time is not finite")
+        return v
+
+    @classmethod
+    def of(cls, v: tuple) -> "Estimate":
         a = np.array(v[4:4 + ESTIMATE_VALUES])
         a.flags.writeable = False  # one decoded value may serve several subscribers (SharedDecoding)
         return cls(v[2], v[3], a[ESTIMATE_P], a[ESTIMATE_V], a[ESTIMATE_F], a[ESTIMATE_A])
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "Estimate":
+        return cls.of(cls.checked(payload))
 
 
 @dataclass(frozen=True)
@@ -96,17 +106,26 @@ class LeaderState:
 
     def encode(self) -> bytes:
         return self.LAYOUT.pack(self.KIND[0], LAYOUT_VERSION, self.seq & 0xFFFFFFFF, self.t, self.t_rel,
-                                *self.p, *self.v, *self.u)
+                                *self.p.tolist(), *self.v.tolist(), *self.u.tolist())
 
     @classmethod
-    def decode(cls, payload: bytes) -> "LeaderState":
+    def checked(cls, payload: bytes) -> tuple:
+        """The wire values (kind, version, seq, t, t_rel, p, v, u), every one checked (raises MessageError)."""
         v = _unpack(cls.LAYOUT, cls.KIND, payload, "leader state")
         _check_finite(v[5:], "leader state")
         if not (math.isfinite(v[3]) and math.isfinite(v[4])):
             raise MessageError("leader state: time is not finite")
+        return v
+
+    @classmethod
+    def of(cls, v: tuple) -> "LeaderState":
         a = np.array(v[5:14])
-        a.flags.writeable = False  # see Estimate.decode
+        a.flags.writeable = False  # see Estimate.of
         return cls(v[2], v[3], v[4], a[0:3], a[3:6], a[6:9])
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "LeaderState":
+        return cls.of(cls.checked(payload))
 
 
 def load_json(payload: bytes, what: str) -> dict[str, Any]:
