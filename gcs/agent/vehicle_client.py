@@ -124,5 +124,5 @@ class VehicleClient:
         self.link.send(self.link.mav.set_attitude_target_encode(
             time_boot_ms=int((now - self._boot_s) * MS_PER_S) & 0xFFFFFFFF, target_system=self.link.target_system,
             target_component=self.link.target_component, type_mask=ATTITUDE_THRUST_TYPE_MASK,
-            q=[float(x) for x in q], body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
+            q=q.tolist(), body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
             thrust=float(thrust)))

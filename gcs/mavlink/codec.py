@@ -19,7 +19,8 @@ import struct
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import NamedTuple
+from types import MappingProxyType
+from typing import Mapping, NamedTuple
 
 from .pack import Signer, crc16, frame
 from .px4 import mavlink2
@@ -50,7 +51,10 @@ class DropReason(Enum):
 
 class Decoded(NamedTuple):
     messages: list
-    dropped: Counter  # DropReason -> frames
+    dropped: Mapping[DropReason, int]  # frames dropped, by reason
+
+
+NO_DROPS: Mapping[DropReason, int] = MappingProxyType({})
 
 
 def _msg_id(frame: bytes | bytearray, v2: bool) -> int:
@@ -101,10 +105,9 @@ class MavCodec:
 
     # -- in ----------------------------------------------------------------------------------------
     def decode(self, data: bytes) -> Decoded:
-        dropped: Counter = Counter()
+        drops: list[DropReason] = []  # counted at the end (most datagrams drop nothing)
         if not self.stream and len(data) > MAX_DATAGRAM_LEN:
-            dropped[DropReason.OVERSIZED] += 1
-            return Decoded([], dropped)
+            return Decoded([], Counter({DropReason.OVERSIZED: 1}))
         buf = self._pending + data if self.stream else data
         messages = []
         i, n = 0, len(buf)
@@ -113,7 +116,7 @@ class MavCodec:
             marker = buf[i]
             if marker != V2_MARKER and marker != V1_MARKER:
                 if not in_junk:
-                    dropped[DropReason.BAD_DATA] += 1
+                    drops.append(DropReason.BAD_DATA)
                     in_junk = True
                 i += 1
                 continue
@@ -132,14 +135,14 @@ class MavCodec:
                 messages.append(msg)
                 i += total
             else:
-                dropped[reason] += 1
+                drops.append(reason)
                 # a datagram's frames are whole: skip this one; a stream resynchronises byte by byte
                 i += 1 if self.stream else total
         if self.stream:
             self._pending = buf[i:][-MAX_FRAME_LEN:]
         elif i < n:
-            dropped[DropReason.TRUNCATED] += 1
-        return Decoded(messages, dropped)
+            drops.append(DropReason.TRUNCATED)
+        return Decoded(messages, Counter(drops) if drops else NO_DROPS)
 
     def _frame(self, frame: bytes, v2: bool, flags: int) -> tuple[object | None, DropReason | None]:
         if flags & ~SIGNED:
