@@ -100,7 +100,7 @@ def parse_attitude_target(type_mask: int, q: object, thrust: float, now: float) 
         raise SetpointRejected("THROTTLE_IGNORE without thrust_body")  # PX4 PR #27627
     if type_mask & THRUST_BODY_SET:
         raise SetpointRejected("thrust_body is not supported (pymavlink's common.xml lacks it)")
-    qn = quat_normalised(np.asarray(q, dtype=float).reshape(-1), QUAT_NORM_TOL)
+    qn = quat_normalised(q, QUAT_NORM_TOL)
     if qn is None:
         raise SetpointRejected(f"quaternion not finite and unit within {QUAT_NORM_TOL}: {list(q)}")  # type: ignore[call-overload]
     if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):

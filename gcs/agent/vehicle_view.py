@@ -103,9 +103,9 @@ def _new_state(v: VehicleView, now: float, time_boot_ms: int) -> None:
 
 
 def _attitude_quaternion(v: VehicleView, m, now: float) -> None:
-    q = np.array([m.q1, m.q2, m.q3, m.q4])
-    if np.all(np.isfinite(q)):
-        v.eta = quat_to_euler(quat_ned_frd_to_enu_flu(q))
+    q = (m.q1, m.q2, m.q3, m.q4)
+    if all(map(math.isfinite, q)):  # on floats: 50 a second per vehicle
+        v.eta = quat_to_euler(quat_ned_frd_to_enu_flu(np.array(q)))
 
 
 def _extended_sys_state(v: VehicleView, m, now: float) -> None:

@@ -100,15 +100,16 @@ def rotation_matrix(eta: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def quat_normalised(q: np.ndarray, tol: float) -> np.ndarray | None:
-    """Return q scaled to unit norm if it is finite and within `tol` of unit norm, else None."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (4,):
+def quat_normalised(q: np.ndarray | list[float], tol: float) -> np.ndarray | None:
+    """Return q scaled to unit norm if it is 4 finite numbers within `tol` of unit norm, else None."""
+    a = np.asarray(q, dtype=float)
+    if a.shape != (4,):
         return None
-    n = math.sqrt(sum(c * c for c in q.tolist()))  # inf or nan if any component is
+    c = a.tolist()
+    n = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3])  # inf or nan if any component is
     if not math.isfinite(n) or abs(n - 1.0) > tol:
         return None
-    return q / n
+    return np.array([c[0] / n, c[1] / n, c[2] / n, c[3] / n])
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
