@@ -4,7 +4,8 @@ Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequ
 Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
 sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
 session, and one loop that wakes once per control period for all of them (not once per datagram), drains
-every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`). The
+every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`), and
+leaves their records and status lines to the slack before the next tick (`deferred.py`). The
 grid is phase-locked to when the first agent's vehicle takes its samples, which a batched vehicle host does on
 one wake grid for all its vehicles.
 """
@@ -17,12 +18,14 @@ from typing import Callable, Sequence
 from gcs.runtime import HostedTag
 
 from .batch import PendingTick, solve_many
+from .deferred import DeferredWork
 from .loop import Agent
 from .pacer import Pacer
 
 log = logging.getLogger(__name__)
 
 AFTER_TELEMETRY_S = 0.001  # tick this long after the telemetry's phase, so this period's samples are in
+SLACK_MARGIN_S = 0.001  # deferred work stops this long before the next tick (an item takes ~0.15 ms at most)
 
 
 class AgentTag(HostedTag, label="agent"):
@@ -37,8 +40,10 @@ class AgentHost:
         self.agents = list(agents)
         self.clock = agents[0].clock
         self.pacer = Pacer(agents[0].params.dt, phase_lock=phase_lock and agents[0].pacer.phase_lock)
+        self.later = DeferredWork()
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
+            a.later = self.later  # and their records and status lines wait for the host's slack
 
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""
@@ -70,6 +75,9 @@ class AgentHost:
             # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them
             v = flying[0].view if flying else None
             self.pacer.advance(now, None if v is None else v.sample_time if v.sample_time is not None else v.state_at)
+            # every setpoint and estimate is out: the records and status lines, while the next tick is not near
+            self.later.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)
+        self.later.run()
         codes = []
         self.each(lambda a: codes.append(a.finish()))
         return max(codes)

@@ -24,8 +24,9 @@ from gcs.scenario.topology import TopologyDoc
 
 from .batch import LawInputs, LawOutputs, PendingTick, solve
 from .compensator import Compensator
+from .deferred import DeferredWork
 from .guard import HOLD_AFTER_S, SetpointGuard
-from .reporting import facts_of, status_of
+from .reporting import facts_of, hand_on, status_of
 from .neighbours import NeighbourTable
 from .offboard import OffboardSequencer, Phase, obey
 from .pacer import Pacer
@@ -38,7 +39,6 @@ from .vehicle_view import VehicleView
 
 log = logging.getLogger(__name__)
 
-STATUS_EVERY_TICKS = 10
 RATE_MATCH_TOL_HZ = 1e-9
 VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 NO_SETPOINT = (np.full(3, np.nan), float("nan"))
@@ -63,6 +63,8 @@ class Agent:
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()
+        self.later = DeferredWork()  # the records and the status line (a host shares its own, see host.py)
+        self.last_tick = (0.0, 1.0)  # wall time and gain scale of the latest completed tick (its status line)
         self.guard = SetpointGuard((np.array([0.0, 0.0, c.yaw_rad]), c.limits.min_thrust_fraction))
         self.p_hat, self.v_hat, self.a_hat = np.zeros(3), np.zeros(3), np.zeros(3)
         self.tx_seq = 0
@@ -112,6 +114,7 @@ class Agent:
         pending = self.prepare(now, period_ms)
         if pending is not None:
             self.complete(pending, solve(pending.law))
+        self.later.run()
 
     def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
         """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
@@ -155,9 +158,7 @@ class Agent:
         # the estimate has advanced one period: it is stamped with the time it is valid for
         self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
                                            self.a_hat))
-        if (self.tx_seq + self.id) % STATUS_EVERY_TICKS == 0:  # hosted agents take turns, not one burst
-            self.publish_status(wall, t.gain_scale)
-        self.rec.row(AgentRow(
+        hand_on(self, t, AgentRow(
             wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, t.engaged, v.p, v.v,
             p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, t.period_ms, t.n_fresh, t.leader_fresh))
 
@@ -200,9 +201,6 @@ class Agent:
             self.hover_estimate = hover_thrust_update(self.hover_estimate, thrust, v.v, v.eta)
         return eta_d, thrust
 
-    def publish_status(self, t_wall: float, gain_scale: float = 1.0) -> None:
-        self.bus.publish_status(status_of(self, t_wall, gain_scale))
-
     @property
     def dropped(self) -> int:
         return self.link.counters.dropped + self.bus.dropped
@@ -228,7 +226,8 @@ class Agent:
         return self.seq.phase in (Phase.DONE, Phase.FAILED)
 
     def finish(self) -> int:
-        self.publish_status(self.clock.wall())
+        self.later.run()  # every record and status line of the flight, then the last status
+        self.bus.publish_status(status_of(self, self.clock.wall(), 1.0))
         return 0 if self.seq.phase is Phase.DONE else 1
 
     def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:

@@ -7,7 +7,26 @@ from gcs.bus.messages import AgentStatus
 from gcs.runtime import WARNINGS
 
 if TYPE_CHECKING:
+    from gcs.report.records import AgentRow
+
+    from .batch import PendingTick
     from .loop import Agent
+
+STATUS_EVERY_TICKS = 10
+
+
+def hand_on(agent: "Agent", t: "PendingTick", row: "AgentRow") -> None:
+    """A tick's record, and every STATUS_EVERY_TICKS its status line, to the slack (`deferred.py`): no vehicle
+    and no neighbour waits for them. The row holds this tick's values (immutable); the status line is the
+    latest completed tick's when it runs."""
+    agent.last_tick = (t.wall, t.gain_scale)
+    if (agent.tx_seq + agent.id) % STATUS_EVERY_TICKS == 0:  # hosted agents take turns, not one burst
+        agent.later.add(_publish_last_status, agent)
+    agent.later.add(agent.rec.row, row)
+
+
+def _publish_last_status(agent: "Agent") -> None:
+    agent.bus.publish_status(status_of(agent, *agent.last_tick))
 
 
 def status_of(agent: "Agent", t_wall: float, gain_scale: float) -> AgentStatus:
