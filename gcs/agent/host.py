@@ -4,10 +4,10 @@ Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequ
 Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
 sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
 session, and one loop that wakes once per control period for all of them (not once per datagram), drains
-every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`), and
-leaves their records and status lines to the slack before the next tick (`deferred.py`). The
-grid is phase-locked to when the first agent's vehicle takes its samples, which a batched vehicle host does on
-one wake grid for all its vehicles.
+every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`), then
+writes their records and status lines in the slack before the next tick (`deferred.py`). The grid is
+phase-locked to when the first agent's vehicle takes its samples, which a batched vehicle host does on one wake
+grid for all its vehicles.
 """
 from __future__ import annotations
 
@@ -55,7 +55,15 @@ class AgentHost:
         now = self.clock.now()
         dt = self.pacer.dt
         self.pacer.start(now if self.pacer.phase_lock else math.ceil(now / dt - 1e-9) * dt)
-        end_at = None if duration_s is None else now + duration_s
+        try:
+            self._fly(stopping, None if duration_s is None else now + duration_s)
+        finally:
+            self.later.drain()  # the records of every tick flown, even when one failed
+        codes = []
+        self.each(lambda a: codes.append(a.finish()))
+        return max(codes)
+
+    def _fly(self, stopping: Callable[[], bool], end_at: float | None) -> None:
         last: float | None = None
         flying = list(self.agents)
         while flying:
@@ -77,7 +85,3 @@ class AgentHost:
             self.pacer.advance(now, None if v is None else v.sample_time if v.sample_time is not None else v.state_at)
             # every setpoint and estimate is out: the records and status lines, while the next tick is not near
             self.later.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)
-        self.later.run()
-        codes = []
-        self.each(lambda a: codes.append(a.finish()))
-        return max(codes)

@@ -26,7 +26,7 @@ from .batch import LawInputs, LawOutputs, PendingTick, solve
 from .compensator import Compensator
 from .deferred import DeferredWork
 from .guard import HOLD_AFTER_S, SetpointGuard
-from .reporting import facts_of, hand_on, status_of
+from .reporting import StatusBasis, facts_of, hand_on, status_of
 from .neighbours import NeighbourTable
 from .offboard import OffboardSequencer, Phase, obey
 from .pacer import Pacer
@@ -64,7 +64,7 @@ class Agent:
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
         self.stats = LoopStats()
         self.later = DeferredWork()  # the records and the status line (a host shares its own, see host.py)
-        self.last_tick = (0.0, 1.0)  # wall time and gain scale of the latest completed tick (its status line)
+        self.status = StatusBasis()  # what the next status line reports
         self.guard = SetpointGuard((np.array([0.0, 0.0, c.yaw_rad]), c.limits.min_thrust_fraction))
         self.p_hat, self.v_hat, self.a_hat = np.zeros(3), np.zeros(3), np.zeros(3)
         self.tx_seq = 0
@@ -226,7 +226,7 @@ class Agent:
         return self.seq.phase in (Phase.DONE, Phase.FAILED)
 
     def finish(self) -> int:
-        self.later.run()  # every record and status line of the flight, then the last status
+        self.later.drain()  # every record and status line of the flight, then the last status
         self.bus.publish_status(status_of(self, self.clock.wall(), 1.0))
         return 0 if self.seq.phase is Phase.DONE else 1
 

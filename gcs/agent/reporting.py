@@ -1,6 +1,8 @@
-"""What an agent tells: its status line on the bus (about 10 Hz) and its facts in agent_<i>.json."""
+"""What an agent tells: its CSV row every tick and its status line on the bus (about 10 Hz), both handed to the
+slack after the tick (`deferred.py`), and its facts in agent_<i>.json."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from gcs.bus.messages import AgentStatus
@@ -15,18 +17,32 @@ if TYPE_CHECKING:
 STATUS_EVERY_TICKS = 10
 
 
+@dataclass
+class StatusBasis:
+    """What an agent's next status line reports: the latest completed tick (its wall time and gain scale), and
+    whether a status line already waits in the slack (one at a time: a backlog never bursts stale copies)."""
+
+    t_wall: float = 0.0
+    gain_scale: float = 1.0
+    queued: bool = False
+
+
 def hand_on(agent: "Agent", t: "PendingTick", row: "AgentRow") -> None:
     """A tick's record, and every STATUS_EVERY_TICKS its status line, to the slack (`deferred.py`): no vehicle
-    and no neighbour waits for them. The row holds this tick's values (immutable); the status line is the
-    latest completed tick's when it runs."""
-    agent.last_tick = (t.wall, t.gain_scale)
-    if (agent.tx_seq + agent.id) % STATUS_EVERY_TICKS == 0:  # hosted agents take turns, not one burst
-        agent.later.add(_publish_last_status, agent)
+    and no neighbour waits for them. The row holds this tick's values (immutable); the status line reports the
+    latest completed tick when it runs."""
+    st = agent.status
+    st.t_wall, st.gain_scale = t.wall, t.gain_scale
+    if (agent.tx_seq + agent.id) % STATUS_EVERY_TICKS == 0 and not st.queued:  # hosted agents take turns
+        st.queued = True
+        agent.later.add(_publish_status, agent)
     agent.later.add(agent.rec.row, row)
 
 
-def _publish_last_status(agent: "Agent") -> None:
-    agent.bus.publish_status(status_of(agent, *agent.last_tick))
+def _publish_status(agent: "Agent") -> None:
+    st = agent.status
+    st.queued = False
+    agent.bus.publish_status(status_of(agent, st.t_wall, st.gain_scale))
 
 
 def status_of(agent: "Agent", t_wall: float, gain_scale: float) -> AgentStatus:

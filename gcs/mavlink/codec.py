@@ -51,7 +51,7 @@ class DropReason(Enum):
 
 class Decoded(NamedTuple):
     messages: list
-    dropped: Mapping[DropReason, int]  # frames dropped, by reason
+    dropped: Mapping[DropReason, int]  # frames dropped, by reason (read-only)
 
 
 NO_DROPS: Mapping[DropReason, int] = MappingProxyType({})
@@ -70,7 +70,7 @@ class MavCodec:
     `encode` turns them into bytes; `decode` turns bytes into messages."""
 
     def __init__(self, system_id: int, component_id: int, *, stream: bool = False, signing: Signing | None = None) -> None:
-        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # packer and builder
+        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # builds messages; seq here
         self.stream = stream
         self._pending = b""
         self.signing: Signing | None = None
@@ -82,23 +82,17 @@ class MavCodec:
 
     def set_signing(self, signing: Signing | None) -> None:
         """Sign every outgoing frame and verify incoming ones (None: signing off, everything accepted)."""
-        self.signing = signing
-        s = self.mav.signing
-        s.secret_key = signing.key if signing is not None else None
-        s.sign_outgoing = signing is not None
-        if signing is not None:
-            s.link_id = signing.link_id
+        self.signing = signing  # `encode` signs with it (pack.py), stamped from its replay guard
 
     # -- out ---------------------------------------------------------------------------------------
     def encode(self, msg: "mavlink2.MAVLink_message") -> bytes:
         """The frame of `msg`, with the next sequence number (and signed, if signing is in force)."""
         mav = self.mav
         signer = None
-        if self.signing is not None:  # the stamp: past our clock, every stamp sent and every one accepted
-            guard = self.signing.guard
-            stamp = max(mav.signing.timestamp, guard.timestamp)
-            signer = Signer(self.signing.key, self.signing.link_id, stamp)
-            mav.signing.timestamp = guard.timestamp = stamp + 1
+        if self.signing is not None:
+            guard = self.signing.guard  # its stamp is past our clock, every stamp sent and every one accepted
+            signer = Signer(self.signing.key, self.signing.link_id, guard.timestamp)
+            guard.timestamp += 1
         out = frame(msg, mav.seq, mav.srcSystem, mav.srcComponent, signer)
         mav.seq = (mav.seq + 1) % 256
         return out
@@ -107,7 +101,7 @@ class MavCodec:
     def decode(self, data: bytes) -> Decoded:
         drops: list[DropReason] = []  # counted at the end (most datagrams drop nothing)
         if not self.stream and len(data) > MAX_DATAGRAM_LEN:
-            return Decoded([], Counter({DropReason.OVERSIZED: 1}))
+            return Decoded([], MappingProxyType(Counter({DropReason.OVERSIZED: 1})))
         buf = self._pending + data if self.stream else data
         messages = []
         i, n = 0, len(buf)
@@ -142,7 +136,7 @@ class MavCodec:
             self._pending = buf[i:][-MAX_FRAME_LEN:]
         elif i < n:
             drops.append(DropReason.TRUNCATED)
-        return Decoded(messages, Counter(drops) if drops else NO_DROPS)
+        return Decoded(messages, MappingProxyType(Counter(drops)) if drops else NO_DROPS)
 
     def _frame(self, frame: bytes, v2: bool, flags: int) -> tuple[object | None, DropReason | None]:
         if flags & ~SIGNED:

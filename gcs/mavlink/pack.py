@@ -17,11 +17,12 @@ from typing import Callable, NamedTuple
 
 from .px4 import mavlink2
 from .signing import signature
+from .unpack import string_fields
 
 _HEADER = struct.Struct("<BBBBBBBHB")  # marker, len, incompat, compat, seq, sysid, compid, msgid (24 bits)
 _CRC = struct.Struct("<H")
 _LINK_STAMP = struct.Struct("<BQ")  # link id, 48-bit timestamp (the first 7 bytes)
-_MCRF4XX: Callable[[bytes, int], int] | None = getattr(mavlink2, "mcrf4xx", None)  # pymavlink's C CRC, if present
+_MCRF4XX: Callable[[bytes, int], int] | None = getattr(mavlink2, "mcrf4xx", None)  # fastcrc's, as pymavlink uses
 CRC_SEED = 0xFFFF
 
 
@@ -44,10 +45,10 @@ class Signer(NamedTuple):
 def payload_of(msg_type: type) -> Callable[["mavlink2.MAVLink_message"], bytes]:
     """How `msg_type.pack` builds its payload: its struct over the fields in wire order, each array spread
     over its elements and each string as the raw bytes it was given."""
-    declared = dict(zip(msg_type.fieldnames, msg_type.fieldtypes))
+    strings = string_fields(msg_type)
     names, spread = [], []
     for name, n in zip(msg_type.ordered_fieldnames, msg_type.array_lengths):
-        string = declared[name] == "char" and n > 0
+        string = name in strings
         names.append(f"_{name}_raw" if string else name)
         spread.append(n if n > 0 and not string else 0)
     get, pack = attrgetter(*names), msg_type.unpacker.pack
@@ -74,7 +75,8 @@ def payload_of(msg_type: type) -> Callable[["mavlink2.MAVLink_message"], bytes]:
 def frame(msg: "mavlink2.MAVLink_message", seq: int, system_id: int, component_id: int,
           signer: Signer | None = None) -> bytes:
     """The MAVLink 2 frame of `msg`, byte for byte what `msg.pack(mav)` returns for a `mav` in this state.
-    Raises struct.error for a field that does not fit its type, as pymavlink does."""
+    Raises struct.error for a field that does not fit its type, as pymavlink does (and for an array shorter
+    than declared, where pymavlink raises IndexError)."""
     t = type(msg)
     payload = payload_of(t)(msg).rstrip(b"\x00") or b"\x00"
     msg_id = t.id

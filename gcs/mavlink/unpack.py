@@ -42,16 +42,21 @@ def _fields(msg_type: type) -> Callable[[tuple], list]:
     return with_arrays
 
 
-_LAYOUTS: dict[type, _Layout] = {}
+_LAYOUTS: dict[type, _Layout] = {}  # a plain dict: read for every frame (lru_cache's call costs more)
+
+
+def string_fields(msg_type: type) -> frozenset[str]:
+    """The fields of `msg_type` that are char arrays: strings on the wire, zero-padded."""
+    declared = dict(zip(msg_type.fieldnames, msg_type.fieldtypes))
+    return frozenset(name for name, n in zip(msg_type.ordered_fieldnames, msg_type.array_lengths)
+                     if declared[name] == "char" and n > 0)
 
 
 def _layout(msg_type: type) -> _Layout:
     layout = _LAYOUTS.get(msg_type)
     if layout is None:
-        names = list(msg_type.fieldnames)
-        declared = dict(zip(names, msg_type.fieldtypes))
-        lengths = dict(zip(msg_type.ordered_fieldnames, msg_type.array_lengths))
-        strings = tuple(i for i, name in enumerate(names) if declared[name] == "char" and lengths[name] > 0)
+        names = string_fields(msg_type)
+        strings = tuple(i for i, name in enumerate(msg_type.fieldnames) if name in names)
         layout = _LAYOUTS[msg_type] = _Layout(_fields(msg_type), strings, msg_type.unpacker.size)
     return layout
 

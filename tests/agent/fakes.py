@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from gcs.agent.loop import Agent
+from gcs.agent.recorder import Recorder
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import AgentStatus, Estimate, LeaderState
 from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
@@ -12,6 +15,9 @@ from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.link import LinkCounters
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.mavlink.swarm_frame import world_to_local_ned
+from gcs.scenario import load_scenario
+
+SQUARE4 = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 
 
 class FakeClock:
@@ -175,3 +181,42 @@ class FakeBus:
 
     def set_vehicle_alive(self, alive: bool) -> None:
         self.vehicle_alive = alive
+
+
+# -- hosted agents on fakes (tests of AgentHost) ----------------------------------------------------
+class CountingClock(FakeClock):
+    def __init__(self) -> None:
+        super().__init__()
+        self.sleeps = 0
+
+    def sleep_until(self, t: float) -> None:
+        self.sleeps += t > self.t  # a wait that lets time pass
+        super().sleep_until(t)
+
+
+def hosted(ids=(1, 2, 3)):
+    sc = load_scenario(SQUARE4)
+    clock = CountingClock()
+    agents, links, buses = [], [], []
+    for i in ids:
+        spawn = np.array(sc.agent(i).spawn_m)
+        vehicle = FakeVehicle(spawn=spawn, p=spawn + np.array([0.0, 0.0, 3.0]),
+                              landed_state=mavlink2.MAV_LANDED_STATE_IN_AIR)
+        link, bus = FakeLink(clock, vehicle, sysid=i), FakeBus(clock)
+        bus.t0 = clock.wall()
+        agents.append(Agent(sc, i, link, bus, Recorder(None, i), clock))
+        links.append(link)
+        buses.append(bus)
+    return sc, clock, agents, links, buses
+
+
+class StallingClock(FakeClock):
+    """A machine too busy for a moment: the wait after `at_sleep` waits ends `stall_s` late."""
+
+    def __init__(self, at_sleep: int, stall_s: float) -> None:
+        super().__init__()
+        self.sleeps, self.at_sleep, self.stall_s = 0, at_sleep, stall_s
+
+    def sleep_until(self, t: float) -> None:
+        self.sleeps += 1
+        super().sleep_until(t + (self.stall_s if self.sleeps == self.at_sleep else 0.0))

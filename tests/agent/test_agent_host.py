@@ -2,50 +2,17 @@
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import numpy as np
 
 from gcs.agent.host import AgentHost, AgentTag
-from gcs.agent.loop import Agent
 from gcs.agent.offboard import Phase
-from gcs.agent.recorder import Recorder
-from gcs.mavlink.px4 import mavlink2
-from gcs.scenario import load_scenario
 
-from .fakes import FakeBus, FakeClock, FakeLink, FakeVehicle
-
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
-
-
-class CountingClock(FakeClock):
-    def __init__(self) -> None:
-        super().__init__()
-        self.sleeps = 0
-
-    def sleep_until(self, t: float) -> None:
-        self.sleeps += t > self.t  # a wait that lets time pass
-        super().sleep_until(t)
-
-
-def _hosted(ids=(1, 2, 3)):
-    sc = load_scenario(CONFIG)
-    clock = CountingClock()
-    agents, links, buses = [], [], []
-    for i in ids:
-        spawn = np.array(sc.agent(i).spawn_m)
-        vehicle = FakeVehicle(spawn=spawn, p=spawn + np.array([0.0, 0.0, 3.0]),
-                              landed_state=mavlink2.MAV_LANDED_STATE_IN_AIR)
-        link, bus = FakeLink(clock, vehicle, sysid=i), FakeBus(clock)
-        bus.t0 = clock.wall()
-        agents.append(Agent(sc, i, link, bus, Recorder(None, i), clock))
-        links.append(link)
-        buses.append(bus)
-    return sc, clock, agents, links, buses
+from .fakes import StallingClock, hosted
 
 
 def test_hosted_agents_fly_land_and_exit_on_one_wait_per_period():
-    sc, clock, agents, links, buses = _hosted()
+    sc, clock, agents, links, buses = hosted()
     host = AgentHost(agents)
     start = clock.now()
     code = host.run(lambda: False, duration_s=5.0)
@@ -60,7 +27,7 @@ def test_hosted_agents_fly_land_and_exit_on_one_wait_per_period():
 
 
 def test_each_hosted_agent_logs_under_its_own_id(caplog):
-    sc, clock, agents, links, buses = _hosted((2, 4))
+    sc, clock, agents, links, buses = hosted((2, 4))
     tag = AgentTag()
     caplog.handler.addFilter(tag)
     try:
@@ -72,20 +39,8 @@ def test_each_hosted_agent_logs_under_its_own_id(caplog):
     assert sorted(m.split(":")[0] for m in engaged) == ["agent 2", "agent 4"]
 
 
-class StallingClock(FakeClock):
-    """A machine too busy for a moment: the wait after `at_sleep` waits ends `stall_s` late."""
-
-    def __init__(self, at_sleep: int, stall_s: float) -> None:
-        super().__init__()
-        self.sleeps, self.at_sleep, self.stall_s = 0, at_sleep, stall_s
-
-    def sleep_until(self, t: float) -> None:
-        self.sleeps += 1
-        super().sleep_until(t + (self.stall_s if self.sleeps == self.at_sleep else 0.0))
-
-
 def test_a_host_that_falls_behind_skips_ticks_and_every_agent_reports_them(caplog):
-    sc, _, agents, links, buses = _hosted()
+    sc, _, agents, links, buses = hosted()
     clock = StallingClock(at_sleep=150, stall_s=0.08)  # 80 ms late once: eight deadlines behind
     for a, link, bus in zip(agents, links, buses):
         a.clock = link.clock = bus.clock = clock

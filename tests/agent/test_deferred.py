@@ -2,6 +2,7 @@
 nothing lost; a host runs them only once every agent's setpoint and estimate are out."""
 from __future__ import annotations
 
+import itertools
 import logging
 
 import numpy as np
@@ -10,9 +11,9 @@ import pytest
 from gcs.agent.deferred import DeferredWork
 from gcs.agent.host import AgentHost, AgentTag
 from gcs.agent.recorder import Recorder
+from gcs.agent.reporting import STATUS_EVERY_TICKS
 
-from .fakes import FakeClock
-from .test_agent_host import StallingClock, _hosted
+from .fakes import StallingClock, hosted
 
 
 class TickingClock:
@@ -26,7 +27,7 @@ class TickingClock:
         return self.t
 
 
-def test_items_run_in_order_all_of_them_or_while_there_is_time():
+def test_items_run_in_order_all_of_them_or_those_that_start_in_time():
     done: list[int] = []
     work = DeferredWork()
     for k in range(10):
@@ -35,16 +36,32 @@ def test_items_run_in_order_all_of_them_or_while_there_is_time():
     assert work.run(TickingClock(1.0), until=3.5) == 3  # now() reads 1, 2, 3, then 4 is past
     assert done == [0, 1, 2] and len(work) == 7
     assert work.run() == 7 and done == list(range(10)) and len(work) == 0
+    with pytest.raises(ValueError):
+        work.run(until=1.0)
+    with pytest.raises(ValueError):
+        DeferredWork(max_pending=0)
 
 
-def test_a_full_queue_runs_its_oldest_item_at_once():
+def test_beyond_max_pending_the_oldest_items_run_even_without_slack():
     done: list[int] = []
     work = DeferredWork(max_pending=3)
     for k in range(5):
         work.add(done.append, k)
+    assert done == []  # adding never runs anything (a tick's setpoints come first)
+    assert work.run(TickingClock(1.0), until=0.5) == 2  # no slack: only the two beyond the bound
     assert done == [0, 1] and len(work) == 3 and work.backlogged == 2
-    with pytest.raises(ValueError):
-        DeferredWork(max_pending=0)
+
+
+def test_drain_runs_every_item_and_logs_the_ones_that_fail(caplog):
+    done: list[int] = []
+    work = DeferredWork()
+    work.add(done.append, 1)
+    work.add(lambda: 1 / 0)
+    work.add(done.append, 2)
+    with caplog.at_level(logging.ERROR, logger="gcs.agent.deferred"):
+        assert work.drain() == 3
+    assert done == [1, 2] and len(work) == 0
+    assert [r.getMessage() for r in caplog.records] == ["a deferred record or status line failed"]
 
 
 def test_an_item_runs_in_the_context_it_was_added_in(caplog):
@@ -63,18 +80,21 @@ def test_an_item_runs_in_the_context_it_was_added_in(caplog):
 
 
 class SpyRecorder(Recorder):
-    def __init__(self, agent_id: int, clock, events: list) -> None:
+    def __init__(self, agent_id: int, events: list, fail_at: int | None = None) -> None:
         super().__init__(None, agent_id)
-        self.clock, self.events, self.rows = clock, events, []
+        self.events, self.rows, self.fail_at = events, [], fail_at
 
     def row(self, row) -> None:
+        if len(self.rows) == self.fail_at:
+            self.fail_at = None
+            raise OSError("disk full")
         self.events.append(("row", self._id))
-        self.rows.append((self.clock.now(), row.t_wall - self.clock.wall_offset))
+        self.rows.append(row)
 
 
-def _spied(agents, clock, links, events):
+def _spied(agents, links, events, fail_at: int | None = None):
     for a, link in zip(agents, links):
-        a.rec = SpyRecorder(a.id, clock, events)
+        a.rec = SpyRecorder(a.id, events, fail_at if a.id == agents[0].id else None)
         send = link.send
 
         def spy(msg, send=send, i=a.id):
@@ -84,48 +104,94 @@ def _spied(agents, clock, links, events):
         link.send = spy
 
 
-def test_a_host_writes_its_records_after_every_agents_setpoint_and_loses_none():
-    sc, clock, agents, links, buses = _hosted()
+def _runs(events: list) -> list[tuple[str, int]]:
+    """(kind, how many in a row)."""
+    return [(kind, len(list(g))) for kind, g in itertools.groupby(e[0] for e in events)]
+
+
+def test_a_host_writes_each_ticks_records_after_all_its_setpoints_and_loses_none():
+    sc, clock, agents, links, buses = hosted()
     events: list = []
-    _spied(agents, clock, links, events)
+    _spied(agents, links, events)
     host = AgentHost(agents)
     assert host.run(lambda: False, duration_s=3.0) == 0
-    # in each tick the three setpoints go out before the first of the three rows is written
-    first_row = next(k for k, e in enumerate(events) if e[0] == "row")
-    assert [e[0] for e in events[first_row - 3:first_row + 3]] == ["setpoint"] * 3 + ["row"] * 3
+    runs = _runs(events)
+    streaming = [k for k, (kind, _) in enumerate(runs) if kind == "setpoint"]
+    assert len(streaming) > 250
+    for k in streaming:  # every tick: its three setpoints, then its three rows (the last: then landed ticks')
+        assert runs[k] == ("setpoint", 3) and runs[k + 1][0] == "row"
+        assert runs[k + 1][1] == 3 or k == streaming[-1]
     for a in agents:
-        ticks = len(a.stats.periods_ms) + 1
-        assert len(a.rec.rows) == ticks  # one row per tick, every one written by the end
+        assert len(a.rec.rows) == len(a.stats.periods_ms) + 1  # one row per tick, every one written
     assert len(host.later) == 0
 
 
 def test_a_host_behind_its_deadlines_postpones_the_records_to_its_slack():
-    sc, _, agents, links, buses = _hosted()
+    sc, _, agents, links, buses = hosted()
     clock = StallingClock(at_sleep=150, stall_s=0.03)  # 30 ms late once: three deadlines behind, no skip
     for a, link, bus in zip(agents, links, buses):
         a.clock = link.clock = bus.clock = clock
     events: list = []
-    _spied(agents, clock, links, events)
+    _spied(agents, links, events)
     host = AgentHost(agents)
     assert host.run(lambda: False, duration_s=3.0) == 0
-    runs, run = [], 0  # setpoints sent in a row, with no record written between them
-    for kind, _ in events:
-        run = run + 1 if kind == "setpoint" else 0
-        runs.append(run)
-    assert max(runs) >= 3 * 3  # the ticks run while behind sent their setpoints; their rows waited
-    assert np.median([r for r, (kind, _) in zip(runs, events) if kind == "setpoint"]) <= 3
+    setpoint_runs = [n for kind, n in _runs(events) if kind == "setpoint"]
+    assert max(setpoint_runs) >= 3 * 3  # the ticks run while behind sent their setpoints; their rows waited
+    assert np.median(setpoint_runs) == 3
     for a in agents:
         assert len(a.rec.rows) == len(a.stats.periods_ms) + 1  # none lost
         assert a.facts()["skipped_ticks"] == 0
 
 
-def test_an_agent_alone_writes_its_record_at_the_end_of_its_tick():
-    sc, clock, agents, links, buses = _hosted((1,))
+def test_status_lines_report_a_completed_tick_every_tenth_tick_in_turns():
+    sc, clock, agents, links, buses = hosted()
+    _spied(agents, links, [])
+    AgentHost(agents).run(lambda: False, duration_s=3.0)
+    ticks_at = {a.id: {r.t_wall for r in a.rec.rows} for a in agents}
+    phases = set()
+    for a, bus in zip(agents, buses):
+        flying = bus.statuses[:-1]  # the last is finish()'s
+        assert len(flying) > 25
+        assert all(st.t in ticks_at[a.id] for st in flying)  # each the state of one completed tick
+        assert {b.seq - s.seq for s, b in zip(flying, flying[1:])} == {STATUS_EVERY_TICKS}
+        phases.add((flying[0].seq + a.id) % STATUS_EVERY_TICKS)
+    assert phases == {0}  # seq + id on the cadence: three agents, three different ticks
+
+
+def test_a_tick_that_fails_still_leaves_every_queued_record_written():
+    sc, clock, agents, links, buses = hosted()
     events: list = []
-    _spied(agents, clock, links, events)
+    _spied(agents, links, events, fail_at=120)  # agent 1's 121st record fails: the host stops there
+    host = AgentHost(agents)
+    with pytest.raises(OSError, match="disk full"):
+        host.run(lambda: False, duration_s=3.0)
+    assert len(host.later) == 0
+    rows = {a.id: len(a.rec.rows) for a in agents}
+    assert rows[1] == 120 and rows[2] == rows[3] == 121  # that tick's rows of agents 2 and 3 were drained
+
+
+def test_an_agent_alone_writes_its_record_at_the_end_of_its_tick():
+    sc, clock, agents, links, buses = hosted((1,))
+    _spied(agents, links, [])
     a = agents[0]
-    for _ in range(300):
+    for k in range(300):
         a.tick(clock.now(), 10.0)
-        assert len(a.later) == 0
+        assert len(a.later) == 0 and len(a.rec.rows) == k + 1
         clock.sleep_until(clock.now() + a.params.dt)
-    assert isinstance(clock, FakeClock) and len(a.rec.rows) > 100
+
+
+def test_one_status_line_waits_at_a_time_and_reports_the_latest_tick():
+    """A backlog never bursts copies of one status: a status line still waiting is not queued again."""
+    from types import SimpleNamespace
+
+    from gcs.agent.reporting import hand_on
+    sc, clock, agents, links, buses = hosted((1,))
+    a, bus = agents[0], buses[0]
+    _spied(agents, links, [])
+    for k in range(3):  # three status ticks while the slack never comes
+        a.tx_seq = STATUS_EVERY_TICKS * (k + 1) - a.id
+        hand_on(a, SimpleNamespace(wall=clock.wall() + k, gain_scale=1.0 - 0.1 * k), object())
+    assert len(a.later) == 1 + 3  # one status line and three rows
+    a.later.run()
+    [st] = bus.statuses
+    assert st.t == clock.wall() + 2 and st.gain_scale == pytest.approx(0.8) and not a.status.queued

@@ -57,12 +57,15 @@ def test_every_message_packs_as_pymavlink_packs_it(msg_id, msg_type):
 
 
 def test_the_crc_is_mavlinks_with_and_without_the_c_implementation(monkeypatch):
+    """CRC-16/MCRF4XX: its check value, and pymavlink's pure-Python CRC on a frame's bytes with a CRC extra."""
+    assert crc16(b"12345678", ord("9")) == 0x6F91  # the standard check value of "123456789"
     data = bytes(range(40))
-    ref = mavlink2.x25crc(data)
+    ref = mavlink2._x25crc_slow(data)
     ref.accumulate(bytes((137,)))
     assert crc16(data, 137) == ref.crc
     monkeypatch.setattr("gcs.mavlink.pack._MCRF4XX", None)
-    assert crc16(data, 137) == ref.crc
+    monkeypatch.setattr(mavlink2, "x25crc", mavlink2._x25crc_slow)
+    assert crc16(data, 137) == ref.crc and crc16(b"12345678", ord("9")) == 0x6F91
 
 
 def test_a_value_that_does_not_fit_its_field_raises_as_pymavlink_does():
@@ -78,7 +81,7 @@ def test_signed_frames_carry_increasing_stamps_from_the_shared_guard_and_verify(
     hb = a.mav.heartbeat_encode(2, 12, 0, 0, 4, 3)
     frames = [a.encode(hb) for _ in range(3)]
     stamps = [int.from_bytes(f[-12:-6], "little") for f in frames]
-    assert stamps == [1000, 1001, 1002] and guard.timestamp == 1003 and a.mav.signing.timestamp == 1003
+    assert stamps == [1000, 1001, 1002] and guard.timestamp == 1003
     assert [f[4] for f in frames] == [0, 1, 2]  # sequence numbers
     got = [m for f in frames for m in b.decode(f).messages]
     assert len(got) == 3 and all(m._signed for m in got)
