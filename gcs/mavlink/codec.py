@@ -70,7 +70,7 @@ class MavCodec:
     `encode` turns them into bytes; `decode` turns bytes into messages."""
 
     def __init__(self, system_id: int, component_id: int, *, stream: bool = False, signing: Signing | None = None) -> None:
-        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # builds messages; seq here
+        self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)  # builds messages, holds our seq
         self.stream = stream
         self._pending = b""
         self.signing: Signing | None = None
