@@ -38,7 +38,7 @@ class Compensated:
 class Compensator:
     def __init__(self, spec: DelayCompensation, model: QuadrotorParams, period_s: float = 0.0) -> None:
         """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours.Carry`)."""
-        self.spec, self.model, self.period_s = spec, model, period_s
+        self.spec, self.model = spec, model
         self.params = PredictorParams(spec.bandwidth_rad_s)
         self.commands: deque[Command] = deque(maxlen=MAX_COMMANDS)
         self.filter: FilterState | None = None

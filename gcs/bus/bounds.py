@@ -12,7 +12,8 @@ import numpy as np
 
 from gcs.scenario.model import Scenario
 
-from .messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, Estimate, LeaderState, MessageError
+from .messages import (ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, LEADER_P, LEADER_U, LEADER_V, Estimate,
+                       LeaderState, MessageError)
 
 ARENA_MARGIN_M = 50.0  # an estimate may lie this far outside every geofence (the leader's slot, a big offset)
 SPEED_FACTOR = 3.0  # of the largest safety max_speed_mps
@@ -42,16 +43,15 @@ class Bounds:
             raise MessageError(f"{what}: acceleration {accel:.3g} m/s^2 above {self.max_accel_mps2:g} m/s^2")
 
     def estimate(self, payload: bytes) -> Estimate:
-        v = Estimate.checked(payload)
-        x = v[4:]  # the 12 values
+        head, x = Estimate.checked(payload)
         leader_p = [p - f for p, f in zip(x[ESTIMATE_P], x[ESTIMATE_F])]  # the estimated leader position
         self._check("estimate", leader_p, x[ESTIMATE_V], x[ESTIMATE_A])
-        return Estimate.of(v)
+        return Estimate.of(head, x)
 
     def leader(self, payload: bytes) -> LeaderState:
-        v = LeaderState.checked(payload)
-        self._check("leader state", v[5:8], v[8:11], v[11:14])
-        return LeaderState.of(v)
+        head, x = LeaderState.checked(payload)
+        self._check("leader state", x[LEADER_P], x[LEADER_V], x[LEADER_U])
+        return LeaderState.of(head, x)
 
 
 def bounds_for(scenario: Scenario) -> Bounds:

@@ -48,6 +48,7 @@ def _unpack(layout: struct.Struct, kind: bytes, payload: bytes, what: str) -> tu
 # a_hat, offset
 ESTIMATE_P, ESTIMATE_V, ESTIMATE_A, ESTIMATE_F = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 ESTIMATE_VALUES = 12
+LEADER_P, LEADER_V, LEADER_U = slice(0, 3), slice(3, 6), slice(6, 9)  # a leader sample's 9 values: p0, v0, u0
 
 
 @dataclass(frozen=True)
@@ -70,24 +71,24 @@ class Estimate:
                                 *self.v_hat.tolist(), *self.a_hat.tolist(), *self.offset.tolist())
 
     @classmethod
-    def checked(cls, payload: bytes) -> tuple:
-        """The wire values (kind, version, seq, t, then the 12 of ESTIMATE_*), size, kind, version and every
-        number checked (raises MessageError)."""
+    def checked(cls, payload: bytes) -> tuple[tuple[int, float], tuple[float, ...]]:
+        """((seq, t), the 12 values of ESTIMATE_*): size, kind, version and every number checked (raises
+        MessageError)."""
         v = _unpack(cls.LAYOUT, cls.KIND, payload, "estimate")
         _check_finite(v[4:], "estimate")
         if not math.isfinite(v[3]):
             raise MessageError("estimate: time is not finite")
-        return v
+        return (v[2], v[3]), v[4:]
 
     @classmethod
-    def of(cls, v: tuple) -> "Estimate":
-        a = np.array(v[4:4 + ESTIMATE_VALUES])
+    def of(cls, head: tuple[int, float], values: tuple[float, ...]) -> "Estimate":
+        a = np.array(values)
         a.flags.writeable = False  # one decoded value may serve several subscribers (SharedDecoding)
-        return cls(v[2], v[3], a[ESTIMATE_P], a[ESTIMATE_V], a[ESTIMATE_F], a[ESTIMATE_A])
+        return cls(*head, a[ESTIMATE_P], a[ESTIMATE_V], a[ESTIMATE_F], a[ESTIMATE_A])
 
     @classmethod
     def decode(cls, payload: bytes) -> "Estimate":
-        return cls.of(cls.checked(payload))
+        return cls.of(*cls.checked(payload))
 
 
 @dataclass(frozen=True)
@@ -109,23 +110,23 @@ class LeaderState:
                                 *self.p.tolist(), *self.v.tolist(), *self.u.tolist())
 
     @classmethod
-    def checked(cls, payload: bytes) -> tuple:
-        """The wire values (kind, version, seq, t, t_rel, p, v, u), every one checked (raises MessageError)."""
+    def checked(cls, payload: bytes) -> tuple[tuple[int, float, float], tuple[float, ...]]:
+        """((seq, t, t_rel), the 9 values of LEADER_*), every one checked (raises MessageError)."""
         v = _unpack(cls.LAYOUT, cls.KIND, payload, "leader state")
         _check_finite(v[5:], "leader state")
         if not (math.isfinite(v[3]) and math.isfinite(v[4])):
             raise MessageError("leader state: time is not finite")
-        return v
+        return (v[2], v[3], v[4]), v[5:]
 
     @classmethod
-    def of(cls, v: tuple) -> "LeaderState":
-        a = np.array(v[5:14])
+    def of(cls, head: tuple[int, float, float], values: tuple[float, ...]) -> "LeaderState":
+        a = np.array(values)
         a.flags.writeable = False  # see Estimate.of
-        return cls(v[2], v[3], v[4], a[0:3], a[3:6], a[6:9])
+        return cls(*head, a[LEADER_P], a[LEADER_V], a[LEADER_U])
 
     @classmethod
     def decode(cls, payload: bytes) -> "LeaderState":
-        return cls.of(cls.checked(payload))
+        return cls.of(*cls.checked(payload))
 
 
 def load_json(payload: bytes, what: str) -> dict[str, Any]:

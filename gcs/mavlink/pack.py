@@ -58,7 +58,7 @@ def payload_of(msg_type: type) -> Callable[["mavlink2.MAVLink_message"], bytes]:
         return lambda m: pack(get(m))
     if not any(spread):
         return lambda m: pack(*get(m))
-    layout = tuple(zip(range(len(names)), spread))
+    layout = tuple(enumerate(spread))
 
     def with_arrays(m: "mavlink2.MAVLink_message") -> bytes:
         values = get(m)
