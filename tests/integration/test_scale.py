@@ -27,7 +27,9 @@ def _generated(tmp_path, n: int):
 def _up(launch, cfg, run_dir, *args: str, timeout: float = 240):
     p = launch("up", str(cfg), "--run-dir", str(run_dir), *args, marker=str(cfg))
     out, err = p.communicate(timeout=timeout)
-    return p.returncode, out, err, json.loads((run_dir / "summary.json").read_text())
+    summary = run_dir / "summary.json"
+    assert summary.exists(), (f"gcs up exited {p.returncode} without {summary}", out[-3000:], err[-3000:])
+    return p.returncode, out, err, json.loads(summary.read_text())
 
 
 def _sim_agents(tmp_path, cfg, duration_s: float) -> dict[int, dict]:
