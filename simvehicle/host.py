@@ -40,13 +40,14 @@ class PhysicsBatch:
         self.params = vehicles[0].params
         self.stats = stats
         self.next_step = now
+        states = [v.inner_state() for v in vehicles]
         stacked = InnerLoopState(
-            body=RigidBodyState(*(np.stack([getattr(v.inner.body, k) for v in vehicles]) for k in ("p", "v", "eta", "omega"))),
-            eta_f=np.stack([v.inner.eta_f for v in vehicles]),
-            eta_f_dot=np.stack([v.inner.eta_f_dot for v in vehicles]),
-            torque=np.stack([v.inner.torque for v in vehicles]),
-            on_ground=np.array([bool(v.inner.on_ground) for v in vehicles]),
-            tick=vehicles[0].inner.tick,
+            body=RigidBodyState(*(np.stack([getattr(s.body, k) for s in states]) for k in ("p", "v", "eta", "omega"))),
+            eta_f=np.stack([s.eta_f for s in states]),
+            eta_f_dot=np.stack([s.eta_f_dot for s in states]),
+            torque=np.stack([s.torque for s in states]),
+            on_ground=np.array([bool(s.on_ground) for s in states]),
+            tick=states[0].tick,
         )
         self.state = InnerLoopComponents.from_state(stacked)
         winds = [v.wind for v in vehicles]
@@ -66,11 +67,10 @@ class PhysicsBatch:
             self.next_step += dt
             self.stats.steps += 1
         self.state = state
-        s = state.to_state()
-        b = s.body
-        for i, v in enumerate(self.vehicles):
-            v.adopt(InnerLoopState(RigidBodyState(b.p[i], b.v[i], b.eta[i], b.omega[i]), s.eta_f[i], s.eta_f_dot[i],
-                                   s.torque[i], s.on_ground[i], s.tick))
+        b = state.body.to_state()  # (N, 3) arrays; each vehicle reads its rows
+        p, v, eta, omega, on_ground = b.p, b.v, b.eta, b.omega, state.on_ground.tolist()
+        for i, vehicle in enumerate(self.vehicles):
+            vehicle.adopt(RigidBodyState(p[i], v[i], eta[i], omega[i]), on_ground[i])
 
 
 class VehicleHost:

@@ -56,17 +56,17 @@ class VehicleSnapshot:
     # --- the body, with sensor noise ---------------------------------------------------------
     @lazy
     def _p_enu(self) -> np.ndarray:
-        p, noise = self._v.inner.body.p, self._v.spec.noise
+        p, noise = self._v.body.p, self._v.spec.noise
         return p + self._v.rng.normal(0.0, noise.position_m, 3) if noise.position_m > 0 else p
 
     @lazy
     def _v_enu(self) -> np.ndarray:
-        v, noise = self._v.inner.body.v, self._v.spec.noise
+        v, noise = self._v.body.v, self._v.spec.noise
         return v + self._v.rng.normal(0.0, noise.velocity_mps, 3) if noise.velocity_mps > 0 else v
 
     @lazy
     def _eta_enu(self) -> np.ndarray:
-        eta, noise = self._v.inner.body.eta, self._v.spec.noise
+        eta, noise = self._v.body.eta, self._v.spec.noise
         return eta + self._v.rng.normal(0.0, noise.attitude_rad, 3) if noise.attitude_rad > 0 else eta
 
     @lazy
@@ -115,7 +115,7 @@ class VehicleSnapshot:
 
     @lazy
     def rates_frd_rad_s(self) -> np.ndarray:
-        return flu_to_frd(self._v.inner.body.omega)
+        return flu_to_frd(self._v.body.omega)
 
     @lazy
     def lat_deg(self) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from gcs.control.frames import enu_offset_to_geodetic
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
 from gcs.control.numerics import split3
+from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.endpoint import EndpointError, Transport
 from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints
 from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
@@ -109,10 +110,11 @@ class SimVehicle:
         self.spawn = np.asarray(agent.spawn_m, dtype=float)
         self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None
         self.rng = np.random.default_rng(spec.noise.seed + agent.id)
-        # The physics runs on floats (the fast path of the one inner-loop law); `inner` is its array form
-        # for the autopilot and telemetry, refreshed once per wake.
+        # The physics runs on floats (the fast path of the one inner-loop law); `body` and `on_ground` are what
+        # the autopilot and telemetry read of it, refreshed once per wake.
         self._inner_c = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
-        self.inner: InnerLoopState = self._inner_c.to_state()
+        self.body: RigidBodyState = self._inner_c.body.to_state()
+        self.on_ground = bool(self._inner_c.on_ground)
         self.boot_s = now
         self.wall0 = time.time() if wall is None else wall
         self.endpoints = scenario.endpoints(agent.id)
@@ -162,7 +164,11 @@ class SimVehicle:
 
     @property
     def contact(self) -> bool:
-        return bool(self.inner.on_ground)
+        return self.on_ground
+
+    def inner_state(self) -> InnerLoopState:
+        """The whole inner-loop state of this vehicle's own stepping (for a vehicle a host batches: its start)."""
+        return self._inner_c.to_state()
 
     def tick(self, now: float) -> None:
         """One wake of a vehicle alone: its physics steps due by `now`, then `serve`."""
@@ -185,11 +191,11 @@ class SimVehicle:
             self.stats.steps += 1
         if state is not self._inner_c:
             self._inner_c = state
-            self.adopt(state.to_state())
+            self.adopt(state.body.to_state(), bool(state.on_ground))
 
-    def adopt(self, state: InnerLoopState) -> None:
+    def adopt(self, body: RigidBodyState, on_ground: bool) -> None:
         """The body after this wake's physics (from `step_physics` or a host's batch)."""
-        self.inner = state
+        self.body, self.on_ground = body, on_ground
 
     def serve(self, now: float, readable: "set[object] | None" = None) -> None:
         """Everything but the physics: MAVLink in (from the servers in `readable`, or all), the state machine,
@@ -199,7 +205,7 @@ class SimVehicle:
         for server in self.servers:
             if readable is None or server in readable:
                 server.poll(now)
-        body = self.inner.body
+        body = self.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
         self._update_command(now)
         self._update_load(now)
@@ -219,7 +225,7 @@ class SimVehicle:
         autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
         if autopilot and now - self._command_at < 1.0 / self.loop.autopilot_hz:
             return
-        self.command = mode_command(self.fsm, self.inner.body, self.autopilot)
+        self.command = mode_command(self.fsm, self.body, self.autopilot)
         self._command_at = now
 
     def _update_load(self, now: float) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Union
+from typing import Callable, Union
 
 import numpy as np
 
@@ -30,13 +30,17 @@ def _clip_array(x: np.ndarray, lo: Num, hi: Num) -> np.ndarray:
     return np.minimum(np.maximum(x, lo), hi)
 
 
+def _any_array(x: np.ndarray) -> bool:
+    return bool(x.any())  # the method: a third of np.any's cost on a small array
+
+
 SCALAR = SimpleNamespace(
     sin=math.sin, cos=math.cos, tan=math.tan, sqrt=math.sqrt, asin=math.asin, atan2=math.atan2,
     abs=abs, minimum=min, maximum=max, clip=_clip, where=_where, any=bool, copysign=math.copysign, exp=math.exp,
 )
 ARRAY = SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, asin=np.arcsin, atan2=np.arctan2,
-    abs=np.abs, minimum=np.minimum, maximum=np.maximum, clip=_clip_array, where=np.where, any=np.any,
+    abs=np.abs, minimum=np.minimum, maximum=np.maximum, clip=_clip_array, where=np.where, any=_any_array,
     copysign=np.copysign, exp=np.exp,
 )
 
@@ -44,6 +48,20 @@ ARRAY = SimpleNamespace(
 def ns(x: Num) -> SimpleNamespace:
     """The namespace for a component: numpy for arrays, `math` and builtins for floats."""
     return ARRAY if isinstance(x, np.ndarray) else SCALAR
+
+
+def axiswise(law: Callable[..., tuple[Num, ...]], *vectors: V3) -> tuple[V3, ...]:
+    """`law`, written for one axis, applied to each axis of 3-vectors; returns one 3-vector per value it returns.
+
+    Each argument is a V3 (a value per axis: a per-axis gain is a V3 of floats). On floats the law runs three
+    times; on a batch it runs once over the three axes stacked, (3, ...), with per-axis floats as a column,
+    so its cost is that of one axis. Element-wise laws give the same numbers either way.
+    """
+    if not any(isinstance(v[0], np.ndarray) for v in vectors):
+        per_axis = [law(*(v[k] for v in vectors)) for k in range(3)]
+        return tuple(tuple(out) for out in zip(*per_axis))  # type: ignore[misc]
+    outs = law(*(np.array(v) if isinstance(v[0], np.ndarray) else np.array(v)[:, None] for v in vectors))
+    return tuple((o[0], o[1], o[2]) for o in outs)
 
 
 def split_last(a: np.ndarray) -> tuple[Num, ...]:

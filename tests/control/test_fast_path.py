@@ -24,7 +24,7 @@ from gcs.control.frames import (
     quat_to_euler,
 )
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step, inner_step_c
-from gcs.control.numerics import ARRAY, SCALAR, ns
+from gcs.control.numerics import ARRAY, SCALAR, axiswise, ns
 from gcs.control.quadrotor import (
     QuadrotorParams,
     RigidBodyComponents,
@@ -106,6 +106,27 @@ def test_namespace_follows_the_component_type() -> None:
     assert ns(1.0) is SCALAR and ns(np.float64(1.0)) is SCALAR and ns(np.zeros(3)) is ARRAY
     for name in ("clip", "where", "minimum", "maximum", "sqrt", "copysign", "abs"):
         assert hasattr(SCALAR, name) and hasattr(ARRAY, name)
+
+
+def _axis_law(x: Any, gain: Any, limit: Any) -> tuple[Any, Any]:
+    m = ns(x)
+    return m.clip(gain * x, -limit, limit), m.abs(x) + gain
+
+
+def test_axiswise_runs_a_one_axis_law_on_every_axis_with_its_own_gains() -> None:
+    """Floats: three calls; a batch: one call on the stacked axes, a per-axis gain broadcast as a column.
+    Both give what three calls of the one-axis law give."""
+    rng = _rng(7)
+    x, gains, limits = _v3(rng, -3, 3), (0.5, 2.0, -1.0), (1.0, 0.25, 10.0)
+    clipped, shifted = axiswise(_axis_law, x, gains, limits)
+    for k in range(3):
+        want = _axis_law(x[k], gains[k], limits[k])
+        assert clipped[k].shape == (N,) and shifted[k].shape == (N,)
+        np.testing.assert_array_equal(clipped[k], want[0])
+        np.testing.assert_array_equal(shifted[k], want[1])
+    _same_on_both_paths(lambda a: axiswise(_axis_law, a, gains, limits), x)
+    floats = axiswise(_axis_law, (0.5, -4.0, 2.0), gains, limits)
+    assert floats == ((0.25, -0.25, -2.0), (1.0, 6.0, 1.0))
 
 
 @pytest.mark.parametrize("seed", [0, 1])

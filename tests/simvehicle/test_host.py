@@ -44,9 +44,9 @@ def test_a_batch_flies_exactly_as_each_vehicle_alone():
         _fly(alone, lambda t: [v.tick(t) for v in alone], 2.0)
         _fly(host.vehicles, host.tick, 2.0)
         for a, b in zip(alone, host.vehicles):
-            assert a.inner.body.p[2] > 0.5  # it flew
+            assert a.body.p[2] > 0.5  # it flew
             for k in ("p", "v", "eta", "omega"):
-                np.testing.assert_allclose(getattr(b.inner.body, k), getattr(a.inner.body, k), rtol=0, atol=1e-9)
+                np.testing.assert_allclose(getattr(b.body, k), getattr(a.body, k), rtol=0, atol=1e-9)
             assert b.fsm.mode == a.fsm.mode and b.snapshot().time_boot_ms == a.snapshot().time_boot_ms
         assert host.stats.steps == 2001 and host.stats.wakes == 400
     finally:

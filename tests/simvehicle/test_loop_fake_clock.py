@@ -74,9 +74,9 @@ def test_telemetry_is_local_ned_about_the_spawn_point() -> None:
             v.fsm.on_setpoint(parse_attitude_target(7, (1.0, 0, 0, 0), 0.7, k * 0.005))
             v.tick(k * 0.005)
         s = v.snapshot()
-        assert v.inner.body.p[2] > 0.5
-        np.testing.assert_allclose(s.p_ned_m, enu_to_ned(v.inner.body.p - spawn))
-        assert s.height_m == pytest.approx(v.inner.body.p[2])
+        assert v.body.p[2] > 0.5
+        np.testing.assert_allclose(s.p_ned_m, enu_to_ned(v.body.p - spawn))
+        assert s.height_m == pytest.approx(v.body.p[2])
     finally:
         v.close()
 
@@ -90,7 +90,7 @@ def test_sensor_noise_reaches_telemetry_only() -> None:
             samples.append(v.snapshot().p_ned_m)
         samples = np.array(samples)
         assert 0.005 < samples.std() < 0.02
-        np.testing.assert_allclose(v.inner.body.p, v.agent.spawn_m)  # the truth is untouched
+        np.testing.assert_allclose(v.body.p, v.agent.spawn_m)  # the truth is untouched
     finally:
         v.close()
 

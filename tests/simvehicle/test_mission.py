@@ -95,7 +95,7 @@ def test_five_waypoints_round_trip_then_fly_in_mission_mode(v: InProcessVehicle)
     assert any(state == M.MISSION_STATE_ACTIVE for _, _, state in currents)
     hb = v.wait_for("HEARTBEAT")
     assert hb.custom_mode == Px4Mode.MISSION.custom_mode
-    body = v.vehicle.inner.body
+    body = v.vehicle.body
     np.testing.assert_allclose(body.p - np.array(v.vehicle.agent.spawn_m), [0.0, 0.0, 3.0], atol=0.8)
 
 
