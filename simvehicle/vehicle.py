@@ -35,6 +35,7 @@ from .state import Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)
+NO_OFFBOARD_BASIS: tuple[object, object] = (None, None)
 
 
 def udp_transport(ep: VehicleEndpoints) -> Transport:
@@ -132,6 +133,7 @@ class SimVehicle:
         self.fsm.update(now, True, self.spawn, 0.0)
         self.command: InnerCommand = idle(0.0)
         self._command_at = -np.inf
+        self._offboard_basis: tuple[object, object] = NO_OFFBOARD_BASIS  # (setpoint, armed) of the command held
         self.replay = ReplayGuard(timestamp=signing_timestamp(self.wall0))
         self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay)
         self.server = MavlinkServer(self.endpoints, self.context, now, transports(self.endpoints),
@@ -222,10 +224,19 @@ class SimVehicle:
             server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached)
 
     def _update_command(self, now: float) -> None:
-        autopilot = self.fsm.armed and self.fsm.mode != Px4Mode.OFFBOARD and not self.fsm.ground_idle
-        if autopilot and now - self._command_at < 1.0 / self.loop.autopilot_hz:
-            return
-        self.command = mode_command(self.fsm, self.body, self.autopilot)
+        fsm = self.fsm
+        if fsm.mode == Px4Mode.OFFBOARD:
+            # the command is the setpoint's: it changes only with a new setpoint or the arming
+            sp, basis = fsm.setpoint, self._offboard_basis
+            if sp is not None and sp is basis[0] and fsm.armed == basis[1]:
+                return
+            self._offboard_basis = (sp, fsm.armed)
+        else:
+            left_offboard, self._offboard_basis = self._offboard_basis is not NO_OFFBOARD_BASIS, NO_OFFBOARD_BASIS
+            if (not left_offboard and fsm.armed and not fsm.ground_idle
+                    and now - self._command_at < 1.0 / self.loop.autopilot_hz):
+                return  # the autopilot's position controller runs at its own rate (from the wake OFFBOARD ends)
+        self.command = mode_command(fsm, self.body, self.autopilot)
         self._command_at = now
 
     def _update_load(self, now: float) -> None:

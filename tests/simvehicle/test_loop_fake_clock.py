@@ -106,3 +106,38 @@ def test_run_stops_on_the_flag_with_a_fake_clock() -> None:
     stats = run(sc, 1, StopAfter(), clock=clock, loop=LoopConfig(), transports=memory)
     # 1 s of fake time: 200 wakes of 5 ms (one more if float sums land just short of 101.0), 1 kHz steps.
     assert stats.wakes in (200, 201) and abs(stats.steps - 5 * stats.wakes) <= 5 and stats.resyncs == 0
+
+
+def test_offboard_command_follows_each_new_setpoint_and_the_arming() -> None:
+    """In OFFBOARD the inner loop holds the last setpoint's attitude and thrust; a new setpoint (even an equal
+    one), leaving OFFBOARD or a disarm changes the command at the next wake, and nothing else does."""
+    v = _vehicle()
+    try:
+        max_thrust = v.model.max_thrust_n
+        v.fsm.on_setpoint(parse_attitude_target(7, (1.0, 0, 0, 0), 0.7, 0.0))
+        v.fsm.request_arm(0.0, True)
+        assert v.fsm.request_mode(0.0, Px4Mode.OFFBOARD) == 0
+        v.tick(0.005)
+        assert v.command.thrust_n == pytest.approx(0.7 * max_thrust)
+        held = v.command
+        v.tick(0.010)
+        assert v.command is held  # the same setpoint: the same command, not recomputed
+        tilt = parse_attitude_target(7, (np.cos(0.05), np.sin(0.05), 0, 0), 0.6, 0.012)
+        v.fsm.on_setpoint(tilt)
+        v.tick(0.015)
+        assert v.command.thrust_n == pytest.approx(0.6 * max_thrust)
+        np.testing.assert_allclose(v.command.eta_sp_rad, tilt.eta_enu_rad)
+        v.fsm.on_setpoint(parse_attitude_target(7, (np.cos(0.05), np.sin(0.05), 0, 0), 0.6, 0.017))
+        v.tick(0.020)
+        assert v.command is not held and v.command.thrust_n == pytest.approx(0.6 * max_thrust)
+        assert v.fsm.request_mode(0.02, Px4Mode.HOLD) == 0
+        v.tick(0.025)
+        assert v.command.thrust_n != pytest.approx(0.6 * max_thrust)  # HOLD: the vehicle's own controller
+        assert v.fsm.request_mode(0.03, Px4Mode.OFFBOARD) == 0  # back, with the same setpoint as before
+        v.tick(0.035)
+        assert v.command.thrust_n == pytest.approx(0.6 * max_thrust)
+        v.fsm.request_arm(0.04, False, force=True)
+        v.tick(0.045)
+        assert v.command.thrust_n == 0.0  # disarmed: idle, though the setpoint is the same
+    finally:
+        v.close()
