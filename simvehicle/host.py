@@ -40,7 +40,7 @@ class PhysicsBatch:
         self.params = vehicles[0].params
         self.stats = stats
         self.next_step = now
-        states = [v.inner_state() for v in vehicles]
+        states = [v.join_batch() for v in vehicles]
         stacked = InnerLoopState(
             body=RigidBodyState(*(np.stack([getattr(s.body, k) for s in states]) for k in ("p", "v", "eta", "omega"))),
             eta_f=np.stack([s.eta_f for s in states]),

@@ -31,11 +31,10 @@ from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
 from .server import MavlinkServer, VehicleContext
 from .snapshot import VehicleSnapshot
-from .state import Behaviour, FlightState
+from .state import AttitudeSetpoint, Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)
-NO_OFFBOARD_BASIS: tuple[object, object] = (None, None)
 
 
 def udp_transport(ep: VehicleEndpoints) -> Transport:
@@ -113,7 +112,7 @@ class SimVehicle:
         self.rng = np.random.default_rng(spec.noise.seed + agent.id)
         # The physics runs on floats (the fast path of the one inner-loop law); `body` and `on_ground` are what
         # the autopilot and telemetry read of it, refreshed once per wake.
-        self._inner_c = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
+        self._inner_c: InnerLoopComponents | None = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
         self.body: RigidBodyState = self._inner_c.body.to_state()
         self.on_ground = bool(self._inner_c.on_ground)
         self.boot_s = now
@@ -133,7 +132,8 @@ class SimVehicle:
         self.fsm.update(now, True, self.spawn, 0.0)
         self.command: InnerCommand = idle(0.0)
         self._command_at = -np.inf
-        self._offboard_basis: tuple[object, object] = NO_OFFBOARD_BASIS  # (setpoint, armed) of the command held
+        self._command_setpoint: AttitudeSetpoint | None = None  # in OFFBOARD, armed: the setpoint of the command
+        self._offboard = False  # the last command was OFFBOARD's
         self.replay = ReplayGuard(timestamp=signing_timestamp(self.wall0))
         self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay)
         self.server = MavlinkServer(self.endpoints, self.context, now, transports(self.endpoints),
@@ -168,9 +168,11 @@ class SimVehicle:
     def contact(self) -> bool:
         return self.on_ground
 
-    def inner_state(self) -> InnerLoopState:
-        """The whole inner-loop state of this vehicle's own stepping (for a vehicle a host batches: its start)."""
-        return self._inner_c.to_state()
+    def join_batch(self) -> InnerLoopState:
+        """Hand this vehicle's inner-loop state to a host's `PhysicsBatch`, which steps it from now on and hands
+        back its body every wake (`adopt`); the vehicle no longer steps itself."""
+        state, self._inner_c = self._inner_c.to_state(), None
+        return state
 
     def tick(self, now: float) -> None:
         """One wake of a vehicle alone: its physics steps due by `now`, then `serve`."""
@@ -186,6 +188,8 @@ class SimVehicle:
         thrust = float(self.command.thrust_n)
         eta_sp = split3(self.command.eta_sp_rad)
         state = self._inner_c
+        if state is None:
+            raise RuntimeError(f"vehicle {self.agent.id} is stepped by a host's batch (join_batch)")
         while self.next_step <= now:
             state = inner_step_c(state, eta_sp, thrust, self.params, self.wind)
             self.stats.lateness_s.append(now - self.next_step)
@@ -226,13 +230,13 @@ class SimVehicle:
     def _update_command(self, now: float) -> None:
         fsm = self.fsm
         if fsm.mode == Px4Mode.OFFBOARD:
-            # the command is the setpoint's: it changes only with a new setpoint or the arming
-            sp, basis = fsm.setpoint, self._offboard_basis
-            if sp is not None and sp is basis[0] and fsm.armed == basis[1]:
-                return
-            self._offboard_basis = (sp, fsm.armed)
+            sp = fsm.setpoint
+            if fsm.armed and sp is not None and sp is self._command_setpoint:
+                return  # armed, the command is this setpoint's: rebuilt only for a new one
+            self._command_setpoint = sp if fsm.armed else None  # disarmed: idle at the current heading, every wake
+            self._offboard = True
         else:
-            left_offboard, self._offboard_basis = self._offboard_basis is not NO_OFFBOARD_BASIS, NO_OFFBOARD_BASIS
+            left_offboard, self._offboard, self._command_setpoint = self._offboard, False, None
             if (not left_offboard and fsm.armed and not fsm.ground_idle
                     and now - self._command_at < 1.0 / self.loop.autopilot_hz):
                 return  # the autopilot's position controller runs at its own rate (from the wake OFFBOARD ends)

@@ -53,14 +53,18 @@ def ns(x: Num) -> SimpleNamespace:
 def axiswise(law: Callable[..., tuple[Num, ...]], *vectors: V3) -> tuple[V3, ...]:
     """`law`, written for one axis, applied to each axis of 3-vectors; returns one 3-vector per value it returns.
 
-    Each argument is a V3 (a value per axis: a per-axis gain is a V3 of floats). On floats the law runs three
-    times; on a batch it runs once over the three axes stacked, (3, ...), with per-axis floats as a column,
-    so its cost is that of one axis. Element-wise laws give the same numbers either way.
+    Each argument is a V3 of one kind: three floats (a per-axis gain, or one vehicle) or three arrays of one
+    shape (a batch). On floats the law runs three times; on a batch it runs once over the three axes stacked,
+    (3, ...), with per-axis floats broadcast along the axis, so its cost is that of one axis. The law must be
+    element-wise (no reduction across the batch); then it gives the same numbers either way.
     """
-    if not any(isinstance(v[0], np.ndarray) for v in vectors):
+    arrays = [np.array(v) if isinstance(v[0], np.ndarray) else None for v in vectors]
+    shaped = next((a for a in arrays if a is not None), None)
+    if shaped is None:
         per_axis = [law(*(v[k] for v in vectors)) for k in range(3)]
         return tuple(tuple(out) for out in zip(*per_axis))  # type: ignore[misc]
-    outs = law(*(np.array(v) if isinstance(v[0], np.ndarray) else np.array(v)[:, None] for v in vectors))
+    column = (3,) + (1,) * (shaped.ndim - 1)
+    outs = law(*(a if a is not None else np.array(v).reshape(column) for a, v in zip(arrays, vectors)))
     return tuple((o[0], o[1], o[2]) for o in outs)
 
 

@@ -129,6 +129,45 @@ def test_axiswise_runs_a_one_axis_law_on_every_axis_with_its_own_gains() -> None
     assert floats == ((0.25, -0.25, -2.0), (1.0, 6.0, 1.0))
 
 
+def test_axiswise_broadcasts_per_axis_floats_along_components_of_any_shape() -> None:
+    rng = _rng(8)
+    x = tuple(rng.uniform(-3, 3, (4, 5)) for _ in range(3))  # e.g. T samples of N agents
+    clipped, _ = axiswise(_axis_law, x, (0.5, 2.0, -1.0), (1.0, 0.25, 10.0))
+    for k, (gain, limit) in enumerate(((0.5, 1.0), (2.0, 0.25), (-1.0, 10.0))):
+        np.testing.assert_array_equal(clipped[k], np.clip(gain * x[k], -limit, limit))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_stacked_axes_give_the_per_axis_laws_numbers_exactly(seed: int) -> None:
+    """The command filter and the attitude TSMC run once over the three stacked axes of a batch: the numbers
+    are those of the one-axis laws called axis by axis, to the last bit."""
+    from gcs.control.attitude import _filter_axis
+    from gcs.control.frames import wrap_angle
+
+    rng = _rng(20 + seed)
+    x, x_dot = _eta(rng), _v3(rng, -5, 5)
+    target = tuple(xi + rng.choice([-1, 1], N) * rng.choice([1e-3, 0.05, 0.5, 3.0], N) for xi in x)
+    dt, gain = 2e-3, 0.5 * FILTER.natural_freq_rad_s
+    got = command_filter_step_c(x, x_dot, target, FILTER, dt)
+    for k in range(3):
+        accel = FILTER.max_accel_rad_s2[k]
+        want = _filter_axis(ARRAY, x[k], x_dot[k], target[k], gain, accel / (gain * gain),
+                            FILTER.max_rate_rad_s[k], accel, dt)
+        for out, w in zip(got, want):
+            np.testing.assert_array_equal(out[k], w)
+    eta, omega, eta_d, eta_d_dot, eta_d_ddot = _eta(rng), _v3(rng, -5, 5), _eta(rng), _v3(rng, -3, 3), _v3(rng, -100, 100)
+    trig = euler_trig(eta)
+    eta_dot = euler_rates_c(trig, omega)
+    eta_ddot = tuple(eta_d_ddot[k] + tsmc_command(wrap_angle(eta[k] - eta_d[k]), eta_dot[k] - eta_d_dot[k], ATT_GAINS)
+                     for k in range(3))
+    ix, iy, iz = MODEL.inertia_kgm2
+    ax, ay, az = body_acceleration_for_c(trig, eta_dot, eta_ddot)
+    gx, gy, gz = cross_c(omega, (ix * omega[0], iy * omega[1], iz * omega[2]))
+    for got_k, want_k in zip(attitude_torque_c(eta, omega, eta_d, eta_d_dot, eta_d_ddot, MODEL, ATT_GAINS),
+                             (ix * ax + gx, iy * ay + gy, iz * az + gz)):
+        np.testing.assert_array_equal(got_k, want_k)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_kinematics(seed: int) -> None:
     rng = _rng(seed)

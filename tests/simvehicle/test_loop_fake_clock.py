@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gcs.control.frames import enu_to_ned
+from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
@@ -139,5 +140,9 @@ def test_offboard_command_follows_each_new_setpoint_and_the_arming() -> None:
         v.fsm.request_arm(0.04, False, force=True)
         v.tick(0.045)
         assert v.command.thrust_n == 0.0  # disarmed: idle, though the setpoint is the same
+        turned = RigidBodyState(v.body.p, v.body.v, np.array([0.0, 0.0, 1.0]), v.body.omega)
+        v.adopt(turned, v.on_ground)
+        v.serve(0.050)
+        assert v.command.thrust_n == 0.0 and v.command.eta_sp_rad[2] == 1.0  # level at the heading it has now
     finally:
         v.close()
