@@ -9,6 +9,12 @@ same swarms on the shared simulated clock, with the real-time factor and the gap
 --profile, py-spy's top lines of one agent and one vehicle host in flight. Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
+                                [--repeat K] [--vs OTHER_CHECKOUT]
+
+This VM's neighbours move every figure by 10-20 % from one run to the next, in stretches. `--repeat K` flies
+each size K times and prints the median and range; `--vs DIR` alternates every run with the same run of
+another checkout of Swarmlink (e.g. `git worktree add /tmp/base HEAD~3`), so both see the same stretches, and
+prints the ratio of the medians and in how many pairs this tree's CPU per agent was the lower.
 """
 from __future__ import annotations
 
@@ -16,6 +22,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -76,9 +83,12 @@ def engaged(run_dir: Path) -> bool:
     return False
 
 
-def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int) -> dict:
+def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int,
+            tree: Path = ROOT) -> dict:
+    """One `gcs up` of the ring of n, by the checkout in `tree` (this one by default)."""
     cfg = scenario(n, folder)
     run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
+    shutil.rmtree(run_dir, ignore_errors=True)  # a repeat writes afresh
     window = max(1.0, min(duration, 10.0) - 3.0)
     flight = duration + (PROFILE_S + 2.0 if want_profile else 0.0)  # the profile comes after the CPU window
     argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(flight), "--run-dir", str(run_dir),
@@ -86,7 +96,8 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
     if lockstep:
         argv.append("--lockstep")
     t_start = time.monotonic()
-    p = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "PYTHONPATH": str(tree)}  # `python -m gcs` of that tree, not the installed one
+    p = subprocess.Popen(argv, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     while p.poll() is None and not ((run_dir / "logs").exists() and engaged(run_dir)):
         time.sleep(0.2)
     time.sleep(2.0)
@@ -149,16 +160,43 @@ def worst(s: dict, key: str, agg=max) -> float:
     return agg(float("inf") if v is None else float(v) for v in vals) if vals else float("nan")
 
 
-def row(n: int, s: dict, mode: str) -> str:
+def row(n: int, s: dict, mode: str, label: str = "") -> str:
     passed = bool(s.get("passed"))
     clock = s.get("clock", {}).get("kind", "real time")
     rtf = s.get("clock", {}).get("real_time_factor")
-    return (f"{n:4d} {mode:9s} {s['cpu_per_vehicle']:6.2f} {s['cpu_per_agent']:6.2f} "
+    return (f"{label}{n:4d} {mode:9s} {s['cpu_per_vehicle']:6.2f} {s['cpu_per_agent']:6.2f} "
             f"{s['cpu_per_vehicle'] + s['cpu_per_agent']:6.2f} {worst(s, 'loop_hz', min):7.1f} "
             f"{worst(s, 'skipped_ticks'):5.0f} {worst(s, 'loop_period_p99_ms'):7.2f} "
             f"{worst(s, 'state_age_p99_ms'):7.2f} "
             f"{worst(s, 'settle_time_0p1_s'):7.2f} {100 * worst(s, 'steady_max_m'):8.1f} "
             f"{'' if rtf is None else f'{rtf:5.2f}':>5s} {clock:10s} {'yes' if passed else 'no'}")
+
+
+CPU_TARGET_N, CPU_TARGET = 16, 5.0  # issue 11: CPU per agent, vehicle share included, at N = 16
+
+
+def cpu(s: dict) -> float:
+    return s["cpu_per_vehicle"] + s["cpu_per_agent"]
+
+
+def spread(n: int, runs: list[dict]) -> str:
+    """The median and range of K runs of one size, and how many met the targets."""
+    c = [cpu(s) for s in runs]
+    said = [f"CPU per agent median {statistics.median(c):.2f} % ({min(c):.2f}-{max(c):.2f}), vehicle share "
+            f"{statistics.median(s['cpu_per_vehicle'] for s in runs):.2f}, agent {statistics.median(s['cpu_per_agent'] for s in runs):.2f}",
+            f"passed {sum(bool(s.get('passed')) for s in runs)} of {len(runs)}"]
+    if n == CPU_TARGET_N:
+        said.append(f"<= {CPU_TARGET:g} % in {sum(x <= CPU_TARGET for x in c)} of {len(runs)}")
+    if n == TARGET_N:
+        said.append(f"issue 11's targets all met in {sum('MISSED' not in targets(s) for s in runs)} of {len(runs)}")
+    return "; ".join(said)
+
+
+def side_by_side(mine: list[dict], theirs: list[dict]) -> str:
+    a, b = [cpu(s) for s in mine], [cpu(s) for s in theirs]
+    lower = sum(x < y for x, y in zip(a, b))
+    return (f"this tree / --vs: CPU per agent {statistics.median(a) / statistics.median(b):.3f} (medians "
+            f"{statistics.median(a):.2f} and {statistics.median(b):.2f} %), lower in {lower} of {len(a)} pairs")
 
 
 def main() -> None:
@@ -169,33 +207,54 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true", help="py-spy one agent and one vehicle host per size")
     ap.add_argument("--agents-per-process", type=int, default=32,
                     help="sim.agents_per_process (1: one process per agent, the default of gcs up)")
+    ap.add_argument("--repeat", type=int, default=1, help="fly each size this many times (real time)")
+    ap.add_argument("--vs", type=Path, help="another checkout of Swarmlink, flown alternately with this one")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
+    if args.vs is not None and not (args.vs / "gcs" / "__main__.py").is_file():
+        ap.error(f"--vs {args.vs}: not a checkout of Swarmlink (no gcs/__main__.py there)")
+    sides = [("this ", ROOT)] + ([("vs   ", args.vs.resolve())] if args.vs is not None else [])
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
           f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
-    print("   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock"
+    if args.vs is not None:
+        print(f"this tree: {ROOT}; --vs: {args.vs.resolve()} (alternating, this tree first)")
+    pad = " " * 5 if args.vs is not None else ""
+    print(pad + "   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock"
           "      passed")
-    results: dict[str, dict[int, dict]] = {"real time": {}, "lockstep": {}}
+    results: dict[str, dict[int, list[dict]]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             for mode in ("real time", "lockstep") if args.lockstep else ("real time",):
-                s = one_run(n, args.duration, Path(tmp), mode == "lockstep", args.profile and mode == "real time",
-                            args.agents_per_process)
-                results[mode][n] = s
-                print(row(n, s, mode), flush=True)
-                if mode == "real time" and n == TARGET_N:
-                    print("     issue 11's targets: " + targets(s), flush=True)
-                if mode == "lockstep":
-                    print("     " + gap_to_sim(n, args.duration, Path(tmp), s), flush=True)
-                for who, lines in s["profile"].items():
-                    print(f"     py-spy, one {who} at N = {n} (own time):")
-                    for line in lines:
-                        print("       " + line)
+                by_side: dict[str, list[dict]] = {label: [] for label, _ in sides}
+                for k in range(args.repeat if mode == "real time" else 1):
+                    for label, tree in sides:
+                        s = one_run(n, args.duration, Path(tmp), mode == "lockstep",
+                                    args.profile and mode == "real time" and k == 0, args.agents_per_process, tree)
+                        by_side[label].append(s)
+                        print(row(n, s, mode, label if args.vs is not None else ""), flush=True)
+                        if mode == "real time" and n == TARGET_N:
+                            print(pad + "     issue 11's targets: " + targets(s), flush=True)
+                        if mode == "lockstep":
+                            print(pad + "     " + gap_to_sim(n, args.duration, Path(tmp), s), flush=True)
+                        for who, lines in s["profile"].items():
+                            print(f"{pad}     py-spy, one {who} at N = {n} (own time):")
+                            for line in lines:
+                                print(pad + "       " + line)
+                if mode == "real time" and (args.repeat > 1 or args.vs is not None):
+                    for label, runs in by_side.items():
+                        print(f"{pad}     {label.strip() if args.vs is not None else ''} N = {n}, {len(runs)} "
+                              f"run(s): " + spread(n, runs), flush=True)
+                    if args.vs is not None:
+                        print(f"{pad}     " + side_by_side(*by_side.values()), flush=True)
+                results[mode][n] = by_side[sides[0][0]]
     for mode, by_n in results.items():
-        ok = [n for n, s in by_n.items() if s.get("passed")]
+        ok = [n for n, runs in by_n.items() if all(s.get("passed") for s in runs)]
         if by_n:
-            print(f"largest N passing in {mode}: {max(ok) if ok else 'none'}")
+            print(f"largest N passing in {mode}{' in every run' if args.repeat > 1 else ''}"
+                  f"{' (this tree)' if args.vs is not None else ''}: {max(ok) if ok else 'none'}")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .frames import wrap_angle
-from .numerics import V3, Num, axiswise, ns, split3, vec3
+from .numerics import SCALAR, V3, Num, axiswise, ns, split3, vec3
 from .quadrotor import QuadrotorParams, Trig, body_acceleration_for_c, cross_c, euler_rates_c, euler_trig
 from .tsmc import TsmcGains, tsmc_command
 
@@ -91,11 +91,16 @@ def command_filter_step_c(x: V3, x_dot: V3, target: V3, params: CommandFilterPar
     gain = 0.5 * params.natural_freq_rad_s
     g2 = gain * gain
     edges = (accels[0] / g2, accels[1] / g2, accels[2] / g2)
+    if m is SCALAR:  # one vehicle: the one-axis law three times on floats (no stacking is cheaper)
+        f0, d0, a0 = _filter_axis(m, x[0], x_dot[0], target[0], gain, edges[0], rates[0], accels[0], dt)
+        f1, d1, a1 = _filter_axis(m, x[1], x_dot[1], target[1], gain, edges[1], rates[1], accels[1], dt)
+        f2, d2, a2 = _filter_axis(m, x[2], x_dot[2], target[2], gain, edges[2], rates[2], accels[2], dt)
+        return (f0, f1, f2), (d0, d1, d2), (a0, a1, a2)
 
     def axis(x: Num, x_dot: Num, target: Num, edge: Num, max_rate: Num, max_accel: Num) -> tuple[Num, Num, Num]:
         return _filter_axis(m, x, x_dot, target, gain, edge, max_rate, max_accel, dt)
 
-    f, d, a = axiswise(axis, x, x_dot, target, edges, rates, accels)
+    f, d, a = axiswise(axis, x, x_dot, target, edges, rates, accels)  # a batch: once over the stacked axes
     return f, d, a
 
 
@@ -105,12 +110,18 @@ def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: 
     `trig`: euler_trig(eta), if the caller has it already."""
     if trig is None:
         trig = euler_trig(eta)
-    fd, td, pd = eta_dot = euler_rates_c(trig, omega)
+    eta_dot = euler_rates_c(trig, omega)
+
     def axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num) -> tuple[Num]:
         # eqs. 21, 23: e1 = eta - eta_d, e2 = eta' - eta_d', eta''_des = eta_d'' + e1'' with s' = -k1 s - k2 sat(s)
         return (eta_d_ddot + tsmc_command(wrap_angle(eta - eta_d), eta_dot - eta_d_dot, gains),)
 
-    (eta_ddot,) = axiswise(axis, eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot)
+    if ns(eta[0]) is SCALAR:  # one vehicle: three calls on floats
+        eta_ddot = (axis(eta[0], eta_d[0], eta_dot[0], eta_d_dot[0], eta_d_ddot[0])[0],
+                    axis(eta[1], eta_d[1], eta_dot[1], eta_d_dot[1], eta_d_ddot[1])[0],
+                    axis(eta[2], eta_d[2], eta_dot[2], eta_d_dot[2], eta_d_ddot[2])[0])
+    else:  # a batch: once over the stacked axes
+        (eta_ddot,) = axiswise(axis, eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot)
     ax, ay, az = body_acceleration_for_c(trig, eta_dot, eta_ddot)
     ix, iy, iz = params.inertia_kgm2
     wx, wy, wz = omega

@@ -54,9 +54,10 @@ def axiswise(law: Callable[..., tuple[Num, ...]], *vectors: V3) -> tuple[V3, ...
     """`law`, written for one axis, applied to each axis of 3-vectors; returns one 3-vector per value it returns.
 
     Each argument is a V3 of one kind: three floats (a per-axis gain, or one vehicle) or three arrays of one
-    shape (a batch). On floats the law runs three times; on a batch it runs once over the three axes stacked,
-    (3, ...), with per-axis floats broadcast along the axis, so its cost is that of one axis. The law must be
-    element-wise (no reduction across the batch); then it gives the same numbers either way.
+    shape (a batch). On a batch the law runs once over the three axes stacked, (3, ...), with per-axis floats
+    broadcast along the axis, so its cost is that of one axis. The law must be element-wise (no reduction across
+    the batch); then it gives the numbers of three calls. On floats it makes those three calls, but this dispatch
+    costs more than the law: the hot laws call the law directly on floats and this for a batch.
     """
     arrays = [np.array(v) if isinstance(v[0], np.ndarray) else None for v in vectors]
     shaped = next((a for a in arrays if a is not None), None)
