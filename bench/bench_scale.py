@@ -160,12 +160,17 @@ def worst(s: dict, key: str, agg=max) -> float:
     return agg(float("inf") if v is None else float(v) for v in vals) if vals else float("nan")
 
 
+def cpu(s: dict) -> float:
+    """CPU per agent, the vehicle share included (% of one core)."""
+    return s["cpu_per_vehicle"] + s["cpu_per_agent"]
+
+
 def row(n: int, s: dict, mode: str, label: str = "") -> str:
     passed = bool(s.get("passed"))
     clock = s.get("clock", {}).get("kind", "real time")
     rtf = s.get("clock", {}).get("real_time_factor")
     return (f"{label}{n:4d} {mode:9s} {s['cpu_per_vehicle']:6.2f} {s['cpu_per_agent']:6.2f} "
-            f"{s['cpu_per_vehicle'] + s['cpu_per_agent']:6.2f} {worst(s, 'loop_hz', min):7.1f} "
+            f"{cpu(s):6.2f} {worst(s, 'loop_hz', min):7.1f} "
             f"{worst(s, 'skipped_ticks'):5.0f} {worst(s, 'loop_period_p99_ms'):7.2f} "
             f"{worst(s, 'state_age_p99_ms'):7.2f} "
             f"{worst(s, 'settle_time_0p1_s'):7.2f} {100 * worst(s, 'steady_max_m'):8.1f} "
@@ -173,10 +178,6 @@ def row(n: int, s: dict, mode: str, label: str = "") -> str:
 
 
 CPU_TARGET_N, CPU_TARGET = 16, 5.0  # issue 11: CPU per agent, vehicle share included, at N = 16
-
-
-def cpu(s: dict) -> float:
-    return s["cpu_per_vehicle"] + s["cpu_per_agent"]
 
 
 def spread(n: int, runs: list[dict]) -> str:
