@@ -16,7 +16,8 @@ import numpy as np
 from gcs.control.formation import formation_error
 from gcs.scenario.model import Scenario
 
-from .records import AgentTable, RunRecords
+from .records import AgentTable
+from .run_records import RunRecords
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
 

@@ -1,6 +1,6 @@
 """The replay side of the web view: a finished run directory, shown through the same frames as a live swarm.
 
-The per-agent records (`read_table`), the run's own scenario (its leader trajectory gives p0, as in the
+The per-agent records (`RunRecords`: CSV, agents.npz or row log), the run's own scenario (its leader trajectory gives p0, as in the
 report) and summary.json (the topology versions, their publication and acknowledgement times) are the
 only sources. Each page has its own playback clock, moved by the page's slider.
 """
@@ -14,8 +14,9 @@ from typing import Any, Callable
 import numpy as np
 
 from gcs.bus.messages import ProposalReply, TopologyStatus
-from gcs.report.records import AgentTable, agent_csv_path, read_table
+from gcs.report.records import AgentTable
 from gcs.report.run_data import SUMMARY_FILE, ReportError, leader_path, load_scenario_of_run
+from gcs.report.run_records import RunRecords
 from gcs.scenario.topology import TopologyDoc, TopologyError
 
 from .view import (HISTORY_HZ, PLOT_WINDOW_S, AgentView, Frame, Playback, TopologyView, Track, WebRequestError,
@@ -115,13 +116,13 @@ class ReplaySource:
         except (OSError, ValueError) as exc:
             raise ReportError(f"{run_dir / SUMMARY_FILE}: cannot read: {exc}") from exc
         tables = {}
+        records = RunRecords(run_dir)
         for a in self.sc.agents:
-            path = agent_csv_path(run_dir, a.id)
-            if path.exists():
+            if records.has_table(a.id):
                 try:
-                    d = read_table(path)
-                except (OSError, ValueError, IndexError) as exc:
-                    raise ReportError(f"{path}: cannot read: {exc}") from exc
+                    d = records.table(a.id)
+                except (OSError, ValueError, IndexError, KeyError) as exc:
+                    raise ReportError(f"{run_dir}: agent {a.id}'s records cannot be read: {exc}") from exc
                 if len(d):
                     tables[a.id] = d
         if not tables:

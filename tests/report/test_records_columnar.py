@@ -1,14 +1,8 @@
 """A large swarm's records in one agents.npz, read back through the same schema as the per-agent CSVs."""
 import numpy as np
 
-from gcs.report.records import (
-    COLUMNAR_FILE,
-    COLUMNAR_MIN_AGENTS,
-    SCHEMA,
-    AgentTable,
-    RunRecords,
-    write_run_records,
-)
+from gcs.report.records import SCHEMA, AgentTable
+from gcs.report.run_records import COLUMNAR_FILE, COLUMNAR_MIN_AGENTS, RunRecords, write_run_records
 
 
 def _table(rng: np.random.Generator, t: int) -> AgentTable:
@@ -55,18 +49,36 @@ def test_a_small_swarm_keeps_a_csv_per_agent(tmp_path):
     np.testing.assert_allclose(rec.table(2).p, tables[2].p, atol=1e-6)  # CSV keeps 6 decimals
 
 
-def test_rows_written_one_per_tick_match_the_table_written_column_wise(tmp_path):
-    """The agent's RowWriter (one format string per row) and gcs sim's write_table give the same file, byte for
-    byte, non-finite values as "nan" in both."""
-    from gcs.report.records import AgentRow, RowWriter, read_table, write_table
-    rng = np.random.default_rng(9)
-    table = _table(rng, 40)
-    table.p[3, 1], table.thrust[5], table.v_hat[7, 2], table.state_age_ms[8] = np.nan, np.inf, -np.inf, -0.0
-    w = RowWriter(tmp_path / "rows.csv")
-    for k in range(40):
-        w.write(AgentRow(**{name: getattr(table, name)[k] for name, _ in SCHEMA}))
-    w.close()
-    write_table(tmp_path / "table.csv", table)
-    assert (tmp_path / "rows.csv").read_bytes() == (tmp_path / "table.csv").read_bytes()
-    back = read_table(tmp_path / "rows.csv")
-    assert np.isnan(back.p[3, 1]) and np.isnan(back.thrust[5]) and np.isnan(back.v_hat[7, 2])
+def test_the_csv_format_is_fixed_to_the_character(tmp_path):
+    """Six decimals, 0/1 for flags, every non-finite value as "nan", -0.0 kept as written."""
+    from gcs.report.records import COLUMNS, read_table, write_table
+    one = lambda *x: np.array([x if len(x) > 1 else x[0]])  # noqa: E731
+    table = AgentTable(
+        t_wall=one(1700000000.0123456), t_state=one(1699999999.5), phase=one("flying"), mode=one("OFFBOARD"),
+        armed=one(True), engaged=one(False), p=one(1.0, -2.5, np.nan), v=one(np.inf, -np.inf, -0.0),
+        p_hat=one(1e-9, 123456.7890125, 0.0), v_hat=one(0.0, 0.0, 0.0), eta=one(0.1, 0.2, 0.3),
+        eta_d=one(0.0, 0.0, 0.0), thrust=one(np.nan), state_age_ms=one(3.25), period_ms=one(10.0),
+        n_neighbours_fresh=one(2), leader_fresh=one(True))
+    write_table(tmp_path / "a.csv", table)
+    assert (tmp_path / "a.csv").read_text().splitlines() == [
+        ",".join(COLUMNS),
+        "1700000000.012346,1699999999.500000,flying,OFFBOARD,1,0,1.000000,-2.500000,nan,nan,nan,-0.000000,"
+        "0.000000,123456.789012,0.000000,0.000000,0.000000,0.000000,0.100000,0.200000,0.300000,0.000000,0.000000,"
+        "0.000000,nan,3.250000,10.000000,2,1"]
+    back = read_table(tmp_path / "a.csv")
+    assert np.isnan(back.thrust[0]) and np.isnan(back.v[0, 0]) and back.phase[0] == "flying" and back.armed[0]
+    assert not (tmp_path / "a.csv.part").exists()
+
+
+def test_a_long_table_is_written_in_chunks_and_reads_back(tmp_path, monkeypatch):
+    from gcs.report import records
+    monkeypatch.setattr(records, "CHUNK_ROWS", 7)
+    table = _table(np.random.default_rng(9), 40)
+    table.thrust[5] = np.inf
+    records.write_table(tmp_path / "t.csv", table)
+    back = records.read_table(tmp_path / "t.csv")
+    assert len(back) == 40 and np.isnan(back.thrust[5])
+    back.thrust[5] = table.thrust[5] = 0.0
+    for name, kind in SCHEMA:
+        np.testing.assert_allclose(getattr(back, name), getattr(table, name), atol=5e-7, err_msg=name) \
+            if kind not in ("s",) else np.testing.assert_array_equal(getattr(back, name), getattr(table, name))
