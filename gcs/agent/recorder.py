@@ -1,12 +1,10 @@
-"""Per-agent time series (one row per tick: a binary row log in flight, the CSV when the agent stops) and run
-facts (JSON) in the run directory."""
+"""Per-agent time series (CSV, one row per tick) and run facts (JSON) in the run directory."""
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
-from gcs.report.records import AgentRow, write_facts
-from gcs.report.rowlog import RowLog
+from gcs.report.records import AgentRow, RowWriter, agent_csv_path, write_facts
 
 
 class Recorder:
@@ -14,7 +12,7 @@ class Recorder:
 
     def __init__(self, run_dir: Path | None, agent_id: int) -> None:
         self._run_dir, self._id = run_dir, agent_id
-        self._rows = RowLog(run_dir, agent_id) if run_dir is not None else None
+        self._rows = RowWriter(agent_csv_path(run_dir, agent_id)) if run_dir is not None else None
 
     def row(self, row: AgentRow) -> None:
         if self._rows is not None:

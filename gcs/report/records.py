@@ -1,7 +1,6 @@
 """The run directory's per-agent records, defined once: one row per control tick, written by the agent
 (`AgentRow`, row by row) and by `gcs sim` (`AgentTable`, whole columns), read by the summary and the
-figures through the same schema. CSV on disk (written in flight as a binary row log first, rowlog.py);
-every column named by the schema below.
+figures through the same schema. CSV on disk; every column named by the schema below.
 """
 from __future__ import annotations
 
@@ -9,8 +8,9 @@ import csv
 import json
 import re
 from dataclasses import dataclass, fields
+from operator import attrgetter
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -114,13 +114,50 @@ def agent_json_path(run_dir: Path, agent_id: int) -> Path:
 
 _FIELD_FORMAT = {"f": "%.6f", "b": "%d", "i": "%d", "s": "%s"}
 _ROW_FORMAT = ",".join(",".join(["%.6f"] * 3) if kind in AXES else _FIELD_FORMAT[kind] for _, kind in SCHEMA) + "\n"
+_ROW_FIELDS = attrgetter(*(name for name, _ in SCHEMA))
+_IS_AXES = tuple(kind in AXES for _, kind in SCHEMA)
 _NOT_FINITE = re.compile(r"-?inf")
+
+
+def format_row(row: AgentRow) -> str:
+    """One CSV line (as write_table writes them): floats to 6 decimals, every non-finite as "nan" (one format
+    string for the row: the agent writes one per tick)."""
+    flat: list[Any] = []
+    for value, axes in zip(_ROW_FIELDS(row), _IS_AXES):
+        if axes:
+            flat.extend(value.tolist() if isinstance(value, np.ndarray) else value)  # floats format faster
+        else:
+            flat.append(value)
+    line = _ROW_FORMAT % tuple(flat)
+    return _NOT_FINITE.sub("nan", line) if "inf" in line else line
+
+
+class RowWriter:
+    """Rows to one agent's CSV, buffered (the tick never waits on the disk)."""
+
+    BUFFER_BYTES = 1 << 16
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: IO[str] | None = path.open("w", newline="", buffering=self.BUFFER_BYTES)
+        self._file.write(",".join(COLUMNS) + "\n")
+
+    def write(self, row: AgentRow) -> None:
+        if self._file is not None:
+            self._file.write(format_row(row))
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
 CHUNK_ROWS = 10_000  # rows formatted at a time: a long flight's CSV never sits whole in memory
 
 
 def write_table(path: Path, table: AgentTable) -> None:
-    """A whole table, one format string per row: floats to 6 decimals, every non-finite as "nan". Written
-    beside `path` and moved there when complete, so a reader finds the whole file or none."""
+    """A whole table at once (gcs sim), with the agent's format string for every row (format_row), in chunks.
+    Written beside `path` and moved there when complete, so a reader finds the whole file or none."""
     path.parent.mkdir(parents=True, exist_ok=True)
     cols: list[list[Any]] = []
     for name, kind in SCHEMA:
@@ -179,3 +216,74 @@ def write_facts(run_dir: Path, agent_id: int, facts: dict[str, Any]) -> None:
 
 def read_facts(run_dir: Path, agent_id: int) -> dict[str, Any]:
     return json.loads(agent_json_path(run_dir, agent_id).read_text())
+
+
+# -- a large swarm's records in one columnar file --------------------------------------------------------
+COLUMNAR_FILE = "agents.npz"
+COLUMNAR_MIN_AGENTS = 65  # from this many agents a run keeps one NumPy .npz instead of a CSV per agent
+FACTS_FILE = "agents.json"
+CATEGORIES = "__names"  # agents.npz: a text field is stored as codes, its names beside it
+TIME_FIELDS = ("t_wall", "t_state")  # kept in float64: epoch seconds need 16 digits for milliseconds
+
+
+def write_run_records(run_dir: Path, tables: dict[int, AgentTable], facts: dict[int, dict[str, Any]],
+                      columnar: bool | None = None) -> None:
+    """Every agent's records (gcs sim): a CSV and a JSON per agent, or, for a large swarm (or `columnar`), one
+    agents.npz (every field as a (T, N, ...) array, the ids alongside) and one agents.json."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if not (len(tables) >= COLUMNAR_MIN_AGENTS if columnar is None else columnar):
+        for aid, table in tables.items():
+            write_table(agent_csv_path(run_dir, aid), table)
+            write_facts(run_dir, aid, facts[aid])
+        return
+    ids = list(tables)
+    columns: dict[str, np.ndarray] = {}
+    for name, kind in SCHEMA:
+        col = np.stack([np.asarray(getattr(tables[a], name)) for a in ids], axis=1)
+        if kind == "s":  # categorical: small codes and their names (unicode arrays cost 4 bytes a character)
+            names, codes = np.unique(col, return_inverse=True)
+            columns[name], columns[name + CATEGORIES] = codes.reshape(col.shape).astype(np.uint8), names
+        elif kind in ("xyz", "euler") or (kind == "f" and name not in TIME_FIELDS):
+            columns[name] = col.astype(np.float32)  # cm-level figures need ~7 digits, not 16
+        else:
+            columns[name] = col
+    np.savez(run_dir / COLUMNAR_FILE, ids=np.array(ids), **columns)  # uncompressed: writes at disk speed
+    (run_dir / FACTS_FILE).write_text(json.dumps({str(a): facts[a] for a in ids}, default=str))
+
+
+class RunRecords:
+    """Reads a run directory's records, whichever form they take (per-agent CSV, or agents.npz)."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = Path(run_dir)
+        self._columns: dict[str, np.ndarray] | None = None
+        self._index: dict[int, int] = {}
+        self._facts: dict[str, Any] | None = None
+        npz = self.run_dir / COLUMNAR_FILE
+        if npz.exists():
+            with np.load(npz, allow_pickle=False) as data:
+                self._columns = {k: data[k] for k in data.files}
+            self._index = {int(a): k for k, a in enumerate(self._columns["ids"])}
+            self._facts = json.loads((self.run_dir / FACTS_FILE).read_text())
+
+    def has(self, agent_id: int) -> bool:
+        """Both the records and the facts of this agent are there."""
+        return self.has_table(agent_id) and (self._columns is not None or agent_json_path(self.run_dir, agent_id).exists())
+
+    def has_table(self, agent_id: int) -> bool:
+        if self._columns is not None:
+            return agent_id in self._index
+        return agent_csv_path(self.run_dir, agent_id).exists()
+
+    def table(self, agent_id: int) -> AgentTable:
+        if self._columns is None:
+            return read_table(agent_csv_path(self.run_dir, agent_id))
+        k, c = self._index[agent_id], self._columns
+        return AgentTable(**{name: (c[name + CATEGORIES][c[name][:, k]] if kind == "s" else
+                                    c[name][:, k].astype(float) if c[name].dtype == np.float32 else c[name][:, k])
+                             for name, kind in SCHEMA})
+
+    def facts(self, agent_id: int) -> dict[str, Any]:
+        if self._facts is None:
+            return read_facts(self.run_dir, agent_id)
+        return self._facts[str(agent_id)]

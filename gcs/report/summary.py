@@ -16,8 +16,7 @@ import numpy as np
 from gcs.control.formation import formation_error
 from gcs.scenario.model import Scenario
 
-from .records import AgentTable
-from .run_records import RunRecords
+from .records import AgentTable, RunRecords
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
 

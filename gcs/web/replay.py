@@ -1,6 +1,6 @@
 """The replay side of the web view: a finished run directory, shown through the same frames as a live swarm.
 
-The per-agent records (`RunRecords`: CSV, agents.npz or row log), the run's own scenario (its leader trajectory gives p0, as in the
+The per-agent records (`RunRecords`: a CSV per agent, or agents.npz), the run's own scenario (its leader trajectory gives p0, as in the
 report) and summary.json (the topology versions, their publication and acknowledgement times) are the
 only sources. Each page has its own playback clock, moved by the page's slider.
 """
@@ -14,9 +14,8 @@ from typing import Any, Callable
 import numpy as np
 
 from gcs.bus.messages import ProposalReply, TopologyStatus
-from gcs.report.records import AgentTable
+from gcs.report.records import AgentTable, RunRecords
 from gcs.report.run_data import SUMMARY_FILE, ReportError, leader_path, load_scenario_of_run
-from gcs.report.run_records import RunRecords
 from gcs.scenario.topology import TopologyDoc, TopologyError
 
 from .view import (HISTORY_HZ, PLOT_WINDOW_S, AgentView, Frame, Playback, TopologyView, Track, WebRequestError,

@@ -13,7 +13,6 @@ import pytest
 
 from gcs.control.formation import formation_error
 from gcs.report.records import read_table
-from gcs.report.run_records import RunRecords
 from gcs.scenario import load_scenario
 
 from .conftest import ROOT, processes_mentioning, scenario_copy, wait_for
@@ -100,7 +99,7 @@ def test_killed_agent_is_detected_its_vehicle_holds_and_a_restart_rejoins(tmp_pa
                               "--run-dir", str(rejoin_dir)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, start_new_session=True)
     try:
-        assert wait_for(lambda: _engaged_rows(rejoin_dir, 2) > 600, 30)  # its records in flight (the row log)
+        assert wait_for(lambda: (rejoin_dir / "agent_2.csv").exists() and _engaged_rows(rejoin_dir / "agent_2.csv") > 600, 30)
     finally:
         agent.send_signal(signal.SIGTERM)
         out, _ = agent.communicate(timeout=30)
@@ -125,8 +124,8 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
-def _engaged_rows(run_dir, agent_id: int) -> int:
+def _engaged_rows(path) -> int:
     try:
-        return int(RunRecords(run_dir).table(agent_id).engaged.sum())
+        return int(read_table(path).engaged.sum())
     except (OSError, KeyError, IndexError, ValueError):
         return 0

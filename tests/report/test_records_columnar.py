@@ -1,8 +1,14 @@
 """A large swarm's records in one agents.npz, read back through the same schema as the per-agent CSVs."""
 import numpy as np
 
-from gcs.report.records import SCHEMA, AgentTable
-from gcs.report.run_records import COLUMNAR_FILE, COLUMNAR_MIN_AGENTS, RunRecords, write_run_records
+from gcs.report.records import (
+    COLUMNAR_FILE,
+    COLUMNAR_MIN_AGENTS,
+    SCHEMA,
+    AgentTable,
+    RunRecords,
+    write_run_records,
+)
 
 
 def _table(rng: np.random.Generator, t: int) -> AgentTable:
@@ -47,6 +53,23 @@ def test_a_small_swarm_keeps_a_csv_per_agent(tmp_path):
     assert (tmp_path / "agent_1.csv").exists() and not (tmp_path / COLUMNAR_FILE).exists()
     rec = RunRecords(tmp_path)
     np.testing.assert_allclose(rec.table(2).p, tables[2].p, atol=1e-6)  # CSV keeps 6 decimals
+
+
+def test_rows_written_one_per_tick_match_the_table_written_column_wise(tmp_path):
+    """The agent's RowWriter (one format string per row) and gcs sim's write_table give the same file, byte for
+    byte, non-finite values as "nan" in both."""
+    from gcs.report.records import AgentRow, RowWriter, read_table, write_table
+    rng = np.random.default_rng(9)
+    table = _table(rng, 40)
+    table.p[3, 1], table.thrust[5], table.v_hat[7, 2], table.state_age_ms[8] = np.nan, np.inf, -np.inf, -0.0
+    w = RowWriter(tmp_path / "rows.csv")
+    for k in range(40):
+        w.write(AgentRow(**{name: getattr(table, name)[k] for name, _ in SCHEMA}))
+    w.close()
+    write_table(tmp_path / "table.csv", table)
+    assert (tmp_path / "rows.csv").read_bytes() == (tmp_path / "table.csv").read_bytes()
+    back = read_table(tmp_path / "rows.csv")
+    assert np.isnan(back.p[3, 1]) and np.isnan(back.thrust[5]) and np.isnan(back.v_hat[7, 2])
 
 
 def test_the_csv_format_is_fixed_to_the_character(tmp_path):

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.report.records import AgentTable, agent_csv_path, write_table
+from gcs.report.records import AgentTable, agent_csv_path, write_run_records, write_table
 from gcs.report.run_data import ReportError
 from gcs.scenario import load_scenario
 from gcs.web.replay import ReplaySource, loop_rate
@@ -28,12 +28,15 @@ def table(scenario, agent_id, t_rel):
                       state_age_ms=col(1.0), period_ms=col(10.0), n_neighbours_fresh=col(1), leader_fresh=col(True))
 
 
-def make_run(tmp_path, record_docs=True):
+def make_run(tmp_path, record_docs=True, columnar=False):
     run = tmp_path / "run"
     run.mkdir()
     shutil.copyfile(CONFIG, run / "scenario.yaml")
     sc = load_scenario(CONFIG)
-    for i in (1, 2, 3, 4):
+    if columnar:  # one agents.npz, as a large swarm's run keeps them (every agent flies to the end)
+        tables = {i: table(sc, i, np.arange(-1.0, 3.0, 0.01)) for i in (1, 2, 3, 4)}
+        write_run_records(run, tables, {i: {} for i in tables}, columnar=True)
+    for i in () if columnar else (1, 2, 3, 4):
         end = 0.2 if i == 4 else 3.0  # agent 4's process dies 0.2 s after the start
         write_table(agent_csv_path(run, i), table(sc, i, np.arange(-1.0, end, 0.01)))
     ring = [[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0]]
@@ -68,6 +71,15 @@ def test_a_frame_shows_each_vehicle_its_slot_the_leader_and_their_errors(tmp_pat
         assert a["slot"] == pytest.approx(np.array(src.sc.agent(i).offset_m) + p0, abs=1e-3)
         assert a["topo"] == 1 and a["mode"] == "OFFBOARD" and a["hz"] == pytest.approx(100.0)
     assert sorted(a["id"] for a in frame(src, 1.5)["agents"]) == [1, 2, 3]
+
+
+def test_a_large_swarms_columnar_records_replay_like_the_csvs(tmp_path):
+    src = ReplaySource(make_run(tmp_path, columnar=True))
+    assert (src.run_dir / "agents.npz").exists() and not agent_csv_path(src.run_dir, 1).exists()
+    f = frame(src, 1.5)
+    assert sorted(a["id"] for a in f["agents"]) == [1, 2, 3, 4]
+    for a in f["agents"]:
+        assert a["form"] == pytest.approx(ERR, abs=2e-3) and a["mode"] == "OFFBOARD"
 
 
 def test_the_graph_follows_the_run_versions_acknowledgements_and_losses(tmp_path):
