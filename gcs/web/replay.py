@@ -1,12 +1,13 @@
 """The replay side of the web view: a finished run directory, shown through the same frames as a live swarm.
 
-The per-agent records (`RunRecords`: a CSV per agent, or agents.npz), the run's own scenario (its leader trajectory gives p0, as in the
-report) and summary.json (the topology versions, their publication and acknowledgement times) are the
-only sources. Each page has its own playback clock, moved by the page's slider.
+The per-agent records (`RunRecords`: a CSV per agent, or a large swarm's agents.npz), the run's own scenario
+(its leader trajectory gives p0, as in the report) and summary.json (the topology versions, their publication
+and acknowledgement times) are the only sources. Each page has its own playback clock, moved by the page's slider.
 """
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -115,7 +116,10 @@ class ReplaySource:
         except (OSError, ValueError) as exc:
             raise ReportError(f"{run_dir / SUMMARY_FILE}: cannot read: {exc}") from exc
         tables = {}
-        records = RunRecords(run_dir)
+        try:
+            records = RunRecords(run_dir)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # an agents.npz that does not load
+            raise ReportError(f"{run_dir}: the records cannot be read: {exc}") from exc
         for a in self.sc.agents:
             if records.has_table(a.id):
                 try:

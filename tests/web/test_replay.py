@@ -74,12 +74,16 @@ def test_a_frame_shows_each_vehicle_its_slot_the_leader_and_their_errors(tmp_pat
 
 
 def test_a_large_swarms_columnar_records_replay_like_the_csvs(tmp_path):
-    src = ReplaySource(make_run(tmp_path, columnar=True))
+    run = make_run(tmp_path, columnar=True)
+    src = ReplaySource(run)
     assert (src.run_dir / "agents.npz").exists() and not agent_csv_path(src.run_dir, 1).exists()
     f = frame(src, 1.5)
     assert sorted(a["id"] for a in f["agents"]) == [1, 2, 3, 4]
     for a in f["agents"]:
         assert a["form"] == pytest.approx(ERR, abs=2e-3) and a["mode"] == "OFFBOARD"
+    (run / "agents.npz").write_bytes((run / "agents.npz").read_bytes()[:500])  # cut short
+    with pytest.raises(ReportError, match="the records cannot be read"):
+        ReplaySource(run)
 
 
 def test_the_graph_follows_the_run_versions_acknowledgements_and_losses(tmp_path):
