@@ -11,9 +11,7 @@ same swarms on the shared simulated clock, with the real-time factor and the gap
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
                                 [--repeat K] [--vs OTHER_CHECKOUT]
 
-This VM's neighbours move every figure by 10-20 % from one run to the next, in stretches. Each row's `ref_us`
-is the machine's speed just before that run: one vehicle's inner-loop step on floats (pure Python, the kind of
-work the hosts do), timed with the swarm not yet started; a slow stretch raises it as it raises the CPU. `--repeat K` flies
+This VM's neighbours move every figure by 10-20 % from one run to the next, in stretches. `--repeat K` flies
 each size K times and prints the median and range; `--vs DIR` alternates every run with the same run of
 another checkout of Swarmlink (e.g. `git worktree add /tmp/base HEAD~3`), so both see the same stretches, and
 prints the ratio of the medians and in how many pairs this tree's CPU per agent was the lower.
@@ -31,11 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 from procs import cpu_by_role, pids_of  # bench/procs.py
-
-from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step_c
-from gcs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE_S = 6.0
@@ -89,27 +83,10 @@ def engaged(run_dir: Path) -> bool:
     return False
 
 
-def reference_us(steps: int = 5000, repeats: int = 7) -> float:
-    """The median time of one vehicle's inner-loop step on floats (eqs. 1, 20-23), in us: this machine's speed
-    now, by this tree's code whichever tree flies next (so both sides of --vs are timed alike)."""
-    spec = load_scenario(ROOT / "configs" / "square4.yaml").agent(1).vehicle
-    params = InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter, spec.physics_hz,
-                                        spec.attitude_hz)
-    times = []
-    for _ in range(repeats):
-        s = InnerLoopComponents.from_state(initial_state(np.array([0.0, 0.0, 2.0])))
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            s = inner_step_c(s, (0.05, -0.03, 0.2), 18.0, params, None)
-        times.append((time.perf_counter() - t0) / steps * 1e6)
-    return statistics.median(times)
-
-
 def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int,
             tree: Path = ROOT) -> dict:
     """One `gcs up` of the ring of n, by the checkout in `tree` (this one by default)."""
     cfg = scenario(n, folder)
-    ref = reference_us()
     run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
     shutil.rmtree(run_dir, ignore_errors=True)  # a repeat writes afresh
     window = max(1.0, min(duration, 10.0) - 3.0)
@@ -141,7 +118,6 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
     summary["cpu_per_vehicle"] = 100.0 * (cpu_b.get("vehicle", 0) - cpu_a.get("vehicle", 0)) / span / n
     summary["cpu_per_agent"] = 100.0 * (cpu_b.get("agent", 0) - cpu_a.get("agent", 0)) / span / n
     summary["wall_s"] = wall
-    summary["ref_us"] = ref
     summary["profile"] = prof
     return summary
 
@@ -198,7 +174,7 @@ def row(n: int, s: dict, mode: str, label: str = "") -> str:
             f"{worst(s, 'skipped_ticks'):5.0f} {worst(s, 'loop_period_p99_ms'):7.2f} "
             f"{worst(s, 'state_age_p99_ms'):7.2f} "
             f"{worst(s, 'settle_time_0p1_s'):7.2f} {100 * worst(s, 'steady_max_m'):8.1f} "
-            f"{'' if rtf is None else f'{rtf:5.2f}':>5s} {clock:10s} {'yes' if passed else 'no':6s} {s['ref_us']:6.2f}")
+            f"{'' if rtf is None else f'{rtf:5.2f}':>5s} {clock:10s} {'yes' if passed else 'no'}")
 
 
 CPU_TARGET_N, CPU_TARGET = 16, 5.0  # issue 11: CPU per agent, vehicle share included, at N = 16
@@ -209,9 +185,7 @@ def spread(n: int, runs: list[dict]) -> str:
     c = [cpu(s) for s in runs]
     said = [f"CPU per agent median {statistics.median(c):.2f} % ({min(c):.2f}-{max(c):.2f}), vehicle share "
             f"{statistics.median(s['cpu_per_vehicle'] for s in runs):.2f}, agent {statistics.median(s['cpu_per_agent'] for s in runs):.2f}",
-            f"passed {sum(bool(s.get('passed')) for s in runs)} of {len(runs)}",
-            f"machine ref_us median {statistics.median(s['ref_us'] for s in runs):.2f} "
-            f"({min(s['ref_us'] for s in runs):.2f}-{max(s['ref_us'] for s in runs):.2f})"]
+            f"passed {sum(bool(s.get('passed')) for s in runs)} of {len(runs)}"]
     if n == CPU_TARGET_N:
         said.append(f"<= {CPU_TARGET:g} % in {sum(x <= CPU_TARGET for x in c)} of {len(runs)}")
     if n == TARGET_N:
@@ -250,7 +224,7 @@ def main() -> None:
         print(f"this tree: {ROOT}; --vs: {args.vs.resolve()} (alternating, this tree first)")
     pad = " " * 5 if args.vs is not None else ""
     print(pad + "   N mode      veh/N  agt/N  sum/N  loop_hz  skip  p99_ms  age_ms settle_s steady_cm  rtf  clock"
-          "      passed ref_us")
+          "      passed")
     results: dict[str, dict[int, list[dict]]] = {"real time": {}, "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
