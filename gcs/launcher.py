@@ -12,16 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .agent.offboard import Phase
 from .bus import keys
 from .bus.latest import Latest
 from .bus.messages import MAX_JSON_BYTES, AgentStatus, StartSignal, SwarmCommand, TopologyStatus
 from .bus.session import open_session, session_spec_for
 from .control.formation import formation_error
 from .links.relay import agent_connection, relay_ports
-from .report.summary import format_table, summarise
+from .report.summary import behind_real_time, format_table, summarise
 from .launch_lockstep import router_child, wait_for_router
 from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
 from .runtime import WARNINGS, Clock, StopFlag, SystemClock
+from .scenario.ids import id_text
 from .scenario.model import Scenario
 from .scenario.topology import TopologyError
 from .supervisor import Supervisor, crowding, swarm_commands, vehicle_groups, web_command
@@ -90,11 +92,12 @@ class Monitor:
                         f"{rtt} {'v' + str(st.topology_version):>4}{notes}")
         if self.dropped:
             rows.append(f"{self.dropped} malformed status sample(s) dropped")
-        for i, st in statuses.items():
-            flood = {k: n for k, n in (st.warnings if st else {}).items() if n > WARNINGS.first}
-            if flood:
-                rows.append(f"agent {i}: {sum(flood.values())} warnings of {len(flood)} kind(s), only the first "
-                            f"{WARNINGS.first} of each logged (most: {max(flood, key=flood.get)[:70]})")
+        if t0 is not None and not self.sc.sim.lockstep:
+            note = behind_real_time({i: st.loop_hz for i, st in statuses.items() if st is not None and i not in lost
+                                     and st.phase == Phase.FLYING.value}, self.sc.control.rate_hz)
+            if note:
+                rows.append(note)
+        rows += warning_rows(statuses, WARNINGS.first)
         own = {k: n for k, n in WARNINGS.counts().items() if n > WARNINGS.first}
         if own:
             rows.append(f"launcher: {sum(own.values())} warnings of {len(own)} kind(s) only counted")
@@ -105,6 +108,23 @@ class Monitor:
             elif topo.cut_off_alive:
                 rows.append(f"WARNING: agents {topo.cut_off_alive} have no path to the leader through live agents")
         return "\n".join(rows)
+
+
+def warning_rows(statuses: dict[int, AgentStatus | None], first: int) -> list[str]:
+    """A line for each set of agents whose warnings went beyond the `first` logged of a kind. The agents of one
+    host share its warnings and say the same: one line for them all."""
+    floods: dict[tuple[tuple[str, int], ...], list[int]] = {}
+    for i, st in statuses.items():
+        flood = {k: n for k, n in (st.warnings if st else {}).items() if n > first}
+        if flood:
+            floods.setdefault(tuple(sorted(flood.items())), []).append(i)
+    rows = []
+    for key, ids in floods.items():
+        flood = dict(key)
+        who = f"agent {ids[0]}" if len(ids) == 1 else f"agents {id_text(sorted(ids))}"
+        rows.append(f"{who}: {sum(flood.values())} warnings of {len(flood)} kind(s), only the first {first} of each "
+                    f"logged (most: {max(flood, key=flood.get)[:70]})")
+    return rows
 
 
 def run_up(scenario: Scenario, config: str, overrides: tuple[str, ...], duration_s: float | None,

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.scenario.ids import id_text
 from gcs.scenario.model import ONE_PROCESS_EACH_UP_TO, per_host
 
 from .lockstep import member_name
@@ -59,8 +60,7 @@ def vehicle_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[
 def _ids_arg(group: tuple[int, ...]) -> tuple[str, ...]:
     if len(group) == 1:
         return ("--id", str(group[0]))
-    contiguous = list(group) == list(range(group[0], group[-1] + 1))
-    return ("--ids", f"{group[0]}-{group[-1]}" if contiguous else ",".join(str(i) for i in group))
+    return ("--ids", id_text(group))
 
 
 def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...], run_dir: Path,

@@ -30,7 +30,7 @@ def test_hosts_get_one_command_each_with_their_ids():
     assert vehicles[0].argv[-4:] == ("--ids", "1-3", "--set", "a.b=1")
     assert sum(c.role == "agent" for c in out) == 5
     odd = swarm_commands("s.yaml", (), (1, 3, 4), Path("run"), vehicles=[(1, 3, 4)])
-    assert "1,3,4" in next(c for c in odd if c.role == "vehicle").argv
+    assert "1,3-4" in next(c for c in odd if c.role == "vehicle").argv  # id_list reads it back as 1, 3, 4
     single = swarm_commands("s.yaml", (), (1, 2), Path("run"))
     assert [c.name for c in single if c.role == "vehicle"] == ["vehicle-1", "vehicle-2"]
 

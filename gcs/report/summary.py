@@ -14,11 +14,28 @@ from typing import Any
 import numpy as np
 
 from gcs.control.formation import formation_error
+from gcs.scenario.ids import id_text
 from gcs.scenario.model import Scenario
 
 from .records import AgentTable, RunRecords
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
+REAL_TIME_MIN_SHARE = 0.98  # a loop slower than this share of the control rate: the machine did not keep up
+
+
+def behind_real_time(loop_hz: dict[int, float | None], rate_hz: float, skipped: int | None = None) -> str | None:
+    """What to tell the user when agents' loops ran below the control rate (a real-time run on a machine too busy
+    for the swarm), or None. `skipped`: the most ticks an agent skipped, when known."""
+    slow = {i: hz for i, hz in loop_hz.items() if hz is not None and hz < REAL_TIME_MIN_SHARE * rate_hz}
+    if not slow:
+        return None
+    ids = sorted(slow)
+    who = f"agent {ids[0]}" if len(ids) == 1 else f"{len(ids)} agents ({id_text(ids)})"
+    lo, hi = min(slow.values()), max(slow.values())
+    rates = f"{lo:.1f} Hz" if hi - lo < 0.05 else f"{lo:.1f}-{hi:.1f} Hz"
+    skips = f", up to {skipped} ticks skipped" if skipped else ""
+    return (f"NOT REAL TIME: {who} looped at {rates} of {rate_hz:g} Hz{skips}: this machine did not keep up, so the "
+            f"figures depend on its load. Fly fewer agents per core, or add --lockstep (a simulated clock).")
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:
@@ -82,9 +99,11 @@ def check(scenario: Scenario, agent: dict[str, Any], settle: float | None) -> li
     cr = scenario.criteria
     reasons = []
     if settle is None or settle > cr.settle_by_s:
-        reasons.append(f"did not stay within {cr.settle_threshold_m} m from {cr.settle_by_s} s (settle time {settle})")
-    if agent.get("steady_max_m") is None or agent["steady_max_m"] > cr.steady_max_m:
-        reasons.append(f"steady max error {agent.get('steady_max_m')} m exceeds {cr.steady_max_m} m")
+        when = "never settled" if settle is None else f"settle time {settle:.2f} s"
+        reasons.append(f"did not stay within {cr.settle_threshold_m} m from {cr.settle_by_s} s ({when})")
+    steady = agent.get("steady_max_m")
+    if steady is None or steady > cr.steady_max_m:
+        reasons.append(f"steady max error {'unknown' if steady is None else f'{steady:.3f}'} m exceeds {cr.steady_max_m} m")
     if agent.get("failure"):
         reasons.append(str(agent["failure"]))
     return reasons
@@ -108,6 +127,7 @@ def summarise(scenario: Scenario, run_dir: Path, t0_wall: float | None, extra: d
         "t0_wall": t0_wall,
         "criteria": {"settle_threshold_m": scenario.criteria.settle_threshold_m,
                      "settle_by_s": scenario.criteria.settle_by_s, "steady_max_m": scenario.criteria.steady_max_m},
+        "control_rate_hz": scenario.control.rate_hz,
         "agents": agents,
         "failures": failures,
         "passed": t0_wall is not None and not failures,
@@ -148,6 +168,11 @@ def format_table(summary: dict[str, Any]) -> str:
             f"{f(a.get('loop_hz'), '6.1f')} {f(a.get('loop_period_p99_ms'), '6.2f')} {f(a.get('dropped_messages'), '5d')}")
     if shown is not agents:
         lines.append(f"({len(shown)} worst of {len(agents)} agents by steady error; every agent is in summary.json)")
+    if summary.get("clock", {}).get("kind", "real time") == "real time" and "control_rate_hz" in summary:
+        skipped = max((a.get("skipped_ticks") or 0 for a in agents), default=0)
+        note = behind_real_time({a["id"]: a.get("loop_hz") for a in agents}, summary["control_rate_hz"], skipped)
+        if note:
+            lines.append(note)
     failures = summary["failures"]
     if summary["passed"]:
         lines.append("PASSED")

@@ -19,3 +19,19 @@ def id_list(text: str) -> tuple[int, ...]:
     if not out:
         raise argparse.ArgumentTypeError("no ids given")
     return tuple(out)
+
+
+def id_text(ids: "tuple[int, ...] | list[int]") -> str:
+    """The inverse of `id_list`, order kept: each run of consecutive increasing ids as `a-b` (1, 2, 3, 5 -> `1-3,5`)."""
+    parts: list[str] = []
+    run: list[int] = []
+    for i in ids:
+        if run and i == run[-1] + 1:
+            run.append(i)
+            continue
+        if run:
+            parts.append(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}")
+        run = [i]
+    if run:
+        parts.append(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}")
+    return ",".join(parts)

@@ -45,3 +45,11 @@ def test_instance_and_per_agent_ports(tmp_path) -> None:
     s = load_scenario(ROOT / "configs" / "square4.yaml", ["agents.1.mavlink.vehicle_port=14580"])
     with pytest.raises(ScenarioError, match="UDP port 14580 is both"):
         check_flyable(s)
+
+
+@pytest.mark.parametrize("ids, text", [((1,), "1"), ((1, 2, 3, 5), "1-3,5"), ((3, 1, 2), "3,1-2"),
+                                       ((2, 4, 6), "2,4,6"), (tuple(range(33, 65)), "33-64")])
+def test_id_text_writes_what_id_list_reads_back_in_the_same_order(ids, text) -> None:
+    from gcs.scenario.ids import id_list, id_text
+    assert id_text(ids) == text
+    assert id_list(text) == ids
