@@ -93,8 +93,7 @@ class Monitor:
         if self.dropped:
             rows.append(f"{self.dropped} malformed status sample(s) dropped")
         if t0 is not None and not self.sc.sim.lockstep:
-            note = behind_real_time({i: st.loop_hz for i, st in statuses.items() if st is not None and i not in lost
-                                     and st.phase == Phase.FLYING.value}, self.sc.control.rate_hz)
+            note = behind_real_time(flying_loop_rates(statuses, lost), self.sc.control.rate_hz)
             if note:
                 rows.append(note)
         rows += warning_rows(statuses, WARNINGS.first)
@@ -110,20 +109,31 @@ class Monitor:
         return "\n".join(rows)
 
 
+def flying_loop_rates(statuses: dict[int, AgentStatus | None], lost: set[int]) -> dict[int, float]:
+    """The loop rate each flying agent last reported (not the lost ones, nor those still on the way up)."""
+    return {i: st.loop_hz for i, st in statuses.items()
+            if st is not None and i not in lost and st.phase == Phase.FLYING.value}
+
+
 def warning_rows(statuses: dict[int, AgentStatus | None], first: int) -> list[str]:
-    """A line for each set of agents whose warnings went beyond the `first` logged of a kind. The agents of one
-    host share its warnings and say the same: one line for them all."""
-    floods: dict[tuple[tuple[str, int], ...], list[int]] = {}
+    """A line for each set of agents whose warnings of the same kinds went beyond the `first` logged of a kind.
+    The agents of one host report the host's warnings, sampled at their own status ticks: one line for them all,
+    with the range of the counts."""
+    floods: dict[tuple[str, ...], list[tuple[int, dict[str, int]]]] = {}
     for i, st in statuses.items():
         flood = {k: n for k, n in (st.warnings if st else {}).items() if n > first}
         if flood:
-            floods.setdefault(tuple(sorted(flood.items())), []).append(i)
-    rows = []
-    for key, ids in floods.items():
-        flood = dict(key)
-        who = f"agent {ids[0]}" if len(ids) == 1 else f"agents {id_text(sorted(ids))}"
-        rows.append(f"{who}: {sum(flood.values())} warnings of {len(flood)} kind(s), only the first {first} of each "
-                    f"logged (most: {max(flood, key=flood.get)[:70]})")
+            floods.setdefault(tuple(sorted(flood)), []).append((i, flood))
+    rows: list[str] = []
+    for kinds, members in floods.items():
+        ids = sorted(i for i, _ in members)
+        totals = [sum(f.values()) for _, f in members]
+        count = str(totals[0]) if min(totals) == max(totals) else f"{min(totals)}-{max(totals)}"
+        top = max(members[0][1], key=members[0][1].get)
+        who = f"agent {ids[0]}" if len(ids) == 1 else f"agents {id_text(ids)}"
+        each = "" if len(ids) == 1 else " each"
+        rows.append(f"{who}: {count} warnings{each} of {len(kinds)} kind(s), only the first {first} of each logged "
+                    f"(most: {top[:70]})")
     return rows
 
 
@@ -214,7 +224,7 @@ def _fly(scenario: Scenario, config: str, overrides: tuple[str, ...], duration: 
             topology.poll()
             statuses = monitor.latest()
             if t0 is None:
-                if all(s is not None and s.phase == "flying" for s in statuses.values()):
+                if all(s is not None and s.phase == Phase.FLYING.value for s in statuses.values()):
                     t0 = clock.wall()
                     start_pub.put(StartSignal(t0).encode())
                     log.info("every agent is in OFFBOARD: synchronised start")

@@ -26,6 +26,8 @@ from typing import Callable, Iterable
 
 import zenoh
 
+from gcs.scenario.ids import id_text
+
 log = logging.getLogger(__name__)
 
 NEVER_US = (1 << 62)  # a member that has left: it never needs to wake
@@ -50,10 +52,11 @@ def wait_key(swarm_id: str, member: str) -> str:
 
 
 def member_name(role: str, ids: tuple[int, ...] = ()) -> str:
-    """A process's name in the lockstep (and the launcher's child name): vehicle-3, vehicles-1-16, agent-2, leader."""
+    """A process's name in the lockstep (and the launcher's child name): vehicle-3, vehicles-1-16, agents-1,3-4,
+    agent-2, leader."""
     if not ids:
         return role
-    return f"{role}-{ids[0]}" if len(ids) == 1 else f"{role}s-{ids[0]}-{ids[-1]}"
+    return f"{role}-{ids[0]}" if len(ids) == 1 else f"{role}s-{id_text(ids)}"  # 1-16, or 1,3-4: what --ids takes
 
 
 def clock_session_config(connect: tuple[str, ...]) -> zenoh.Config:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import zipfile
 from dataclasses import dataclass, fields
 from operator import attrgetter
 from pathlib import Path
@@ -119,6 +120,11 @@ _IS_AXES = tuple(kind in AXES for _, kind in SCHEMA)
 _NOT_FINITE = re.compile(r"-?inf")
 
 
+def _nan_for_inf(text: str) -> str:
+    """Every non-finite number as "nan" (%f writes inf and -inf; no phase or mode holds "inf")."""
+    return _NOT_FINITE.sub("nan", text) if "inf" in text else text
+
+
 def format_row(row: AgentRow) -> str:
     """One CSV line (as write_table writes them): floats to 6 decimals, every non-finite as "nan" (one format
     string for the row: the agent writes one per tick)."""
@@ -128,8 +134,7 @@ def format_row(row: AgentRow) -> str:
             flat.extend(value.tolist() if isinstance(value, np.ndarray) else value)  # floats format faster
         else:
             flat.append(value)
-    line = _ROW_FORMAT % tuple(flat)
-    return _NOT_FINITE.sub("nan", line) if "inf" in line else line
+    return _nan_for_inf(_ROW_FORMAT % tuple(flat))
 
 
 class RowWriter:
@@ -152,32 +157,31 @@ class RowWriter:
             self._file = None
 
 
-CHUNK_ROWS = 10_000  # rows formatted at a time: a long flight's CSV never sits whole in memory
+CHUNK_ROWS = 10_000  # rows converted and formatted at a time: a long table's text never sits whole in memory
 
 
 def write_table(path: Path, table: AgentTable) -> None:
     """A whole table at once (gcs sim), with the agent's format string for every row (format_row), in chunks.
     Written beside `path` and moved there when complete, so a reader finds the whole file or none."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    cols: list[list[Any]] = []
-    for name, kind in SCHEMA:
-        arr = np.asarray(getattr(table, name))
-        if kind in AXES:
-            cols += [arr[:, k].astype(float).tolist() for k in range(3)]
-        elif kind == "f":
-            cols.append(arr.astype(float).tolist())
-        elif kind in ("b", "i"):
-            cols.append(arr.astype(int).tolist())
-        else:
-            cols.append(arr.astype(str).tolist())
-    rows = list(zip(*cols))
+    columns = [(np.asarray(getattr(table, name)), kind) for name, kind in SCHEMA]
     part = path.with_name(path.name + ".part")
     try:
         with part.open("w", newline="") as fh:
             fh.write(",".join(COLUMNS) + "\n")
-            for k in range(0, len(rows), CHUNK_ROWS):
-                text = "".join([_ROW_FORMAT % r for r in rows[k:k + CHUNK_ROWS]])
-                fh.write(_NOT_FINITE.sub("nan", text) if "inf" in text else text)
+            for k in range(0, len(table), CHUNK_ROWS):
+                cols: list[list[Any]] = []
+                for arr, kind in columns:
+                    chunk = arr[k:k + CHUNK_ROWS]
+                    if kind in AXES:
+                        cols += [chunk[:, j].astype(float).tolist() for j in range(3)]
+                    elif kind == "f":
+                        cols.append(chunk.astype(float).tolist())
+                    elif kind in ("b", "i"):
+                        cols.append(chunk.astype(int).tolist())
+                    else:
+                        cols.append(chunk.astype(str).tolist())
+                fh.write(_nan_for_inf("".join([_ROW_FORMAT % r for r in zip(*cols)])))
         part.replace(path)
     finally:
         part.unlink(missing_ok=True)
@@ -261,10 +265,12 @@ class RunRecords:
         self._facts: dict[str, Any] | None = None
         npz = self.run_dir / COLUMNAR_FILE
         if npz.exists():
-            with np.load(npz, allow_pickle=False) as data:
-                self._columns = {k: data[k] for k in data.files}
-            self._index = {int(a): k for k, a in enumerate(self._columns["ids"])}
-            self._facts = json.loads((self.run_dir / FACTS_FILE).read_text())
+            try:
+                with np.load(npz, allow_pickle=False) as data:
+                    self._columns = {k: data[k] for k in data.files}
+                self._index = {int(a): k for k, a in enumerate(self._columns["ids"])}
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+                raise ValueError(f"{npz}: cannot be read ({exc})") from exc
 
     def has(self, agent_id: int) -> bool:
         """Both the records and the facts of this agent are there."""
@@ -284,6 +290,8 @@ class RunRecords:
                              for name, kind in SCHEMA})
 
     def facts(self, agent_id: int) -> dict[str, Any]:
-        if self._facts is None:
+        if self._columns is None:
             return read_facts(self.run_dir, agent_id)
+        if self._facts is None:  # read when first asked (a replay needs only the tables)
+            self._facts = json.loads((self.run_dir / FACTS_FILE).read_text())
         return self._facts[str(agent_id)]

@@ -126,11 +126,14 @@ def load_run(run_dir: Path) -> RunData:
         raise ReportError(f"{run_dir}: not a run directory (no {SUMMARY_FILE}); write one with `gcs sim` or `gcs up`")
     summary = _read_json(summary_path)
     scenario = load_scenario_of_run(run_dir)
-    records = RunRecords(run_dir)
+    try:
+        records = RunRecords(run_dir)
+    except ValueError as exc:  # an agents.npz that does not load
+        raise ReportError(f"{run_dir}: the records cannot be read: {exc}") from exc
     tables = {a.id: records.table(a.id) for a in scenario.agents if records.has(a.id)}
     missing = tuple(a.id for a in scenario.agents if a.id not in tables)
     if missing:
-        log.warning("%s: no CSV for agent(s) %s", run_dir, list(missing))
+        log.warning("%s: no records for agent(s) %s", run_dir, list(missing))
     t0_wall = summary.get("t0_wall")
     has_start = t0_wall is not None
     if not has_start:

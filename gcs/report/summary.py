@@ -23,19 +23,32 @@ SETTLE_THRESHOLDS_M = (0.1, 0.05)
 REAL_TIME_MIN_SHARE = 0.98  # a loop slower than this share of the control rate: the machine did not keep up
 
 
-def behind_real_time(loop_hz: dict[int, float | None], rate_hz: float, skipped: int | None = None) -> str | None:
-    """What to tell the user when agents' loops ran below the control rate (a real-time run on a machine too busy
-    for the swarm), or None. `skipped`: the most ticks an agent skipped, when known."""
-    slow = {i: hz for i, hz in loop_hz.items() if hz is not None and hz < REAL_TIME_MIN_SHARE * rate_hz}
+def behind_real_time(loop_hz: dict[int, float | None], rate_hz: float,
+                     skipped: dict[int, int] | None = None) -> str | None:
+    """What to tell the user when agents' loops ran below the control rate in real time (a machine too busy for
+    the swarm), or None. An agent that never ticked (no rate, or 0) says nothing of the load and is left out.
+    `skipped`: ticks each agent skipped, when known (the most among the slow ones is said)."""
+    slow = {i: hz for i, hz in loop_hz.items() if hz is not None and 0 < hz < REAL_TIME_MIN_SHARE * rate_hz}
     if not slow:
         return None
     ids = sorted(slow)
     who = f"agent {ids[0]}" if len(ids) == 1 else f"{len(ids)} agents ({id_text(ids)})"
-    lo, hi = min(slow.values()), max(slow.values())
-    rates = f"{lo:.1f} Hz" if hi - lo < 0.05 else f"{lo:.1f}-{hi:.1f} Hz"
-    skips = f", up to {skipped} ticks skipped" if skipped else ""
-    return (f"NOT REAL TIME: {who} looped at {rates} of {rate_hz:g} Hz{skips}: this machine did not keep up, so the "
-            f"figures depend on its load. Fly fewer agents per core, or add --lockstep (a simulated clock).")
+    lo, hi = (f"{math.floor(10 * x) / 10:.1f}" for x in (min(slow.values()), max(slow.values())))  # down: never 98.0
+    most = max((skipped or {}).get(i, 0) for i in ids)
+    skips = f", up to {most} ticks skipped" if most else ""
+    return (f"NOT REAL TIME: {who} looped at {lo if lo == hi else f'{lo}-{hi}'} Hz of {rate_hz:g} Hz{skips}: this "
+            f"machine did not keep up, so the figures depend on its load. Fly fewer agents per core, or add --lockstep "
+            f"(a simulated clock).")
+
+
+def _beyond(x: float, limit: float, decimals: int) -> str:
+    """x (> limit) with enough decimals to read as beyond limit: a value just past a criterion never prints as
+    equal to it or below it."""
+    for d in range(decimals, 10):
+        text = f"{x:.{d}f}"
+        if float(text) > limit:
+            return text
+    return repr(x)
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:
@@ -99,11 +112,13 @@ def check(scenario: Scenario, agent: dict[str, Any], settle: float | None) -> li
     cr = scenario.criteria
     reasons = []
     if settle is None or settle > cr.settle_by_s:
-        when = "never settled" if settle is None else f"settle time {settle:.2f} s"
+        when = "never settled" if settle is None else f"settle time {_beyond(settle, cr.settle_by_s, 2)} s"
         reasons.append(f"did not stay within {cr.settle_threshold_m} m from {cr.settle_by_s} s ({when})")
     steady = agent.get("steady_max_m")
-    if steady is None or steady > cr.steady_max_m:
-        reasons.append(f"steady max error {'unknown' if steady is None else f'{steady:.3f}'} m exceeds {cr.steady_max_m} m")
+    if steady is None:
+        reasons.append("no steady-state figure (no samples in the flight's second half)")
+    elif steady > cr.steady_max_m:
+        reasons.append(f"steady max error {_beyond(steady, cr.steady_max_m, 3)} m exceeds {cr.steady_max_m} m")
     if agent.get("failure"):
         reasons.append(str(agent["failure"]))
     return reasons
@@ -168,9 +183,9 @@ def format_table(summary: dict[str, Any]) -> str:
             f"{f(a.get('loop_hz'), '6.1f')} {f(a.get('loop_period_p99_ms'), '6.2f')} {f(a.get('dropped_messages'), '5d')}")
     if shown is not agents:
         lines.append(f"({len(shown)} worst of {len(agents)} agents by steady error; every agent is in summary.json)")
-    if summary.get("clock", {}).get("kind", "real time") == "real time" and "control_rate_hz" in summary:
-        skipped = max((a.get("skipped_ticks") or 0 for a in agents), default=0)
-        note = behind_real_time({a["id"]: a.get("loop_hz") for a in agents}, summary["control_rate_hz"], skipped)
+    if summary.get("clock", {}).get("kind") == "real time" and "control_rate_hz" in summary:  # gcs up, not gcs sim
+        note = behind_real_time({a["id"]: a.get("loop_hz") for a in agents}, summary["control_rate_hz"],
+                                {a["id"]: a.get("skipped_ticks") or 0 for a in agents})
         if note:
             lines.append(note)
     failures = summary["failures"]

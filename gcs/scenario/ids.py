@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Sequence
 
 
 def id_list(text: str) -> tuple[int, ...]:
@@ -21,17 +22,13 @@ def id_list(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
-def id_text(ids: "tuple[int, ...] | list[int]") -> str:
-    """The inverse of `id_list`, order kept: each run of consecutive increasing ids as `a-b` (1, 2, 3, 5 -> `1-3,5`)."""
-    parts: list[str] = []
-    run: list[int] = []
+def id_text(ids: Sequence[int]) -> str:
+    """The inverse of `id_list` (for one id or more), order kept: each run of consecutive increasing ids as `a-b`
+    (1, 2, 3, 5 -> `1-3,5`)."""
+    runs: list[list[int]] = []
     for i in ids:
-        if run and i == run[-1] + 1:
-            run.append(i)
-            continue
-        if run:
-            parts.append(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}")
-        run = [i]
-    if run:
-        parts.append(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}")
-    return ",".join(parts)
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return ",".join(str(r[0]) if len(r) == 1 else f"{r[0]}-{r[-1]}" for r in runs)

@@ -7,7 +7,6 @@ and acknowledgement times) are the only sources. Each page has its own playback 
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -118,18 +117,19 @@ class ReplaySource:
         tables = {}
         try:
             records = RunRecords(run_dir)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # an agents.npz that does not load
+        except ValueError as exc:  # an agents.npz that does not load
             raise ReportError(f"{run_dir}: the records cannot be read: {exc}") from exc
         for a in self.sc.agents:
             if records.has_table(a.id):
                 try:
                     d = records.table(a.id)
                 except (OSError, ValueError, IndexError, KeyError) as exc:
-                    raise ReportError(f"{run_dir}: agent {a.id}'s records cannot be read: {exc}") from exc
+                    raise ReportError(f"{run_dir}: agent {a.id}'s records (agent_{a.id}.csv or agents.npz) cannot be read: "
+                                      f"{exc}") from exc
                 if len(d):
                     tables[a.id] = d
         if not tables:
-            raise ReportError(f"{run_dir}: no agent records (agent_<i>.csv) to replay")
+            raise ReportError(f"{run_dir}: no agent records (agent_<i>.csv or agents.npz) to replay")
         t0 = summary.get("t0_wall")
         self.t0_wall = float(t0) if t0 is not None else min(float(d.t_state[0]) for d in tables.values())
         self.series = {i: _series(self.sc, i, d, self.t0_wall) for i, d in tables.items()}

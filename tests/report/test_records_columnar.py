@@ -1,5 +1,6 @@
 """A large swarm's records in one agents.npz, read back through the same schema as the per-agent CSVs."""
 import numpy as np
+import pytest
 
 from gcs.report.records import (
     COLUMNAR_FILE,
@@ -55,8 +56,8 @@ def test_a_small_swarm_keeps_a_csv_per_agent(tmp_path):
     np.testing.assert_allclose(rec.table(2).p, tables[2].p, atol=1e-6)  # CSV keeps 6 decimals
 
 
-def test_rows_written_one_per_tick_match_the_table_written_column_wise(tmp_path):
-    """The agent's RowWriter (one format string per row) and gcs sim's write_table give the same file, byte for
+def test_rows_written_one_per_tick_match_the_table_written_at_once(tmp_path):
+    """The agent's RowWriter (one format string per row, as it flies) and gcs sim's write_table give the same file, byte for
     byte, non-finite values as "nan" in both."""
     from gcs.report.records import AgentRow, RowWriter, read_table, write_table
     rng = np.random.default_rng(9)
@@ -103,5 +104,18 @@ def test_a_long_table_is_written_in_chunks_and_reads_back(tmp_path, monkeypatch)
     assert len(back) == 40 and np.isnan(back.thrust[5])
     back.thrust[5] = table.thrust[5] = 0.0
     for name, kind in SCHEMA:
-        np.testing.assert_allclose(getattr(back, name), getattr(table, name), atol=5e-7, err_msg=name) \
-            if kind not in ("s",) else np.testing.assert_array_equal(getattr(back, name), getattr(table, name))
+        if kind == "s":
+            np.testing.assert_array_equal(getattr(back, name), getattr(table, name), err_msg=name)
+        else:
+            np.testing.assert_allclose(getattr(back, name), getattr(table, name), atol=5e-7, err_msg=name)
+
+
+def test_a_columnar_run_reads_without_its_facts_and_a_broken_one_is_named(tmp_path):
+    from gcs.report.records import FACTS_FILE
+    rng = np.random.default_rng(4)
+    write_run_records(tmp_path, {i: _table(rng, 30) for i in (1, 2)}, {1: {}, 2: {}}, columnar=True)
+    (tmp_path / FACTS_FILE).unlink()
+    assert len(RunRecords(tmp_path).table(2)) == 30  # the tables alone (a replay) need no agents.json
+    (tmp_path / COLUMNAR_FILE).write_bytes((tmp_path / COLUMNAR_FILE).read_bytes()[:300])
+    with pytest.raises(ValueError, match="agents.npz: cannot be read"):
+        RunRecords(tmp_path)
