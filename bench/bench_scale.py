@@ -9,7 +9,10 @@ same swarms on the shared simulated clock, with the real-time factor and the gap
 --profile, py-spy's top lines of one agent and one vehicle host in flight. Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
-                                [--repeat K] [--vs OTHER_CHECKOUT]
+                                [--repeat K] [--vs OTHER_CHECKOUT] [--set KEY=VALUE ...]
+
+`--set` passes scenario overrides to every `gcs up` (and to the `gcs sim` lockstep is compared with), e.g.
+`--set mavlink.gcs_link=false` to fly without the vehicles' GCS links.
 
 This VM's neighbours move every figure by 10-20 % from one run to the next, in stretches. `--repeat K` flies
 each size K times and prints the median and range; `--vs DIR` alternates every run with the same run of
@@ -30,6 +33,8 @@ import time
 from pathlib import Path
 
 from procs import cpu_by_role, pids_of  # bench/procs.py
+
+from gcs.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE_S = 6.0
@@ -83,8 +88,12 @@ def engaged(run_dir: Path) -> bool:
     return False
 
 
+def sets(overrides: tuple[str, ...]) -> list[str]:
+    return [x for o in overrides for x in ("--set", o)]
+
+
 def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile: bool, per_process: int,
-            tree: Path = ROOT) -> dict:
+            tree: Path = ROOT, overrides: tuple[str, ...] = ()) -> dict:
     """One `gcs up` of the ring of n, by the checkout in `tree` (this one by default)."""
     cfg = scenario(n, folder)
     run_dir = folder / f"run{n}{'-lockstep' if lockstep else ''}"
@@ -92,7 +101,7 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
     window = max(1.0, min(duration, 10.0) - 3.0)
     flight = duration + (PROFILE_S + 2.0 if want_profile else 0.0)  # the profile comes after the CPU window
     argv = [sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(flight), "--run-dir", str(run_dir),
-            "--set", f"sim.agents_per_process={min(n, per_process)}"]
+            "--set", f"sim.agents_per_process={min(n, per_process)}", *sets(overrides)]
     if lockstep:
         argv.append("--lockstep")
     t_start = time.monotonic()
@@ -122,11 +131,12 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
     return summary
 
 
-def gap_to_sim(n: int, duration: float, folder: Path, summary: dict) -> str:
+def gap_to_sim(n: int, duration: float, folder: Path, summary: dict, overrides: tuple[str, ...] = ()) -> str:
     """`gcs sim` of the same scenario and duration, against a lockstep run: the steady max, agent by agent."""
     sim_dir = folder / f"sim{n}"
     res = subprocess.run([sys.executable, "-m", "gcs", "sim", str(folder / f"ring{n}.yaml"), "--duration",
-                          str(duration), "--run-dir", str(sim_dir)], cwd=ROOT, capture_output=True, text=True)
+                          str(duration), "--run-dir", str(sim_dir), *sets(overrides)], cwd=ROOT, capture_output=True,
+                         text=True)
     if res.returncode != 0 or not (sim_dir / "summary.json").exists():
         return f"gcs sim failed (exit {res.returncode}): {res.stderr.strip()[-200:]}"
     sim = {a["id"]: a for a in json.loads((sim_dir / "summary.json").read_text())["agents"]}
@@ -210,16 +220,25 @@ def main() -> None:
                     help="sim.agents_per_process (1: one process per agent, the default of gcs up)")
     ap.add_argument("--repeat", type=int, default=1, help="fly each size this many times (real time)")
     ap.add_argument("--vs", type=Path, help="another checkout of Swarmlink, flown alternately with this one")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every flight (repeatable), as gcs up --set takes it")
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
     if args.vs is not None and not (args.vs / "gcs" / "__main__.py").is_file():
         ap.error(f"--vs {args.vs}: not a checkout of Swarmlink (no gcs/__main__.py there)")
+    if args.set:  # a bad override is said now, with its key, not as a row of failed flights
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                load_scenario(scenario(sizes[0], Path(tmp)), args.set)
+            except ScenarioError as exc:
+                ap.error(f"--set: {exc}")
     sides = [("this ", ROOT)] + ([("vs   ", args.vs.resolve())] if args.vs is not None else [])
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
-          f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core")
+          f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core"
+          + (f"; overrides: {' '.join(args.set)}" if args.set else ""))
     if args.vs is not None:
         print(f"this tree: {ROOT}; --vs: {args.vs.resolve()} (alternating, this tree first)")
     pad = " " * 5 if args.vs is not None else ""
@@ -233,13 +252,14 @@ def main() -> None:
                 for k in range(args.repeat if mode == "real time" else 1):
                     for label, tree in sides:
                         s = one_run(n, args.duration, Path(tmp), mode == "lockstep",
-                                    args.profile and mode == "real time" and k == 0, args.agents_per_process, tree)
+                                    args.profile and mode == "real time" and k == 0, args.agents_per_process, tree,
+                                    tuple(args.set))
                         by_side[label].append(s)
                         print(row(n, s, mode, label if args.vs is not None else ""), flush=True)
                         if mode == "real time" and n == TARGET_N:
                             print(pad + "     issue 11's targets: " + targets(s), flush=True)
                         if mode == "lockstep":
-                            print(pad + "     " + gap_to_sim(n, args.duration, Path(tmp), s), flush=True)
+                            print(pad + "     " + gap_to_sim(n, args.duration, Path(tmp), s, tuple(args.set)), flush=True)
                         for who, lines in s["profile"].items():
                             print(f"{pad}     py-spy, one {who} at N = {n} (own time):")
                             for line in lines:
