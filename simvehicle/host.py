@@ -17,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gcs.control import compiled as jit
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_step_c
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
@@ -33,9 +34,12 @@ class VehicleTag(HostedTag, label="vehicle"):
 
 
 class PhysicsBatch:
-    """Vehicles sharing one `InnerLoopParams`, stepped together on fixed deadlines (eqs. 1-4, 20-23)."""
+    """Vehicles sharing one `InnerLoopParams`, stepped together on fixed deadlines (eqs. 1-4, 20-23).
 
-    def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats) -> None:
+    `compiled`: by the laws compiled (`gcs.control.compiled`: rows of floats, all the steps due in one call),
+    else in numpy (components of arrays, a call of the laws per step)."""
+
+    def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats, compiled: bool = False) -> None:
         self.vehicles = tuple(vehicles)
         self.params = vehicles[0].params
         self.stats = stats
@@ -49,26 +53,47 @@ class PhysicsBatch:
             on_ground=np.array([bool(s.on_ground) for s in states]),
             tick=states[0].tick,
         )
-        self.state = InnerLoopComponents.from_state(stacked)
         winds = [v.wind for v in vehicles]
-        self.wind = None if all(w is None for w in winds) else split3(np.array([w or (0.0, 0.0, 0.0) for w in winds]))
+        wind = None if all(w is None for w in winds) else np.array([w or (0.0, 0.0, 0.0) for w in winds], dtype=float)
+        self.compiled = compiled and jit.available()
+        if self.compiled:
+            self._params_view = jit.params_view(self.params)
+            self._rows = np.column_stack([stacked.body.p, stacked.body.v, stacked.body.eta, stacked.body.omega,
+                                          stacked.eta_f, stacked.eta_f_dot, stacked.torque])
+            self._on_ground = stacked.on_ground.copy()
+            self._tick = stacked.tick
+            self._wind_rows = wind
+            jit.warm_up(self._params_view, wind is not None)  # compiled once a process (`run` does it first)
+        else:
+            self.state = InnerLoopComponents.from_state(stacked)
+            self.wind = None if wind is None else split3(wind)
 
     def step(self, now: float) -> None:
         """The steps due by `now` for every vehicle, each holding its own command (zero-order hold)."""
         self.next_step = paced_deadline(now, self.next_step, self.vehicles[0].loop.max_lag_s, self.stats)
         if self.next_step > now:
             return
-        eta_sp = split3(np.array([v.command.eta_sp_rad for v in self.vehicles]))
+        eta_sp = np.array([v.command.eta_sp_rad for v in self.vehicles], dtype=float)
         thrust = np.array([v.command.thrust_n for v in self.vehicles], dtype=float)
-        state, dt = self.state, self.params.physics_dt
+        steps, dt = 0, self.params.physics_dt
         while self.next_step <= now:
-            state = inner_step_c(state, eta_sp, thrust, self.params, self.wind)
             self.stats.lateness_s.append(now - self.next_step)
             self.next_step += dt
-            self.stats.steps += 1
-        self.state = state
-        b = state.body.to_state()  # (N, 3) arrays; each vehicle reads its rows
-        p, v, eta, omega, on_ground = b.p, b.v, b.eta, b.omega, state.on_ground.tolist()
+            steps += 1
+        self.stats.steps += steps
+        if self.compiled:
+            self._tick = jit.step_rows(self._rows, self._on_ground, eta_sp, thrust, self._wind_rows, self._tick,
+                                       steps, self._params_view)
+            rows = self._rows.copy()  # the vehicles' views of this wake's state, apart from the rows stepped next
+            p, v, eta, omega = rows[:, jit.P], rows[:, jit.V], rows[:, jit.ETA], rows[:, jit.OMEGA]
+            on_ground = self._on_ground.tolist()
+        else:
+            state, eta_c = self.state, split3(eta_sp)
+            for _ in range(steps):
+                state = inner_step_c(state, eta_c, thrust, self.params, self.wind)
+            self.state = state
+            b = state.body.to_state()  # (N, 3) arrays; each vehicle reads its rows
+            p, v, eta, omega, on_ground = b.p, b.v, b.eta, b.omega, state.on_ground.tolist()
         for i, vehicle in enumerate(self.vehicles):
             vehicle.adopt(RigidBodyState(p[i], v[i], eta[i], omega[i]), on_ground[i])
 
@@ -93,7 +118,8 @@ class VehicleHost:
         for v in self.vehicles:
             groups.setdefault(repr(v.params), []).append(v)
         self.alone = [g[0] for g in groups.values() if len(g) == 1]
-        self.batches = [PhysicsBatch(g, now, self.stats) for g in groups.values() if len(g) > 1]
+        self.batches = [PhysicsBatch(g, now, self.stats, scenario.sim.compiled_physics) for g in groups.values()
+                        if len(g) > 1]
         for v in self.vehicles:
             v.stats = self.stats  # one wake grid, one set of figures
         self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
@@ -146,6 +172,9 @@ def run(
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
     clock = clock or SystemClock()
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
+    if len(ids) > 1 and scenario.sim.compiled_physics and jit.available():
+        winds = any(any(scenario.agent(i).vehicle.wind_n) for i in ids)
+        log.info("physics compiled in %.1f s", jit.warm_up(wind=winds))  # before the clock starts: no step late
     start = clock.now()
     host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall())
     for v in host.vehicles:

@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .frames import wrap_angle
-from .numerics import SCALAR, V3, Num, axiswise, ns, split3, vec3
+from .numerics import ARRAY, SCALAR, V3, Num, axiswise, ns, split3, vec3
 from .quadrotor import QuadrotorParams, Trig, body_acceleration_for_c, cross_c, euler_rates_c, euler_trig
 from .tsmc import TsmcGains, tsmc_command
 
@@ -84,24 +84,38 @@ def _filter_axis(m: SimpleNamespace, x: Num, x_dot: Num, target: Num, gain: floa
 def command_filter_step_c(x: V3, x_dot: V3, target: V3, params: CommandFilterParams, dt: float
                           ) -> tuple[V3, V3, V3]:
     """Advance the filter by dt; returns (x, x', x''). `params.max_accel_rad_s2` must be set (`for_model`)."""
-    rates, accels = params.max_rate_rad_s, params.max_accel_rad_s2
-    if accels is None:
+    if params.max_accel_rad_s2 is None:
         raise ValueError("command filter max_accel_rad_s2 is unset: derive it with CommandFilterParams.for_model")
-    m = ns(x[0])
-    gain = 0.5 * params.natural_freq_rad_s
-    g2 = gain * gain
-    edges = (accels[0] / g2, accels[1] / g2, accels[2] / g2)
-    if m is SCALAR:  # one vehicle: the one-axis law three times on floats (no stacking is cheaper)
-        f0, d0, a0 = _filter_axis(m, x[0], x_dot[0], target[0], gain, edges[0], rates[0], accels[0], dt)
-        f1, d1, a1 = _filter_axis(m, x[1], x_dot[1], target[1], gain, edges[1], rates[1], accels[1], dt)
-        f2, d2, a2 = _filter_axis(m, x[2], x_dot[2], target[2], gain, edges[2], rates[2], accels[2], dt)
-        return (f0, f1, f2), (d0, d1, d2), (a0, a1, a2)
+    if ns(x[0]) is SCALAR:
+        return _command_filter_floats(x, x_dot, target, params, dt)
+    gain, edges = _filter_gain_edges(params)
+    rates, accels = params.max_rate_rad_s, params.max_accel_rad_s2
 
     def axis(x: Num, x_dot: Num, target: Num, edge: Num, max_rate: Num, max_accel: Num) -> tuple[Num, Num, Num]:
-        return _filter_axis(m, x, x_dot, target, gain, edge, max_rate, max_accel, dt)
+        return _filter_axis(ARRAY, x, x_dot, target, gain, edge, max_rate, max_accel, dt)
 
     f, d, a = axiswise(axis, x, x_dot, target, edges, rates, accels)  # a batch: once over the stacked axes
     return f, d, a
+
+
+def _filter_gain_edges(params: CommandFilterParams) -> tuple[float, V3]:
+    """The filter's linear gain (wn / 2) and, per axis, the error beyond which it brakes (`_filter_axis`)."""
+    accels = params.max_accel_rad_s2
+    gain = 0.5 * params.natural_freq_rad_s
+    g2 = gain * gain
+    return gain, (accels[0] / g2, accels[1] / g2, accels[2] / g2)
+
+
+def _command_filter_floats(x: V3, x_dot: V3, target: V3, params: CommandFilterParams, dt: float
+                           ) -> tuple[V3, V3, V3]:
+    """`command_filter_step_c` for one vehicle: the one-axis law three times on floats (no stacking is cheaper)."""
+    m = ns(x[0])
+    gain, edges = _filter_gain_edges(params)
+    rates, accels = params.max_rate_rad_s, params.max_accel_rad_s2
+    f0, d0, a0 = _filter_axis(m, x[0], x_dot[0], target[0], gain, edges[0], rates[0], accels[0], dt)
+    f1, d1, a1 = _filter_axis(m, x[1], x_dot[1], target[1], gain, edges[1], rates[1], accels[1], dt)
+    f2, d2, a2 = _filter_axis(m, x[2], x_dot[2], target[2], gain, edges[2], rates[2], accels[2], dt)
+    return (f0, f1, f2), (d0, d1, d2), (a0, a1, a2)
 
 
 def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: V3,
@@ -111,23 +125,38 @@ def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: 
     if trig is None:
         trig = euler_trig(eta)
     eta_dot = euler_rates_c(trig, omega)
-
-    def axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num) -> tuple[Num]:
-        # eqs. 21, 23: e1 = eta - eta_d, e2 = eta' - eta_d', eta''_des = eta_d'' + e1'' with s' = -k1 s - k2 sat(s)
-        return (eta_d_ddot + tsmc_command(wrap_angle(eta - eta_d), eta_dot - eta_d_dot, gains),)
-
-    if ns(eta[0]) is SCALAR:  # one vehicle: three calls on floats
-        eta_ddot = (axis(eta[0], eta_d[0], eta_dot[0], eta_d_dot[0], eta_d_ddot[0])[0],
-                    axis(eta[1], eta_d[1], eta_dot[1], eta_d_dot[1], eta_d_ddot[1])[0],
-                    axis(eta[2], eta_d[2], eta_dot[2], eta_d_dot[2], eta_d_ddot[2])[0])
-    else:  # a batch: once over the stacked axes
-        (eta_ddot,) = axiswise(axis, eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot)
+    eta_ddot = _euler_accel_c(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains)
     ax, ay, az = body_acceleration_for_c(trig, eta_dot, eta_ddot)
     ix, iy, iz = params.inertia_kgm2
     wx, wy, wz = omega
     # eq. 1 solved for tau: tau = I Omega' + Omega x (I Omega)
     gx, gy, gz = cross_c(omega, (ix * wx, iy * wy, iz * wz))
     return ix * ax + gx, iy * ay + gy, iz * az + gz
+
+
+def _attitude_axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num, gains: TsmcGains) -> Num:
+    """One axis of eta''_des. eqs. 21, 23: e1 = eta - eta_d, e2 = eta' - eta_d', eta''_des = eta_d'' + e1''
+    with s' = -k1 s - k2 sat(s)."""
+    return eta_d_ddot + tsmc_command(wrap_angle(eta - eta_d), eta_dot - eta_d_dot, gains)
+
+
+def _euler_accel_floats(eta: V3, eta_d: V3, eta_dot: V3, eta_d_dot: V3, eta_d_ddot: V3, gains: TsmcGains) -> V3:
+    """`_euler_accel_c` for one vehicle: three calls on floats."""
+    return (_attitude_axis(eta[0], eta_d[0], eta_dot[0], eta_d_dot[0], eta_d_ddot[0], gains),
+            _attitude_axis(eta[1], eta_d[1], eta_dot[1], eta_d_dot[1], eta_d_ddot[1], gains),
+            _attitude_axis(eta[2], eta_d[2], eta_dot[2], eta_d_dot[2], eta_d_ddot[2], gains))
+
+
+def _euler_accel_c(eta: V3, eta_d: V3, eta_dot: V3, eta_d_dot: V3, eta_d_ddot: V3, gains: TsmcGains) -> V3:
+    """eta''_des per axis (`_attitude_axis`): on floats three calls, on a batch once over the stacked axes."""
+    if ns(eta[0]) is SCALAR:
+        return _euler_accel_floats(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains)
+
+    def axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num) -> tuple[Num]:
+        return (_attitude_axis(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains),)
+
+    (eta_ddot,) = axiswise(axis, eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot)
+    return eta_ddot
 
 
 def command_filter_step(

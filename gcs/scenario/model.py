@@ -184,6 +184,7 @@ class SimSpec:
     agents_per_process: int = 1  # several: `gcs agent --ids` (one Zenoh session, one loop for them all)
     lockstep: bool = False  # vehicles, agents and leader on one simulated clock (`gcs up --lockstep`)
     epoch_s: float = 0.0  # lockstep: the wall time simulated time 0 stands for (set by the launcher)
+    compiled_physics: bool = True  # a vehicle host's batch stepped by the compiled laws (numba); false: numpy
 
 
 @dataclass(frozen=True)

@@ -367,6 +367,7 @@ def sim(sn: Node) -> SimSpec:
     if per is not None and (isinstance(per, bool) or not isinstance(per, int) or per < 1):
         sn.fail(f"expected auto or a whole number of vehicles >= 1, got {raw!r}", "vehicles_per_process")
     spec = SimSpec(vehicles_per_process=per, agents_per_process=sn.integer("agents_per_process", 1, min_value=1),
-                   lockstep=boolean(sn, "lockstep", False), epoch_s=sn.number("epoch_s", 0.0, min_value=0))
+                   lockstep=boolean(sn, "lockstep", False), epoch_s=sn.number("epoch_s", 0.0, min_value=0),
+                   compiled_physics=boolean(sn, "compiled_physics", True))
     sn.finish()
     return spec

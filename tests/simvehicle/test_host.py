@@ -35,12 +35,14 @@ def _fly(vehicles, tick, t_end: float, q=(0.99904822, 0.04361939, 0.0, 0.0), thr
         tick(t)
 
 
-def test_a_batch_flies_exactly_as_each_vehicle_alone():
-    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", "vehicle.wind_n=[0.2, 0.0, 0.0]"])
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_a_batch_flies_exactly_as_each_vehicle_alone(compiled):
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", "vehicle.wind_n=[0.2, 0.0, 0.0]",
+                                f"sim.compiled_physics={str(compiled).lower()}"])
     alone = [SimVehicle(sc, sc.agent(i), now=0.0, transports=memory) for i in sc.ids]
     host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
     try:
-        assert len(host.batches) == 1 and not host.alone
+        assert len(host.batches) == 1 and not host.alone and host.batches[0].compiled == compiled
         _fly(alone, lambda t: [v.tick(t) for v in alone], 2.0)
         _fly(host.vehicles, host.tick, 2.0)
         for a, b in zip(alone, host.vehicles):
