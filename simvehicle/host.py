@@ -102,7 +102,9 @@ class VehicleHost:
     """The vehicles of `ids` in one process; `tick(now)` is one wake for all of them."""
 
     def __init__(self, scenario: Scenario, ids: Sequence[int], now: float, loop: LoopConfig = LoopConfig(),
-                 transports: TransportFactory = udp_transport, wall: float | None = None) -> None:
+                 transports: TransportFactory = udp_transport, wall: float | None = None,
+                 compiled: bool | None = None) -> None:
+        """`compiled`: step batches by the compiled laws (None: as the scenario's `sim.compiled_physics` says)."""
         self.loop = loop
         self._selector: selectors.BaseSelector | None = None
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window), wake_late_s=deque(maxlen=loop.stats_window))
@@ -118,8 +120,8 @@ class VehicleHost:
         for v in self.vehicles:
             groups.setdefault(repr(v.params), []).append(v)
         self.alone = [g[0] for g in groups.values() if len(g) == 1]
-        self.batches = [PhysicsBatch(g, now, self.stats, scenario.sim.compiled_physics) for g in groups.values()
-                        if len(g) > 1]
+        compiled = scenario.sim.compiled_physics if compiled is None else compiled
+        self.batches = [PhysicsBatch(g, now, self.stats, compiled) for g in groups.values() if len(g) > 1]
         for v in self.vehicles:
             v.stats = self.stats  # one wake grid, one set of figures
         self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
@@ -172,11 +174,17 @@ def run(
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
     clock = clock or SystemClock()
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
-    if len(ids) > 1 and scenario.sim.compiled_physics and jit.available():
-        winds = any(any(scenario.agent(i).vehicle.wind_n) for i in ids)
-        log.info("physics compiled in %.1f s", jit.warm_up(wind=winds))  # before the clock starts: no step late
+    compiled = len(ids) > 1 and scenario.sim.compiled_physics and jit.available()
+    if compiled:  # before the clock starts, so that no step is late
+        try:
+            seconds = jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
+            log.info("physics compiled in %.1f s (numba: from its cache after a first run)", seconds)
+        except Exception as e:  # noqa: BLE001 (a law numba cannot compile: fly on numpy, and say so)
+            log.warning("the physics could not be compiled, so it steps on numpy arrays: %s: %s",
+                        type(e).__name__, str(e).strip().splitlines()[0] if str(e).strip() else "")
+            compiled = False
     start = clock.now()
-    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall())
+    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), compiled=compiled)
     for v in host.vehicles:
         ep = v.endpoints
         log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",

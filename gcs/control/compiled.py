@@ -4,8 +4,8 @@ numba and looped over the vehicles, several physics steps per call.
 Nothing here restates a law. The laws' float path (`numerics.SCALAR`) is registered with numba, which compiles
 those same functions for floats (`register_jitable`); the two dispatchers that pick a path by the type of a
 component (`ns`, and the per-axis helpers that stack a batch) are told which float function they stand for.
-A batch in numpy costs ~100 us a step whatever its size (the cost of each numpy call); compiled, ~0.1 us a
-vehicle. `available()` says whether numba is installed; without it the host steps its batch in numpy.
+A batch in numpy costs ~100 us a step whatever its size (the cost of each numpy call); compiled, ~0.25 us a
+vehicle and step, plus ~7 us a call. `available()` says whether numba is installed; without it the host steps its batch in numpy.
 
 State of a batch: `state` (N, STATE_WIDTH) rows of p, v, eta, omega, eta_f, eta_f', torque (slices below) and
 `on_ground` (N,) bools. Compiled once per process, on the first call (`warm_up` does it before flying).
@@ -165,6 +165,7 @@ if numba is not None:
                 on_ground[i] = _step_row(state[i], on_ground[i], sp, thrust[i], w, tick, steps, params)
         return tick + steps
 
+
 def _view_type(cls: type) -> type:
     """A named tuple of `cls`'s fields and derived parameters, kept as a module global of this name (numba's cache
     finds a type by its module and name)."""
@@ -200,12 +201,13 @@ def step_rows(state: np.ndarray, on_ground: np.ndarray, eta_sp: np.ndarray, thru
 
 
 def warm_up(params: Any | None = None, wind: bool = False) -> float:
-    """Compile (a step of a scratch row) for parameters of these types, by default any `params_view`; returns the
-    seconds it took (~3 s the first time in a process, nothing after)."""
+    """Compile (steps of a scratch row) for parameters of these types, by default any `params_view`, calm and, with
+    `wind`, in wind too; returns the seconds it took (~3 s the first time, ~0.3 s from numba's cache, nothing once
+    compiled in the process)."""
     if params is None:
         params = params_view(InnerLoopParams.from_rates(QuadrotorParams(), TsmcGains(), CommandFilterParams(),
                                                         1000.0, 500.0))
     t0 = time.perf_counter()
-    step_rows(np.zeros((1, STATE_WIDTH)), np.ones(1, dtype=bool), np.zeros((1, 3)), np.zeros(1),
-              np.zeros((1, 3)) if wind else None, 0, 1, params)
+    for w in (None, np.zeros((1, 3))) if wind else (None,):
+        step_rows(np.zeros((1, STATE_WIDTH)), np.ones(1, dtype=bool), np.zeros((1, 3)), np.zeros(1), w, 0, 1, params)
     return time.perf_counter() - t0

@@ -129,3 +129,19 @@ def test_bad_id_lists_say_what_was_expected(text):
     with pytest.raises(argparse.ArgumentTypeError):
         id_list(text)
 
+
+
+def test_a_law_that_does_not_compile_flies_on_numpy_and_says_so(monkeypatch, caplog):
+    from gcs.control import compiled
+
+    def broken(**_):
+        raise TypeError("Failed in nopython mode pipeline\nUntyped global name 'new_law'")
+
+    monkeypatch.setattr(compiled, "warm_up", broken)
+    monkeypatch.setattr(compiled, "available", lambda: True)
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
+    stop = Flag()
+    with caplog.at_level("WARNING", logger="simvehicle.host"):
+        stats = run(sc, (1, 2, 3), stop, FakeClock(0.2, stop), transports=memory)
+    assert "could not be compiled, so it steps on numpy arrays: TypeError: Failed in nopython mode pipeline" in caplog.text
+    assert stats.steps > 150 and stats.resyncs == 0
