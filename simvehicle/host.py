@@ -9,6 +9,7 @@ host: every wake runs the physics steps that are due, then serves every vehicle'
 """
 from __future__ import annotations
 
+import importlib.util
 import logging
 import selectors
 import time
@@ -17,7 +18,6 @@ from typing import Sequence
 
 import numpy as np
 
-from gcs.control import compiled as jit
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_step_c
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
@@ -28,6 +28,15 @@ from gcs.scenario.model import Scenario
 from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, paced_deadline, udp_transport
 
 log = logging.getLogger(__name__)
+
+def _compiled_laws():  # noqa: ANN202
+    """`gcs.control.compiled`, imported only where a batch is compiled (numba costs ~0.2 s and ~70 MB a process),
+    or None where numba is not installed."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from gcs.control import compiled
+    return compiled if compiled.available() else None
+
 
 class VehicleTag(HostedTag, label="vehicle"):
     """In a hosted process, each line a vehicle logs says which vehicle it is."""
@@ -55,8 +64,10 @@ class PhysicsBatch:
         )
         winds = [v.wind for v in vehicles]
         wind = None if all(w is None for w in winds) else np.array([w or (0.0, 0.0, 0.0) for w in winds], dtype=float)
-        self.compiled = compiled and jit.available()
-        if self.compiled:
+        jit = _compiled_laws() if compiled else None
+        self._jit = jit
+        self.compiled = jit is not None
+        if jit is not None:
             self._params_view = jit.params_view(self.params)
             self._rows = np.column_stack([stacked.body.p, stacked.body.v, stacked.body.eta, stacked.body.omega,
                                           stacked.eta_f, stacked.eta_f_dot, stacked.torque])
@@ -81,7 +92,8 @@ class PhysicsBatch:
             self.next_step += dt
             steps += 1
         self.stats.steps += steps
-        if self.compiled:
+        if self._jit is not None:
+            jit = self._jit
             self._tick = jit.step_rows(self._rows, self._on_ground, eta_sp, thrust, self._wind_rows, self._tick,
                                        steps, self._params_view)
             rows = self._rows.copy()  # the vehicles' views of this wake's state, apart from the rows stepped next
@@ -174,8 +186,9 @@ def run(
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
     clock = clock or SystemClock()
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
-    compiled = len(ids) > 1 and scenario.sim.compiled_physics and jit.available()
-    if compiled:  # before the clock starts, so that no step is late
+    jit = _compiled_laws() if len(ids) > 1 and scenario.sim.compiled_physics else None
+    compiled = jit is not None
+    if jit is not None:  # before the clock starts, so that no step is late
         try:
             seconds = jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
             log.info("physics compiled in %.1f s (numba: from its cache after a first run)", seconds)

@@ -2,6 +2,8 @@
 links and state machine, and the wake grid is shared."""
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +74,21 @@ def test_each_hosted_vehicle_keeps_its_own_identity_and_links():
         host.close()
 
 
+def test_a_vehicle_alone_never_imports_numba():
+    """numba costs ~0.2 s and ~70 MB a process: only a host that compiles a batch imports it."""
+    probe = "\n".join([
+        "import sys",
+        "from gcs.mavlink.memory import MemoryTransport",
+        "from gcs.scenario import load_scenario",
+        "from simvehicle.host import VehicleHost",
+        f"sc = load_scenario({str(CONFIG)!r}, ['mavlink.gcs_link=false'])",
+        "VehicleHost(sc, (1,), 0.0, transports=lambda _: MemoryTransport()).close()",
+        "print('numba' in sys.modules)",
+    ])
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
+
+
 def test_different_airframes_are_batched_apart():
     sc = load_scenario(CONFIG, ["agents.1.vehicle.mass_kg=2.0", "mavlink.gcs_link=false"])
     host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
@@ -138,7 +155,6 @@ def test_a_law_that_does_not_compile_flies_on_numpy_and_says_so(monkeypatch, cap
         raise TypeError("Failed in nopython mode pipeline\nUntyped global name 'new_law'")
 
     monkeypatch.setattr(compiled, "warm_up", broken)
-    monkeypatch.setattr(compiled, "available", lambda: True)
     sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
     stop = Flag()
     with caplog.at_level("WARNING", logger="simvehicle.host"):
