@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import re
 import selectors
 import time
 from collections import deque
@@ -25,17 +26,36 @@ from gcs.mavlink.udp import UdpTransport
 from gcs.runtime import Clock, HostedTag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario
 
-from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, paced_deadline, udp_transport
+from .vehicle import (LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, inner_loop_params, paced_deadline,
+                      udp_transport)
 
 log = logging.getLogger(__name__)
 
 def _compiled_laws():  # noqa: ANN202
-    """`gcs.control.compiled`, imported only where a batch is compiled (numba costs ~0.2 s and ~70 MB a process),
-    or None where numba is not installed."""
+    """`simvehicle.compiled`, imported only where a batch is compiled (numba costs ~0.2 s and ~70 MB a process),
+    or None where numba is not installed or does not load (then the batch steps in numpy, and a warning says so)."""
     if importlib.util.find_spec("numba") is None:
         return None
-    from gcs.control import compiled
+    try:
+        from . import compiled
+    except Exception as e:  # noqa: BLE001 (a numba this code does not know: fly on numpy)
+        _not_compiled("numba did not load", e)
+        return None
     return compiled if compiled.available() else None
+
+
+def _not_compiled(what: str, e: BaseException) -> None:
+    """A warning that the physics steps on numpy, with the gist of numba's error (the whole of it at debug)."""
+    log.warning("%s; the physics steps on numpy arrays instead: %s: %s", what, type(e).__name__, _gist(e))
+    log.debug("numba's error in full:\n%s", e)
+
+
+def _gist(e: BaseException) -> str:
+    """The innermost reason of a (nested) numba error and where it is: what follows its last "Failed in ..."."""
+    lines = [x for x in (re.sub(r"\x1b\[[0-9;]*m", "", x).strip() for x in str(e).splitlines()) if x]
+    failed = [k for k, x in enumerate(lines) if "Failed in " in x and x.split("Failed in ")[0] in ("", "TypingError: ")]
+    inner = lines[failed[-1] + 1:failed[-1] + 3] if failed and failed[-1] + 1 < len(lines) else lines[:1]
+    return " / ".join(inner)
 
 
 class VehicleTag(HostedTag, label="vehicle"):
@@ -45,7 +65,7 @@ class VehicleTag(HostedTag, label="vehicle"):
 class PhysicsBatch:
     """Vehicles sharing one `InnerLoopParams`, stepped together on fixed deadlines (eqs. 1-4, 20-23).
 
-    `compiled`: by the laws compiled (`gcs.control.compiled`: rows of floats, all the steps due in one call),
+    `compiled`: by the laws compiled (`simvehicle.compiled`: rows of floats, all the steps due in one call),
     else in numpy (components of arrays, a call of the laws per step)."""
 
     def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats, compiled: bool = False) -> None:
@@ -65,16 +85,22 @@ class PhysicsBatch:
         winds = [v.wind for v in vehicles]
         wind = None if all(w is None for w in winds) else np.array([w or (0.0, 0.0, 0.0) for w in winds], dtype=float)
         jit = _compiled_laws() if compiled else None
+        if jit is not None:
+            view = jit.params_view(self.params)
+            try:
+                jit.warm_up(view, wind is not None)  # compiled once a process (`run` does it before its clock)
+            except Exception as e:  # noqa: BLE001 (as in run)
+                _not_compiled("the physics could not be compiled", e)
+                jit = None
         self._jit = jit
         self.compiled = jit is not None
         if jit is not None:
-            self._params_view = jit.params_view(self.params)
+            self._params_view = view
             self._rows = np.column_stack([stacked.body.p, stacked.body.v, stacked.body.eta, stacked.body.omega,
                                           stacked.eta_f, stacked.eta_f_dot, stacked.torque])
             self._on_ground = stacked.on_ground.copy()
             self._tick = stacked.tick
             self._wind_rows = wind
-            jit.warm_up(self._params_view, wind is not None)  # compiled once a process (`run` does it first)
         else:
             self.state = InnerLoopComponents.from_state(stacked)
             self.wind = None if wind is None else split3(wind)
@@ -130,7 +156,7 @@ class VehicleHost:
             raise
         groups: dict[str, list[SimVehicle]] = {}
         for v in self.vehicles:
-            groups.setdefault(repr(v.params), []).append(v)
+            groups.setdefault(repr(v.params), []).append(v)  # as _forms_a_batch
         self.alone = [g[0] for g in groups.values() if len(g) == 1]
         compiled = scenario.sim.compiled_physics if compiled is None else compiled
         self.batches = [PhysicsBatch(g, now, self.stats, compiled) for g in groups.values() if len(g) > 1]
@@ -160,6 +186,12 @@ class VehicleHost:
             v.close()
 
 
+def _forms_a_batch(scenario: Scenario, ids: Sequence[int]) -> bool:
+    """Whether two of these vehicles share their inner-loop parameters (as `VehicleHost` groups them)."""
+    keys = [repr(inner_loop_params(scenario.agent(i).vehicle)) for i in ids]
+    return len(set(keys)) < len(keys)
+
+
 def _selector_for(servers: list) -> selectors.BaseSelector | None:
     """A selector over every server's UDP socket (one per transport for its life), or None: then every server
     polls its transport."""
@@ -186,16 +218,16 @@ def run(
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
     clock = clock or SystemClock()
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
-    jit = _compiled_laws() if len(ids) > 1 and scenario.sim.compiled_physics else None
-    compiled = jit is not None
+    jit = _compiled_laws() if scenario.sim.compiled_physics and _forms_a_batch(scenario, ids) else None
     if jit is not None:  # before the clock starts, so that no step is late
+        t0 = time.perf_counter()
         try:
-            seconds = jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
-            log.info("physics compiled in %.1f s (numba: from its cache after a first run)", seconds)
+            jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
+            log.info("physics compiled in %.1f s (numba: from its cache after a first run)", time.perf_counter() - t0)
         except Exception as e:  # noqa: BLE001 (a law numba cannot compile: fly on numpy, and say so)
-            log.warning("the physics could not be compiled, so it steps on numpy arrays: %s: %s",
-                        type(e).__name__, str(e).strip().splitlines()[0] if str(e).strip() else "")
-            compiled = False
+            _not_compiled("the physics could not be compiled", e)
+            jit = None
+    compiled = jit is not None
     start = clock.now()
     host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), compiled=compiled)
     for v in host.vehicles:

@@ -23,7 +23,7 @@ from gcs.mavlink.endpoint import EndpointError, Transport
 from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints
 from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
 from gcs.mavlink.udp import PeerPolicy, UdpTransport
-from gcs.scenario.model import AgentSpec, Scenario
+from gcs.scenario.model import AgentSpec, Scenario, VehicleSpec
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
 from .mission import MissionStore
@@ -96,6 +96,12 @@ def paced_deadline(now: float, next_step: float, max_lag_s: float, stats: LoopSt
     return next_step
 
 
+def inner_loop_params(spec: VehicleSpec) -> InnerLoopParams:
+    """The inner loop a vehicle of this spec runs (eqs. 1-4, 20-23)."""
+    return InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter, spec.physics_hz,
+                                      spec.attitude_hz)
+
+
 class SimVehicle:
     """One PX4-like vehicle. Owns its socket; `tick(now)` does one wake's worth of work."""
 
@@ -104,8 +110,7 @@ class SimVehicle:
         spec = agent.vehicle
         self.agent, self.spec, self.loop = agent, spec, loop
         self.model = spec.model
-        self.params = InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter,
-                                                 spec.physics_hz, spec.attitude_hz)
+        self.params = inner_loop_params(spec)
         self.autopilot = AutopilotParams(spec.model, spec.hold_gains, scenario.control.limits)
         self.spawn = np.asarray(agent.spawn_m, dtype=float)
         self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None

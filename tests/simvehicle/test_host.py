@@ -149,7 +149,7 @@ def test_bad_id_lists_say_what_was_expected(text):
 
 
 def test_a_law_that_does_not_compile_flies_on_numpy_and_says_so(monkeypatch, caplog):
-    from gcs.control import compiled
+    from simvehicle import compiled
 
     def broken(**_):
         raise TypeError("Failed in nopython mode pipeline\nUntyped global name 'new_law'")
@@ -159,5 +159,6 @@ def test_a_law_that_does_not_compile_flies_on_numpy_and_says_so(monkeypatch, cap
     stop = Flag()
     with caplog.at_level("WARNING", logger="simvehicle.host"):
         stats = run(sc, (1, 2, 3), stop, FakeClock(0.2, stop), transports=memory)
-    assert "could not be compiled, so it steps on numpy arrays: TypeError: Failed in nopython mode pipeline" in caplog.text
+    assert ("the physics could not be compiled; the physics steps on numpy arrays instead: TypeError: Untyped global"
+            " name 'new_law'") in caplog.text
     assert stats.steps > 150 and stats.resyncs == 0

@@ -5,33 +5,33 @@ Nothing here restates a law. The laws' float path (`numerics.SCALAR`) is registe
 those same functions for floats (`register_jitable`); the two dispatchers that pick a path by the type of a
 component (`ns`, and the per-axis helpers that stack a batch) are told which float function they stand for.
 A batch in numpy costs ~100 us a step whatever its size (the cost of each numpy call); compiled, ~0.25 us a
-vehicle and step, plus ~7 us a call. `available()` says whether numba is installed; without it the host steps its batch in numpy.
+vehicle and step, plus ~7 us a call. Without numba (`available()`) the host steps its batch in numpy.
 
 State of a batch: `state` (N, STATE_WIDTH) rows of p, v, eta, omega, eta_f, eta_f', torque (slices below) and
-`on_ground` (N,) bools. Compiled once per process, on the first call (`warm_up` does it before flying).
+`on_ground` (N,) bools. Compiled once per process on the first call (`warm_up` does it before flying), and
+cached on disk by numba: the kernel closes over a hash of the math package's files (`laws_stamp`), which numba
+keys its cache on, so a law edited anywhere in `gcs/control` recompiles.
 """
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import math
-import time
 from collections import namedtuple
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import attitude, frames, inner_loop, numerics, quadrotor, tsmc
-from .attitude import CommandFilterParams
-from .inner_loop import InnerLoopComponents, InnerLoopParams
-from .quadrotor import QuadrotorParams, RigidBodyComponents
-from .tsmc import TsmcGains
+import gcs.control
+from gcs.control import attitude, frames, inner_loop, numerics, quadrotor, tsmc
+from gcs.control.attitude import CommandFilterParams
+from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams
+from gcs.control.quadrotor import QuadrotorParams, RigidBodyComponents
+from gcs.control.tsmc import TsmcGains
 
 try:
     import numba
-    from numba.core import caching
     from numba.experimental import jitclass
     from numba.extending import overload, register_jitable
 except ImportError:  # numba is a dependency; without it a batch steps in numpy
@@ -62,39 +62,18 @@ def available() -> bool:
     return numba is not None
 
 
-def _laws_stamp() -> bytes:
-    """A hash of this file and of every file a compiled law comes from: numba checks a cached kernel against its
-    own file only, so a law edited elsewhere would otherwise run from a stale cache."""
-    files = sorted({inspect.getfile(f) for f in LAWS + tuple(d for pair in FLOAT_PATHS for d in pair)} | {__file__})
+def laws_stamp() -> int:
+    """A hash of every file of the math package (`gcs/control`) and of this one. numba checks a cached kernel
+    against the kernel's own file only, and freezes the globals a law reads when it compiles, so the kernel
+    closes over this number: numba keys its cache on a kernel's closure too."""
+    files = sorted(Path(gcs.control.__file__).parent.glob("*.py")) + [Path(__file__)]
     digest = hashlib.sha256()
     for path in files:
-        digest.update(Path(path).read_bytes())
-    return digest.digest()
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return int.from_bytes(digest.digest()[:8], "little") >> 1  # an int64 for numba
 
 
 if numba is not None:
-    class _LawsStamp:
-        """A cache locator for this file's kernels whose source stamp covers the laws' files (`_laws_stamp`)."""
-
-        @classmethod
-        def from_function(cls, py_func, py_file):  # noqa: ANN001, ANN206 (numba's interface)
-            if Path(py_file).resolve() != Path(__file__).resolve():
-                return None
-            return super().from_function(py_func, py_file)
-
-        def get_source_stamp(self) -> bytes:
-            return _laws_stamp()
-
-    _LOCATORS = []
-    for _name in ("InTreeCacheLocator", "UserWideCacheLocator"):  # numba's own, in its order (older: _Name)
-        _base = getattr(caching, _name, None) or getattr(caching, "_" + _name, None)
-        if _base is not None:
-            _LOCATORS.append(type("Laws" + _name, (_LawsStamp, _base), {}))
-    _IMPL = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
-    _CACHE = bool(_LOCATORS) and isinstance(getattr(_IMPL, "_locator_classes", None), list)
-    if _CACHE:  # else (a numba without these): no cache, compiled in each process
-        _IMPL._locator_classes[:0] = [c for c in _LOCATORS if c not in _IMPL._locator_classes]
-
     @jitclass([])
     class _ScalarMath:
         """`numerics.SCALAR` in compiled code: the same functions of floats."""
@@ -134,15 +113,8 @@ if numba is not None:
     for _dispatch, _floats in FLOAT_PATHS:
         overload(_dispatch, strict=False)(_stands_for(_floats))
 
-    def _kernel(fn):  # noqa: ANN001, ANN202
-        """Compiled, and cached on disk where a locator above finds a writable place (else each process compiles)."""
-        try:
-            return numba.njit(nogil=True, cache=_CACHE)(fn)
-        except RuntimeError:  # "cannot cache function ...: no locator available"
-            return numba.njit(nogil=True)(fn)
-
-    @_kernel
     def _step_row(r, on_ground, sp, thrust, wind, tick, steps, params):  # noqa: ANN001, ANN202
+        """One vehicle's row, `steps` physics steps (compiled inline into the kernel below)."""
         s = InnerLoopComponents(
             RigidBodyComponents((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]), (r[9], r[10], r[11])),
             (r[12], r[13], r[14]), (r[15], r[16], r[17]), (r[18], r[19], r[20]), on_ground, tick)
@@ -154,16 +126,25 @@ if numba is not None:
         r[18], r[19], r[20] = s.torque
         return s.on_ground
 
-    @_kernel
-    def _step_rows(state, on_ground, eta_sp, thrust, wind, tick, steps, params):  # noqa: ANN001, ANN202
-        for i in range(state.shape[0]):
-            sp = (eta_sp[i, 0], eta_sp[i, 1], eta_sp[i, 2])
-            if wind is None:
-                on_ground[i] = _step_row(state[i], on_ground[i], sp, thrust[i], None, tick, steps, params)
-            else:
-                w = (wind[i, 0], wind[i, 1], wind[i, 2])
-                on_ground[i] = _step_row(state[i], on_ground[i], sp, thrust[i], w, tick, steps, params)
-        return tick + steps
+    register_jitable(_step_row)
+
+    def _kernel(stamp: int):  # noqa: ANN202
+        def step_rows(state, on_ground, eta_sp, thrust, wind, tick, steps, params):  # noqa: ANN001, ANN202
+            for i in range(state.shape[0]):
+                sp = (eta_sp[i, 0], eta_sp[i, 1], eta_sp[i, 2])
+                if wind is None:
+                    on_ground[i] = _step_row(state[i], on_ground[i], sp, thrust[i], None, tick, steps, params)
+                else:
+                    w = (wind[i, 0], wind[i, 1], wind[i, 2])
+                    on_ground[i] = _step_row(state[i], on_ground[i], sp, thrust[i], w, tick, steps, params)
+            return tick + steps + 0 * stamp  # the stamp is in the closure: numba's cache key
+
+        try:
+            return numba.njit(nogil=True, cache=True)(step_rows)
+        except RuntimeError:  # "cannot cache function ...: no locator available": compiled in each process
+            return numba.njit(nogil=True)(step_rows)
+
+    _step_rows = _kernel(laws_stamp())
 
 
 def _view_type(cls: type) -> type:
@@ -200,14 +181,11 @@ def step_rows(state: np.ndarray, on_ground: np.ndarray, eta_sp: np.ndarray, thru
     return _step_rows(state, on_ground, eta_sp, thrust, wind, tick, steps, params)
 
 
-def warm_up(params: Any | None = None, wind: bool = False) -> float:
+def warm_up(params: Any | None = None, wind: bool = False) -> None:
     """Compile (steps of a scratch row) for parameters of these types, by default any `params_view`, calm and, with
-    `wind`, in wind too; returns the seconds it took (~3 s the first time, ~0.3 s from numba's cache, nothing once
-    compiled in the process)."""
+    `wind`, in wind too: ~3 s the first time, ~0.3 s from numba's cache, nothing once compiled in the process."""
     if params is None:
         params = params_view(InnerLoopParams.from_rates(QuadrotorParams(), TsmcGains(), CommandFilterParams(),
                                                         1000.0, 500.0))
-    t0 = time.perf_counter()
     for w in (None, np.zeros((1, 3))) if wind else (None,):
         step_rows(np.zeros((1, STATE_WIDTH)), np.ones(1, dtype=bool), np.zeros((1, 3)), np.zeros(1), w, 0, 1, params)
-    return time.perf_counter() - t0

@@ -1,7 +1,10 @@
 """The compiled inner loop is the laws as written: the same numbers as the numpy batch and the float path, for
-any parameters, with wind and ground contact; and its cache follows the laws' files."""
+any parameters, with wind and ground contact, in any split of the steps into calls; its cache follows the laws'
+files, and a law numba cannot compile flies on numpy."""
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -10,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.control import compiled
+from simvehicle import compiled
 from gcs.control.attitude import CommandFilterParams
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, inner_step_c
 from gcs.control.quadrotor import QuadrotorParams, RigidBodyComponents
@@ -92,21 +95,82 @@ def test_other_parameters_give_their_own_numbers_with_the_one_compiled_type():
     assert len(compiled._step_rows.signatures) == before  # no compile for these parameters
 
 
-def test_the_cache_stamp_covers_the_laws_files(tmp_path):
-    stamp = compiled._laws_stamp()
-    laws = {Path(sys.modules[f.__module__].__file__).name for f in compiled.LAWS}
-    assert {"tsmc.py", "quadrotor.py", "attitude.py", "inner_loop.py", "frames.py"} <= laws
-    assert stamp == compiled._laws_stamp()  # stable while the files are
-    # a law edited in a copy of the package changes the copy's stamp
-    import shutil
-    pkg = Path(compiled.__file__).resolve().parents[2]
+def test_steps_split_over_calls_keep_the_attitude_phase():
+    """The attitude law runs every `attitude_every` physics steps, counted across calls by the tick."""
+    rng = np.random.default_rng(11)
+    rows, on_ground = _rows(rng, 3)
+    eta_sp, thrust = rng.normal(0, 0.4, (3, 3)), rng.uniform(15.0, 25.0, 3)
+    want, _ = _numpy_batch(rows, on_ground, eta_sp, thrust, None, 7, PARAMS)
+    view, tick = compiled.params_view(PARAMS), 0
+    for steps in (1, 2, 1, 3):
+        tick = compiled.step_rows(rows, on_ground, eta_sp, thrust, None, tick, steps, view)
+    assert tick == 7 and PARAMS.attitude_every == 2
+    np.testing.assert_allclose(rows, want, rtol=0, atol=1e-12)
+
+
+PROBE_CACHE = """
+from simvehicle import compiled
+compiled.warm_up()
+stats = compiled._step_rows.stats
+print(len(stats.cache_hits), len(stats.cache_misses))
+"""
+
+PROBE_FLIGHT = """
+import logging, sys
+from gcs.mavlink.memory import MemoryTransport
+from gcs.scenario import load_scenario
+from simvehicle.host import run
+logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
+
+class Clock:
+    t = 0.0
+    def now(self): return self.t
+    def wall(self): return 1.7e9 + self.t
+    def sleep_until(self, t): self.t = max(self.t, t)
+
+class Stop:
+    def __init__(self, clock): self.clock = clock
+    def is_set(self): return self.clock.t >= 0.1
+
+clock = Clock()
+stats = run(load_scenario(sys.argv[1], ["mavlink.gcs_link=false"]), (1, 2, 3), Stop(clock), clock,
+            transports=lambda _: MemoryTransport())
+print(stats.steps)
+"""
+
+
+def _package_copy(tmp_path: Path) -> Path:
+    root = Path(compiled.__file__).resolve().parents[1]
     copy = tmp_path / "src"
-    shutil.copytree(pkg / "gcs", copy / "gcs", ignore=shutil.ignore_patterns("__pycache__"))
-    probe = "from gcs.control import compiled; print(compiled._laws_stamp().hex())"
-    run = lambda: subprocess.run([sys.executable, "-c", probe], cwd=copy, capture_output=True, text=True,  # noqa: E731
-                                 check=True, env={"PYTHONPATH": str(copy), "PATH": ""}).stdout.strip()
-    first = run()
-    assert first == stamp.hex()
-    with open(copy / "gcs" / "control" / "tsmc.py", "a") as f:
+    for package in ("gcs", "simvehicle"):
+        shutil.copytree(root / package, copy / package, ignore=shutil.ignore_patterns("__pycache__"))
+    return copy
+
+
+def _python(copy: Path, code: str, *args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(copy)}
+    return subprocess.run([sys.executable, "-c", code, *args], cwd=copy, capture_output=True, text=True, check=True,
+                          env=env, timeout=120)
+
+
+def test_numba_recompiles_when_a_law_changes_and_reads_its_cache_otherwise(tmp_path):
+    copy = _package_copy(tmp_path)
+    assert _python(copy, PROBE_CACHE).stdout.split() == ["0", "1"]  # compiled
+    assert _python(copy, PROBE_CACHE).stdout.split() == ["1", "0"]  # from the cache
+    with open(copy / "gcs" / "control" / "tsmc.py", "a") as f:  # any edit of the math package
         f.write("\n# an edit\n")
-    assert run() != first
+    assert _python(copy, PROBE_CACHE).stdout.split() == ["0", "1"]  # compiled again
+    stamp = compiled.laws_stamp()
+    assert stamp == compiled.laws_stamp() and 0 <= stamp < 2 ** 63
+
+
+def test_a_law_numba_cannot_compile_flies_on_numpy_and_says_why(tmp_path):
+    copy = _package_copy(tmp_path)
+    tsmc = copy / "gcs" / "control" / "tsmc.py"
+    text = tsmc.read_text().replace("return ns(x).clip(x, -1.0, 1.0)", "return _unlisted(ns(x).clip(x, -1.0, 1.0))")
+    tsmc.write_text(text + "\n\ndef _unlisted(x):\n    return x\n")
+    config = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
+    out = _python(copy, PROBE_FLIGHT, str(config))
+    assert "the physics could not be compiled; the physics steps on numpy arrays instead: TypingError" in out.stderr
+    assert "_unlisted" in out.stderr  # the gist of numba's error names the function it could not compile
+    assert int(out.stdout) > 90  # and the vehicles flew: 0.1 s at 1 kHz
