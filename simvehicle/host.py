@@ -2,10 +2,12 @@
 SITL runs many autopilots on one machine: every vehicle keeps its own sysid, ports, MAVLink servers, state
 machine, failsafes, signing, parameters and telemetry schedule (`SimVehicle`); only the physics is shared.
 
-Vehicles with the same inner-loop parameters form a `PhysicsBatch`, stepped as arrays by the one inner-loop
-law (`inner_step_c` works over components: floats for one vehicle, arrays for a batch), so a wake costs
-about the same for 2 vehicles as for 32. A vehicle alone keeps the float path. One wake grid for the whole
-host: every wake runs the physics steps that are due, then serves every vehicle's links.
+Vehicles with the same inner-loop parameters form a `PhysicsBatch`, stepped by the one inner-loop law
+(`inner_step_c`) compiled for floats and looped over the vehicles (`compiled`: a wake of 16 vehicles ~25 us),
+or on arrays where numba is missing or switched off (`inner_step_c` works over components: floats for one
+vehicle, arrays for a batch; ~100 us a step for 2 vehicles as for 32). A vehicle alone keeps the float path.
+One wake grid for the whole host: every wake runs the physics steps that are due, then serves every vehicle's
+links.
 """
 from __future__ import annotations
 
@@ -31,9 +33,11 @@ from .vehicle import (LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory,
 
 log = logging.getLogger(__name__)
 
+
 def _compiled_laws():  # noqa: ANN202
-    """`simvehicle.compiled`, imported only where a batch is compiled (numba costs ~0.2 s and ~70 MB a process),
-    or None where numba is not installed or does not load (then the batch steps in numpy, and a warning says so)."""
+    """`simvehicle.compiled`, imported only where a batch is compiled (numba costs a process ~0.2 s and, with the
+    kernel, ~130 MB of RSS), or None where numba is not installed or does not load (then the batch steps in
+    numpy, and a warning says so)."""
     if importlib.util.find_spec("numba") is None:
         return None
     try:
