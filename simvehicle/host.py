@@ -17,11 +17,12 @@ import re
 import selectors
 import time
 from collections import deque
+from types import ModuleType
 from typing import Sequence
 
 import numpy as np
 
-from gcs.control.inner_loop import InnerLoopComponents, InnerLoopState, inner_step_c
+from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, inner_step_c
 from gcs.control.numerics import split3
 from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.udp import UdpTransport
@@ -32,9 +33,10 @@ from .vehicle import (LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory,
                       udp_transport)
 
 log = logging.getLogger(__name__)
+FROM_SCENARIO = "scenario"  # VehicleHost(laws=...): compiled or not as the scenario says (`compiled_laws`)
 
 
-def _compiled_laws():  # noqa: ANN202
+def _import_compiled():  # noqa: ANN202
     """`simvehicle.compiled`, imported only where a batch is compiled (numba costs a process ~0.2 s and, with the
     kernel, ~130 MB of RSS), or None where numba is not installed or does not load (then the batch steps in
     numpy, and a warning says so)."""
@@ -69,10 +71,11 @@ class VehicleTag(HostedTag, label="vehicle"):
 class PhysicsBatch:
     """Vehicles sharing one `InnerLoopParams`, stepped together on fixed deadlines (eqs. 1-4, 20-23).
 
-    `compiled`: by the laws compiled (`simvehicle.compiled`: rows of floats, all the steps due in one call),
-    else in numpy (components of arrays, a call of the laws per step)."""
+    `laws`: `simvehicle.compiled`, compiled for these vehicles (`compiled_laws`): rows of floats, all the steps
+    due in one call; None: numpy arrays (components of arrays, a call of the laws per step)."""
 
-    def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats, compiled: bool = False) -> None:
+    def __init__(self, vehicles: Sequence[SimVehicle], now: float, stats: LoopStats, laws: ModuleType | None = None
+                 ) -> None:
         self.vehicles = tuple(vehicles)
         self.params = vehicles[0].params
         self.stats = stats
@@ -88,18 +91,10 @@ class PhysicsBatch:
         )
         winds = [v.wind for v in vehicles]
         wind = None if all(w is None for w in winds) else np.array([w or (0.0, 0.0, 0.0) for w in winds], dtype=float)
-        jit = _compiled_laws() if compiled else None
-        if jit is not None:
-            view = jit.params_view(self.params)
-            try:
-                jit.warm_up(view, wind is not None)  # compiled once a process (`run` does it before its clock)
-            except Exception as e:  # noqa: BLE001 (as in run)
-                _not_compiled("the physics could not be compiled", e)
-                jit = None
-        self._jit = jit
-        self.compiled = jit is not None
-        if jit is not None:
-            self._params_view = view
+        self._jit = laws
+        self.compiled = laws is not None
+        if laws is not None:
+            self._params_view = laws.params_view(self.params)
             self._rows = np.column_stack([stacked.body.p, stacked.body.v, stacked.body.eta, stacked.body.omega,
                                           stacked.eta_f, stacked.eta_f_dot, stacked.torque])
             self._on_ground = stacked.on_ground.copy()
@@ -145,8 +140,8 @@ class VehicleHost:
 
     def __init__(self, scenario: Scenario, ids: Sequence[int], now: float, loop: LoopConfig = LoopConfig(),
                  transports: TransportFactory = udp_transport, wall: float | None = None,
-                 compiled: bool | None = None) -> None:
-        """`compiled`: step batches by the compiled laws (None: as the scenario's `sim.compiled_physics` says)."""
+                 laws: ModuleType | None | str = FROM_SCENARIO) -> None:
+        """`laws`: what batches step by (`compiled_laws`, or None for numpy); by default, as the scenario says."""
         self.loop = loop
         self._selector: selectors.BaseSelector | None = None
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window), wake_late_s=deque(maxlen=loop.stats_window))
@@ -160,10 +155,11 @@ class VehicleHost:
             raise
         groups: dict[str, list[SimVehicle]] = {}
         for v in self.vehicles:
-            groups.setdefault(repr(v.params), []).append(v)  # as _forms_a_batch
+            groups.setdefault(_batch_key(v.params), []).append(v)
         self.alone = [g[0] for g in groups.values() if len(g) == 1]
-        compiled = scenario.sim.compiled_physics if compiled is None else compiled
-        self.batches = [PhysicsBatch(g, now, self.stats, compiled) for g in groups.values() if len(g) > 1]
+        if isinstance(laws, str):  # FROM_SCENARIO
+            laws = compiled_laws(scenario, ids)
+        self.batches = [PhysicsBatch(g, now, self.stats, laws) for g in groups.values() if len(g) > 1]
         for v in self.vehicles:
             v.stats = self.stats  # one wake grid, one set of figures
         self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
@@ -190,10 +186,28 @@ class VehicleHost:
             v.close()
 
 
-def _forms_a_batch(scenario: Scenario, ids: Sequence[int]) -> bool:
-    """Whether two of these vehicles share their inner-loop parameters (as `VehicleHost` groups them)."""
-    keys = [repr(inner_loop_params(scenario.agent(i).vehicle)) for i in ids]
-    return len(set(keys)) < len(keys)
+def _batch_key(params: InnerLoopParams) -> str:
+    """Vehicles whose inner loops have equal parameters are stepped as one batch."""
+    return repr(params)
+
+
+def compiled_laws(scenario: Scenario, ids: Sequence[int]) -> ModuleType | None:
+    """`simvehicle.compiled`, compiled for these vehicles, where two of them form a batch and
+    `sim.compiled_physics` is on; else None (numpy). A numba that does not load or compile is a warning (None)."""
+    keys = [_batch_key(inner_loop_params(scenario.agent(i).vehicle)) for i in ids]
+    if not scenario.sim.compiled_physics or len(set(keys)) == len(keys):
+        return None
+    jit = _import_compiled()
+    if jit is None:
+        return None
+    t0 = time.perf_counter()
+    try:  # one compiled type for any parameters (`params_view`): calm, and in wind if a vehicle has wind
+        jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
+    except Exception as e:  # noqa: BLE001 (a law numba cannot compile: fly on numpy, and say so)
+        _not_compiled("the physics could not be compiled", e)
+        return None
+    log.info("physics compiled in %.1f s (numba: from its cache after a first run)", time.perf_counter() - t0)
+    return jit
 
 
 def _selector_for(servers: list) -> selectors.BaseSelector | None:
@@ -222,18 +236,9 @@ def run(
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics."""
     clock = clock or SystemClock()
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
-    jit = _compiled_laws() if scenario.sim.compiled_physics and _forms_a_batch(scenario, ids) else None
-    if jit is not None:  # before the clock starts, so that no step is late
-        t0 = time.perf_counter()
-        try:
-            jit.warm_up(wind=any(any(scenario.agent(i).vehicle.wind_n) for i in ids))
-            log.info("physics compiled in %.1f s (numba: from its cache after a first run)", time.perf_counter() - t0)
-        except Exception as e:  # noqa: BLE001 (a law numba cannot compile: fly on numpy, and say so)
-            _not_compiled("the physics could not be compiled", e)
-            jit = None
-    compiled = jit is not None
+    laws = compiled_laws(scenario, ids)  # before the clock starts, so that no step is late
     start = clock.now()
-    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), compiled=compiled)
+    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), laws=laws)
     for v in host.vehicles:
         ep = v.endpoints
         log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",

@@ -174,3 +174,10 @@ def test_a_law_numba_cannot_compile_flies_on_numpy_and_says_why(tmp_path):
     assert "the physics could not be compiled; the physics steps on numpy arrays instead: TypingError" in out.stderr
     assert "_unlisted" in out.stderr  # the gist of numba's error names the function it could not compile
     assert int(out.stdout) > 90  # and the vehicles flew: 0.1 s at 1 kHz
+
+
+def test_the_compiled_math_namespace_has_every_function_of_the_float_one():
+    """`ns` in compiled code stands for `numerics.SCALAR`: a function the laws may call on floats is in both."""
+    from gcs.control import numerics
+    names = set(compiled._ScalarMath.class_type.jit_methods) - {"__init__"}
+    assert names == set(vars(numerics.SCALAR))
