@@ -30,12 +30,13 @@ from .report.run_dirs import check_free_space, default_run_dir, mark_latest, pre
 from .report.summary import format_table, summarise
 from .runtime import WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
-from .supervisor import Parts, Supervisor, crowding, host_groups, hosting, swarm_commands, vehicle_groups, web_command
+from .supervisor import Parts, Supervisor, crowding, host_groups, hosting, swarm_commands, vehicle_groups
 from .topology.broadcast import StageBroadcast
 from .topology.faults import budget_of, children_died, repair, scheduled_edits
 from .topology.flight import Flight, Stage, SwarmView, signal_exit_code
 from .topology.service import TopologyService
 from .web.access import Listen
+from .web.run import web_command
 
 log = logging.getLogger(__name__)
 

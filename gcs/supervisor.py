@@ -22,7 +22,6 @@ from gcs.scenario.model import ONE_PROCESS_EACH_UP_TO, per_host
 
 from .lockstep import member_name
 from .runtime import PARENT_PID_ENV
-from .web.access import WEB_TOKEN_ENV, Listen
 
 log = logging.getLogger(__name__)
 
@@ -165,12 +164,6 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
                                              "--run-dir", str(run_dir)) + sets + links + zenoh))
     return out
 
-
-def web_command(config: str, overrides: tuple[str, ...], listen: Listen) -> ChildSpec:
-    """The web view of a swarm (pure); its token, if any, goes through the environment."""
-    sets = tuple(x for o in overrides for x in ("--set", o))
-    argv = (sys.executable, "-m", "gcs", "web", "--config", config, "--listen", listen.address) + sets
-    return ChildSpec("web", "web", argv, env=((WEB_TOKEN_ENV, listen.token),) if listen.token else (), essential=False)
 
 
 def death(returncode: int, lived_s: float) -> str:

@@ -3,6 +3,7 @@ use: most wakes send one or two streams (LOCAL_POSITION_NED, ATTITUDE_QUATERNION
 of the thirty. Local NED about the spawn point, FRD body, optional sensor noise (drawn once per wake)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Generic, TypeVar
 
 import numpy as np
@@ -20,7 +21,11 @@ from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode
 from .telemetry import MissionStatus
 
 if TYPE_CHECKING:
-    from .vehicle import SimVehicle
+    from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
+    from gcs.scenario.model import Home, NoiseSpec
+
+    from .autopilot import InnerCommand
+    from .state import FlightState
 
 T = TypeVar("T")
 NO_TARGET = np.full(3, np.nan)
@@ -46,27 +51,48 @@ class lazy(Generic[T]):
         return value
 
 
-class VehicleSnapshot:
-    """`telemetry.Snapshot` of `vehicle` at `now`, lazily."""
+@dataclass(frozen=True, kw_only=True)
+class BodyView:
+    """What telemetry reads of a vehicle at one wake: its true body and what acts on it, its modes, where it
+    is, its sensor noise and the health of its links."""
 
-    def __init__(self, vehicle: "SimVehicle", now: float) -> None:
-        self._v = vehicle
-        self._elapsed = now - vehicle.boot_s
+    body: "RigidBodyState"
+    contact: bool
+    command: "InnerCommand"
+    model: "QuadrotorParams"
+    fsm: "FlightState"
+    noise: "NoiseSpec"
+    rng: np.random.Generator
+    home: "Home"
+    spawn: np.ndarray
+    wall0: float
+    elapsed_s: float
+    load_permille: int
+    link_errors: Callable[[], int]  # MAVLink frames refused, over every link
+    uplink_loss: Callable[[], float]  # the main link's measured loss fraction
+
+
+class VehicleSnapshot:
+    """`telemetry.Snapshot` of a `BodyView`, each field computed on first use."""
+
+    def __init__(self, view: BodyView) -> None:
+        self._v = view
+        self._elapsed = view.elapsed_s
 
     # --- the body, with sensor noise ---------------------------------------------------------
     @lazy
     def _p_enu(self) -> np.ndarray:
-        p, noise = self._v.body.p, self._v.spec.noise
+        p, noise = self._v.body.p, self._v.noise
         return p + self._v.rng.normal(0.0, noise.position_m, 3) if noise.position_m > 0 else p
 
     @lazy
     def _v_enu(self) -> np.ndarray:
-        v, noise = self._v.body.v, self._v.spec.noise
+        v, noise = self._v.body.v, self._v.noise
         return v + self._v.rng.normal(0.0, noise.velocity_mps, 3) if noise.velocity_mps > 0 else v
 
     @lazy
     def _eta_enu(self) -> np.ndarray:
-        eta, noise = self._v.body.eta, self._v.spec.noise
+        eta, noise = self._v.body.eta, self._v.noise
         return eta + self._v.rng.normal(0.0, noise.attitude_rad, 3) if noise.attitude_rad > 0 else eta
 
     @lazy
@@ -180,11 +206,11 @@ class VehicleSnapshot:
 
     @lazy
     def errors_comm(self) -> int:
-        return sum(server.rejected_total for server in self._v.servers)
+        return self._v.link_errors()
 
     @lazy
     def drop_rate_comm(self) -> int:
-        return round(10_000 * self._v.server.uplink.loss)
+        return round(10_000 * self._v.uplink_loss())
 
     @property
     def load_permille(self) -> int:

@@ -30,7 +30,7 @@ from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
 from .server import MavlinkServer, VehicleContext
-from .snapshot import VehicleSnapshot
+from .snapshot import BodyView, VehicleSnapshot
 from .state import AttitudeSetpoint, Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
@@ -271,7 +271,20 @@ class SimVehicle:
         return self._snapshot_cache
 
     def _make_snapshot(self) -> Snapshot:
-        return VehicleSnapshot(self, self._now)
+        return VehicleSnapshot(self.body_view())
+
+    def body_view(self) -> BodyView:
+        """This wake's body, command and modes, for telemetry (and the flight log)."""
+        return BodyView(body=self.body, contact=self.contact, command=self.command, model=self.model, fsm=self.fsm,
+                        noise=self.spec.noise, rng=self.rng, home=self.home, spawn=self.spawn, wall0=self.wall0,
+                        elapsed_s=self._now - self.boot_s, load_permille=self.load_permille,
+                        link_errors=self._link_errors, uplink_loss=self._uplink_loss)
+
+    def _link_errors(self) -> int:
+        return sum(server.rejected_total for server in self.servers)
+
+    def _uplink_loss(self) -> float:
+        return self.server.uplink.loss
 
     def close(self) -> None:
         for server in self.servers:

@@ -1,6 +1,6 @@
-"""The layers hold: the pure math imports nothing of the project above it, the shared floor imports only
-itself, the vehicle imports only the floor, and no ground code imports the vehicle (read from the code's
-own import statements, including imports inside functions)."""
+"""The layers hold, as ../shared/docs/layers.json draws them: every file of the product sits on one part (by
+path prefix), and no import crosses a pair the drawing forbids ("never"). Read from the code's own import
+statements, including imports inside functions, relative imports resolved."""
 from __future__ import annotations
 
 import ast
@@ -9,25 +9,55 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROL = ("gcs.control",)
-FLOOR = CONTROL + (
-    "gcs.scenario", "gcs.errors", "gcs.runtime", "gcs.lockstep",
-    "gcs.mavlink.px4", "gcs.mavlink.signing", "gcs.mavlink.codec", "gcs.mavlink.endpoint", "gcs.mavlink.udp",
-    "gcs.mavlink.memory", "gcs.mavlink",
-)
+
+# the parts of layers.json: each a set of path prefixes (a folder ends in "/")
+PARTS: dict[str, tuple[str, ...]] = {
+    "Math": ("gcs/control/",),
+    "Platform": ("gcs/__init__.py", "gcs/errors.py", "gcs/runtime.py"),
+    "Wire": ("gcs/mavlink/",),
+    "Scenario": ("gcs/scenario/",),
+    "Bus": ("gcs/bus/", "gcs/links/", "gcs/lockstep.py"),
+    "Vehicle": ("simvehicle/",),
+    "Agent": ("gcs/agent/", "gcs/leader.py"),
+    "Ground": ("gcs/topology/", "gcs/sim/", "gcs/report/", "gcs/web/", "gcs/launcher.py", "gcs/launch_lockstep.py",
+               "gcs/supervisor.py", "gcs/cli.py", "gcs/__main__.py", "gcs/portcheck.py"),
+    "Bench": ("bench/",),
+}
+# the "never" pairs of layers.json: (importer, imported)
+NEVER: frozenset[tuple[str, str]] = frozenset({
+    *(("Math", p) for p in ("Platform", "Wire", "Scenario", "Bus", "Vehicle", "Agent", "Ground")),
+    *(("Wire", p) for p in ("Scenario", "Bus", "Agent", "Vehicle", "Ground")),
+    *(("Scenario", p) for p in ("Bus", "Agent", "Vehicle", "Ground")),
+    *(("Bus", p) for p in ("Agent", "Vehicle", "Ground")),
+    ("Vehicle", "Agent"), ("Vehicle", "Ground"), ("Agent", "Vehicle"), ("Agent", "Ground"), ("Ground", "Bench"),
+    *(("Platform", p) for p in ("Math", "Wire", "Scenario", "Bus")),
+})
 MAX_MODULE_LINES = 400  # a smell, not a design: a module this long usually holds two jobs
 
 
-def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+def part_of(rel: str) -> str | None:
+    """The part a file (path relative to the root, '/'-separated) sits on."""
+    found = [name for name, prefixes in PARTS.items()
+             if any(rel == p or (p.endswith("/") and rel.startswith(p)) for p in prefixes)]
+    assert len(found) <= 1, f"{rel} sits on {found}"
+    return found[0] if found else None
+
+
+def _module_path(module: str) -> str | None:
+    """The file of a project module, relative to the root (None: an attribute of a module, or not ours)."""
+    path = module.replace(".", "/")
+    if (ROOT / f"{path}.py").exists():
+        return f"{path}.py"
+    if (ROOT / path / "__init__.py").exists():
+        return f"{path}/__init__.py"
+    return None
 
 
 def _imports(path: Path) -> set[str]:
     """Every project module a file imports (absolute names; relative imports resolved)."""
     tree = ast.parse(path.read_text())
-    here = _module_name(path).split(".")
-    package = here if path.name == "__init__.py" else here[:-1]
+    rel = path.relative_to(ROOT).with_suffix("").parts
+    package = list(rel[:-1])  # a module's package, and an __init__'s own
     out: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -38,45 +68,38 @@ def _imports(path: Path) -> set[str]:
                 base = ".".join(package[: len(package) - node.level + 1] + ([base] if base else []))
             out.add(base)
             out |= {f"{base}.{a.name}" for a in node.names}
-    return {m for m in out if m.split(".")[0] in ("gcs", "simvehicle")}
+    return {m for m in out if m.split(".")[0] in ("gcs", "simvehicle", "bench")}
 
 
-def _within(module: str, prefixes: tuple[str, ...]) -> bool:
-    return any(module == p or module.startswith(p + ".") for p in prefixes)
+SOURCES = sorted(p for d in ("gcs", "simvehicle", "bench") for p in (ROOT / d).rglob("*.py"))
+IDS = [str(p.relative_to(ROOT)) for p in SOURCES]
 
 
-def _known(module: str) -> bool:
-    """A project module (not an attribute imported from one)."""
-    path = ROOT / module.replace(".", "/")
-    return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
+@pytest.mark.parametrize("path", SOURCES, ids=IDS)
+def test_each_file_sits_on_a_part(path: Path) -> None:
+    assert part_of(path.relative_to(ROOT).as_posix()) is not None, "add it to a part of layers.json (and PARTS)"
 
 
-SOURCES = sorted(p for d in ("gcs", "simvehicle") for p in (ROOT / d).rglob("*.py"))
+@pytest.mark.parametrize("path", SOURCES, ids=IDS)
+def test_no_import_crosses_a_never(path: Path) -> None:
+    here = part_of(path.relative_to(ROOT).as_posix())
+    crossing = sorted(f"{m} ({there})" for m in _imports(path)
+                      if (file := _module_path(m)) is not None and (there := part_of(file)) is not None
+                      and (here, there) in NEVER)
+    assert crossing == [], f"{here} never imports these parts: {crossing}"
 
 
-@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
-def test_each_module_keeps_its_layer(path: Path) -> None:
-    name = _module_name(path)
-    imported = {m for m in _imports(path) if _known(m) and m != "gcs.mavlink"}
-    if _within(name, CONTROL):
-        assert {m for m in imported if not _within(m, CONTROL)} == set(), "gcs/control is pure math: it imports only itself"
-    elif _within(name, FLOOR):
-        assert {m for m in imported if not _within(m, FLOOR)} == set(), "the shared floor imports nothing above it"
-    elif name.startswith("simvehicle"):
-        assert {m for m in imported if not (_within(m, FLOOR) or m.startswith("simvehicle"))} == set(), \
-            "simvehicle imports only the shared floor"
-    else:
-        assert {m for m in imported if m.startswith("simvehicle")} == set(), "ground code never imports the vehicle"
-
-
-@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("path", SOURCES, ids=IDS)
 def test_modules_stay_small(path: Path) -> None:
     lines = len(path.read_text().splitlines())
     assert lines <= MAX_MODULE_LINES, f"{path.relative_to(ROOT)} has {lines} lines (at most {MAX_MODULE_LINES}): split it by job"
 
 
 def test_the_checks_see_real_violations() -> None:
-    """The reader finds imports inside functions and resolves relative ones (so the rules above can fail)."""
-    assert "gcs.bus.security" in _imports(ROOT / "gcs" / "cli.py") or "gcs.bus.router" in _imports(ROOT / "gcs" / "cli.py")
+    """The reader finds imports inside functions and resolves relative ones, and the parts are read by prefix
+    (so the rules above can fail)."""
     assert "gcs.agent.loop" in _imports(ROOT / "gcs" / "agent" / "process.py")
-    assert not _within("gcs.bus.keys", FLOOR) and _within("gcs.mavlink.codec", FLOOR)
+    assert "gcs.bus.session" in _imports(ROOT / "gcs" / "web" / "run.py")
+    assert part_of("gcs/agent/loop.py") == "Agent" and part_of("gcs/agentx.py") is None
+    assert part_of("gcs/control/observer.py") == "Math" and ("Math", "Scenario") in NEVER
+    assert ("Agent", "Scenario") not in NEVER and ("Ground", "Agent") not in NEVER

@@ -43,7 +43,7 @@ class AgentHost:
         self.later = DeferredWork()
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
-            a.later = self.later  # and their records and status lines wait for the host's slack
+            a.report.later = self.later  # and their records and status lines wait for the host's slack
 
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""

@@ -4,10 +4,12 @@ Each tick (default 100 Hz): the latest vehicle state (swarm ENU), the fresh in-n
 if pinned (b_i > 0), the leader; the observer (eq. 8) and the position TSMC (eqs. 13-15, 19); the
 SET_ATTITUDE_TARGET; the estimate for the out-neighbours; one CSV row. The parts each do one job:
 `VehicleView` decodes, `VehicleClient` encodes, `OffboardSequencer` runs PX4's handshake,
-`NeighbourTable` keeps the neighbour bookkeeping, `Pacer` the deadlines, `Recorder` the files.
+`NeighbourTable` keeps the neighbour bookkeeping, `Pacer` the deadlines, `AgentReports` the records and
+status lines.
 """
 from __future__ import annotations
 
+import json
 import logging
 from dataclasses import replace
 from typing import Callable
@@ -17,25 +19,21 @@ import numpy as np
 from gcs.bus.messages import Estimate
 from gcs.control.formation import FormationParams, Setpoint
 from gcs.mavlink.px4 import Px4Mode, mavlink2
-from gcs.scenario.records import AgentRow
-from gcs.runtime import Clock
+from gcs.runtime import WARNINGS, Clock
 from gcs.scenario.model import Scenario
+from gcs.scenario.records import AgentRow
 from gcs.scenario.topology import TopologyDoc
 
 from .batch import LawInputs, LawOutputs, PendingTick, solve
 from .compensator import Compensator
-from .deferred import DeferredWork
 from .gate import GateNeeds
-from .guard import HOLD_AFTER_S, SetpointGuard
-from .reporting import STATUS_EVERY_TICKS, StatusBasis, facts_of, hand_on, status_of
 from .neighbours import NeighbourTable
 from .offboard import WAITING, OffboardSequencer, Phase, obey
 from .pacer import Pacer
-from .prearm import PreArm
 from .ports import SwarmBus, VehicleLink
-from .recorder import Recorder
-from .safety import check_limits, hover_thrust_update, watch_link
-from .stats import LoopStats
+from .prearm import PreArm
+from .reporting import STATUS_EVERY_TICKS, AgentReports, Recorder, StatusSnapshot
+from .safety import HOLD_AFTER_S, SetpointGuard, check_limits, hover_thrust_update, watch_link
 from .vehicle_client import VehicleClient
 from .vehicle_view import VehicleView
 
@@ -49,7 +47,8 @@ NO_SETPOINT = (np.full(3, np.nan), float("nan"))
 class Agent:
     def __init__(self, scenario: Scenario, agent_id: int, link: VehicleLink, bus: SwarmBus, recorder: Recorder,
                  clock: Clock) -> None:
-        self.sc, self.id, self.link, self.bus, self.rec, self.clock = scenario, agent_id, link, bus, recorder, clock
+        self.sc, self.id, self.clock = scenario, agent_id, clock
+        self.link, self.bus = link, bus
         self.spec = scenario.agent(agent_id)
         c = scenario.control
         self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad,
@@ -67,9 +66,8 @@ class Agent:
         self.comp = Compensator.for_vehicle(c.delay_compensation, self.spec.vehicle, self.params.dt)
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
-        self.stats = LoopStats()
-        self.later = DeferredWork()  # the records and the status line (a host shares its own, see host.py)
-        self.status = StatusBasis()  # what the next status line reports
+        self.report = AgentReports(agent_id=agent_id, recorder=recorder, snapshot=self.status_snapshot,
+                                   publish=bus.publish_status)
         self.guard = SetpointGuard((np.array([0.0, 0.0, c.yaw_rad]), c.limits.min_thrust_fraction))
         self.p_hat, self.v_hat, self.a_hat = np.zeros(3), np.zeros(3), np.zeros(3)
         self.tx_seq = 0
@@ -119,7 +117,7 @@ class Agent:
         pending = self.prepare(now, period_ms)
         if pending is not None:
             self.complete(pending, solve(pending.law))
-        self.later.run()
+        self.report.later.run()
 
     def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
         """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
@@ -135,7 +133,7 @@ class Agent:
             self.prearm.step(now, self.clock.wall(), self.seq, v, self.client, self.bus)
             self.waiting_ticks += 1
             if self.waiting_ticks % STATUS_EVERY_TICKS == 0:
-                self.bus.publish_status(status_of(self, self.clock.wall(), 1.0))
+                self.report.publish_now(self.clock.wall())
         if v.p is None or v.v is None or self.seq.phase in WAITING:
             if not v.armed:  # a stand-down before anything armed ends here (LANDING -> DONE)
                 for cmd in self.seq.update(now, v):
@@ -171,7 +169,7 @@ class Agent:
         # the estimate has advanced one period: it is stamped with the time it is valid for
         self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
                                            self.a_hat))
-        hand_on(self, t, AgentRow(
+        self.report.after_tick(tick_number=self.tx_seq, t_wall=wall, gain_scale=t.gain_scale, row=AgentRow(
             wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, t.engaged, v.p, v.v,
             p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, t.period_ms, t.n_fresh, t.leader_fresh))
 
@@ -209,7 +207,7 @@ class Agent:
         eta_d, thrust = sent.eta_d, sent.thrust
         self.client.setpoint(now, sent.q, thrust)
         self.comp.sent(now, self._uplink_delay(), sp.force_n, v.v)
-        self.stats.state_age_ms.append(self._state_age(now) * 1000.0)
+        self.report.stats.state_age_ms.append(self._state_age(now) * 1000.0)
         if engaged:
             self.hover_estimate = hover_thrust_update(self.hover_estimate, thrust, v.v, v.eta)
         return eta_d, thrust
@@ -228,7 +226,7 @@ class Agent:
         """A tick's bookkeeping before its input (the period, a landing asked for); the period in ms."""
         period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
         if last_tick is not None:
-            self.stats.periods_ms.append(period_ms)
+            self.report.stats.periods_ms.append(period_ms)
         if stopping and self.seq.phase not in (Phase.LANDING, Phase.DONE, Phase.FAILED):
             log.info("landing (stop requested or end of run)")
             self.seq.request_land(now)
@@ -240,8 +238,8 @@ class Agent:
 
     def finish(self) -> int:
         """0: landed and disarmed; 1: the flight failed; 2: the preflight gate refused the vehicle."""
-        self.later.drain()  # every record and status line of the flight, then the last status
-        self.bus.publish_status(status_of(self, self.clock.wall(), 1.0))
+        self.report.later.drain()  # every record and status line of the flight, then the last status
+        self.report.publish_now(self.clock.wall())
         if self.seq.refused:
             return 2
         return 0 if self.seq.phase is Phase.DONE else 1
@@ -260,6 +258,38 @@ class Agent:
             self.pacer.advance(now, self.view.state_at)
         return self.finish()
 
+    # -- what it reports ---------------------------------------------------------------------------
+    def status_snapshot(self) -> StatusSnapshot:
+        v = self.view
+        return StatusSnapshot(
+            tx_seq=self.tx_seq, phase=self.seq.phase.value, mode=v.mode.name if v.mode else "?", armed=v.armed,
+            p=[float(x) for x in v.p] if v.p is not None else [], v=[float(x) for x in v.v] if v.v is not None else [],
+            p_hat=[float(x) for x in self.p_hat], engaged_wall=self.engaged_wall,
+            stale_neighbours=self.neighbours.reported, dropped=self.dropped, topology_version=self.topo.version,
+            rtt_s=v.timesync.rtt_s, outages=len(self.seq.outages), failure=self.seq.failure,
+            vehicle_said=v.recent_warning(self.clock.now()),
+            gate=self.prearm.report.verdict if self.prearm.report is not None else "")
+
     def facts(self) -> dict:
-        return facts_of(self)
+        """The run facts of agent_<i>.json."""
+        to_wall = self.clock.wall() - self.clock.now()
+        t0 = self.t0_wall or 0.0
+        outages = [{k: (None if t is None else round(t + to_wall - t0, 3)) for k, t in vars(o).items()}
+                   for o in self.seq.outages]  # seconds since the synchronised start
+        v, counters = self.view, self.link.counters
+        return {
+            "id": self.id, "engaged_wall": self.engaged_wall, "t0_wall": self.t0_wall,
+            "final_phase": self.seq.phase.value, "failure": self.seq.failure, "dropped_messages": self.dropped,
+            "preflight": json.loads(self.prearm.report.encode()) if self.prearm.report is not None else None,
+            "stale_neighbour_events": self.neighbours.events, "late_ticks": self.pacer.late_ticks,
+            "skipped_ticks": self.pacer.skipped_ticks, "mavlink": counters.as_dict(),
+            "hover_thrust_configured": self.spec.vehicle.model.hover_thrust,
+            "hover_thrust_estimate": self.hover_estimate, **self.report.stats.summary(),
+            **v.timesync.summary(), **self.comp.summary(),
+            "telemetry_loss": counters.sequence.loss, "setpoint_loss": v.uplink_loss,
+            "stale_samples": v.stale_samples, "outages": outages,
+            "stream_request_retries": self.client.request_retries,
+            "stream_requests_pending": self.client.requests_pending,
+            "warnings": WARNINGS.counts(), "setpoints_refused": self.guard.refused,
+        }
 

@@ -23,7 +23,7 @@ from gcs.scenario.topology import TopologyReader
 
 from .host import AgentHost, AgentTag
 from .loop import Agent
-from .recorder import Recorder
+from .reporting import Recorder
 from .startup import connect, connect_all
 
 log = logging.getLogger(__name__)

@@ -1,88 +1,164 @@
-"""What an agent tells: its CSV row every tick and its status line on the bus (about 10 Hz), both handed to the
-slack after the tick (`deferred.py`), and its facts in agent_<i>.json."""
+"""What an agent tells, as one part: its CSV row every tick (`Recorder`), its loop statistics (`LoopStats`) and
+its status line on the bus every STATUS_EVERY_TICKS ticks, all handed to the slack after the tick
+(`deferred.py`). The part is fed an explicit `StatusSnapshot` of the agent, never the agent itself."""
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from itertools import islice
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
 
 from gcs.bus.messages import AgentStatus
 from gcs.runtime import WARNINGS
+from gcs.scenario.records import AgentRow, RowWriter, agent_csv_path, write_facts
 
-if TYPE_CHECKING:
-    from gcs.scenario.records import AgentRow
+from .deferred import DeferredWork
 
-    from .batch import PendingTick
-    from .loop import Agent
+log = logging.getLogger(__name__)
 
 STATUS_EVERY_TICKS = 10
+STATS_WINDOW = 360_000  # samples kept (an hour at 100 Hz)
+RECENT_TICKS = 100  # the status line's loop figures
+TOP_WARNINGS = 8  # kinds of warning a status line carries (it stays small)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StatusSnapshot:
+    """The agent's state a status line reports, read at one instant (see `Agent.status_snapshot`)."""
+
+    tx_seq: int
+    phase: str
+    mode: str
+    armed: bool
+    p: list[float]
+    v: list[float]
+    p_hat: list[float]
+    engaged_wall: float | None
+    stale_neighbours: list[int]
+    dropped: int
+    topology_version: int
+    rtt_s: float | None
+    outages: int
+    failure: str | None
+    vehicle_said: str
+    gate: str
 
 
 @dataclass
-class StatusBasis:
-    """What an agent's next status line reports: the latest completed tick (its wall time and gain scale), and
-    whether a status line already waits in the slack (one at a time: a backlog never bursts stale copies)."""
+class LoopStats:
+    """Tick periods and state ages, bounded, summarised for agent_<i>.json."""
 
-    t_wall: float = 0.0
-    gain_scale: float = 1.0
-    queued: bool = False
+    periods_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
+    state_age_ms: deque[float] = field(default_factory=lambda: deque(maxlen=STATS_WINDOW))
 
+    def recent(self) -> tuple[float, float]:
+        """(loop Hz, period p99 ms) over the last ticks."""
+        recent = list(islice(reversed(self.periods_ms), RECENT_TICKS))  # not a copy of the whole window
+        if not recent:
+            return 0.0, 0.0
+        return 1000.0 * len(recent) / math.fsum(recent), percentile(recent, 99.0)
 
-def hand_on(agent: "Agent", t: "PendingTick", row: "AgentRow") -> None:
-    """A tick's record, and every STATUS_EVERY_TICKS its status line, to the slack (`deferred.py`): no vehicle
-    and no neighbour waits for them. The row holds this tick's values (immutable); the status line reports the
-    latest completed tick when it runs."""
-    st = agent.status
-    st.t_wall, st.gain_scale = t.wall, t.gain_scale
-    if (agent.tx_seq + agent.id) % STATUS_EVERY_TICKS == 0 and not st.queued:  # hosted agents take turns
-        st.queued = True
-        agent.later.add(_publish_status, agent)
-    agent.later.add(agent.rec.row, row)
-
-
-def _publish_status(agent: "Agent") -> None:
-    st = agent.status
-    st.queued = False
-    agent.bus.publish_status(status_of(agent, st.t_wall, st.gain_scale))
-
-
-def status_of(agent: "Agent", t_wall: float, gain_scale: float) -> AgentStatus:
-    v = agent.view
-    hz, p99 = agent.stats.recent()
-    rtt = v.timesync.rtt_s
-    return AgentStatus(
-        seq=agent.tx_seq, t=t_wall, phase=agent.seq.phase.value, mode=v.mode.name if v.mode else "?",
-        armed=v.armed, p=[float(x) for x in v.p] if v.p is not None else [],
-        v=[float(x) for x in v.v] if v.v is not None else [], p_hat=[float(x) for x in agent.p_hat],
-        engaged_t=agent.engaged_wall, loop_hz=hz, loop_period_p99_ms=p99,
-        stale_neighbours=agent.neighbours.reported, dropped=agent.dropped, topology_version=agent.topo.version,
-        rtt_ms=None if rtt is None else rtt * 1e3, gain_scale=gain_scale, outages=len(agent.seq.outages),
-        warnings=_top(WARNINGS.counts()), failure=agent.seq.failure, said=v.recent_warning(agent.clock.now()),
-        gate=agent.prearm.report.verdict if agent.prearm.report is not None else "")
+    def summary(self) -> dict[str, float]:
+        per = np.array(list(self.periods_ms) or [np.nan])
+        age = np.array(list(self.state_age_ms) or [np.nan])
+        mean = np.nanmean(per) if np.any(np.isfinite(per)) else np.nan
+        return {
+            "loop_hz": float(1000.0 / mean) if np.isfinite(mean) else 0.0,
+            "loop_period_p50_ms": float(np.nanpercentile(per, 50)) if np.isfinite(mean) else float("nan"),
+            "loop_period_p99_ms": float(np.nanpercentile(per, 99)) if np.isfinite(mean) else float("nan"),
+            "state_age_p50_ms": float(np.nanpercentile(age, 50)) if np.any(np.isfinite(age)) else float("nan"),
+            "state_age_p99_ms": float(np.nanpercentile(age, 99)) if np.any(np.isfinite(age)) else float("nan"),
+        }
 
 
-def _top(counts: dict[str, int], n: int = 8) -> dict[str, int]:
-    """The most frequent kinds (a status line stays small)."""
+def percentile(values: list[float], q: float) -> float:
+    """numpy's default (linear) percentile of a short list, without numpy's per-call cost."""
+    s = sorted(values)
+    pos = (len(s) - 1) * q / 100.0
+    lo = int(pos)
+    hi = min(lo + 1, len(s) - 1)
+    return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+
+
+class Recorder:
+    """The per-agent time series (CSV, one row per tick) and run facts (JSON) in the run directory; writes
+    nothing when the agent runs without a run directory."""
+
+    def __init__(self, run_dir: Path | None, agent_id: int) -> None:
+        self._run_dir, self._id = run_dir, agent_id
+        self._rows = RowWriter(agent_csv_path(run_dir, agent_id)) if run_dir is not None else None
+
+    def row(self, row: AgentRow) -> None:
+        if self._rows is not None:
+            self._rows.write(row)
+
+    def facts(self, facts: dict[str, Any]) -> None:
+        if self._run_dir is None:
+            return
+        if self._rows is not None:
+            facts = {**facts, "records": {"rows": self._rows.rows, "lost": self._rows.lost,
+                                          "problem": self._rows.problem}}
+        try:
+            write_facts(self._run_dir, self._id, facts)
+        except OSError as exc:  # a full disk: the flight is over and landed; say it, do not crash
+            log.error("agent %d: its facts could not be written to %s: %s", self._id, self._run_dir,
+                      exc.strerror or exc)
+
+    @property
+    def problem(self) -> str | None:
+        return self._rows.problem if self._rows is not None else None
+
+    def close(self) -> None:
+        if self._rows is not None:
+            self._rows.close()
+
+
+class AgentReports:
+    """One agent's records and status lines. `snapshot` reads the agent when a status line is made (in the
+    slack, so it reports the latest completed tick); `publish` puts the line on the bus. A host hands its
+    agents its own `later` so their reports wait for the host's slack (see host.py)."""
+
+    def __init__(self, *, agent_id: int, recorder: Recorder, snapshot: Callable[[], StatusSnapshot],
+                 publish: Callable[[AgentStatus], None]) -> None:
+        self.agent_id, self.rec, self._snapshot, self._publish = agent_id, recorder, snapshot, publish
+        self.stats = LoopStats()
+        self.later = DeferredWork()
+        self.queued = False  # a status line waits in the slack (one at a time: a backlog never bursts stale copies)
+        self._t_wall, self._gain_scale = 0.0, 1.0  # the latest completed tick's, for the next status line
+
+    def after_tick(self, *, tick_number: int, t_wall: float, gain_scale: float, row: AgentRow) -> None:
+        """A tick's record, and every STATUS_EVERY_TICKS its status line, to the slack: no vehicle and no
+        neighbour waits for them. The row holds this tick's values (immutable)."""
+        self._t_wall, self._gain_scale = t_wall, gain_scale
+        if (tick_number + self.agent_id) % STATUS_EVERY_TICKS == 0 and not self.queued:  # hosted agents take turns
+            self.queued = True
+            self.later.add(self._publish_queued)
+        self.later.add(self.rec.row, row)
+
+    def _publish_queued(self) -> None:
+        self.queued = False
+        self._publish(self.status(self._t_wall, self._gain_scale))
+
+    def publish_now(self, t_wall: float) -> None:
+        """A status line at once (waiting for the gate, and the last one of the flight)."""
+        self._publish(self.status(t_wall, 1.0))
+
+    def status(self, t_wall: float, gain_scale: float) -> AgentStatus:
+        s = self._snapshot()
+        hz, p99 = self.stats.recent()
+        return AgentStatus(
+            seq=s.tx_seq, t=t_wall, phase=s.phase, mode=s.mode, armed=s.armed, p=s.p, v=s.v, p_hat=s.p_hat,
+            engaged_t=s.engaged_wall, loop_hz=hz, loop_period_p99_ms=p99, stale_neighbours=s.stale_neighbours,
+            dropped=s.dropped, topology_version=s.topology_version,
+            rtt_ms=None if s.rtt_s is None else s.rtt_s * 1e3, gain_scale=gain_scale, outages=s.outages,
+            warnings=most_frequent(WARNINGS.counts()), failure=s.failure, said=s.vehicle_said, gate=s.gate)
+
+
+def most_frequent(counts: dict[str, int], n: int = TOP_WARNINGS) -> dict[str, int]:
+    """The `n` most frequent kinds."""
     return dict(sorted(counts.items(), key=lambda kv: -kv[1])[:n])
-
-
-def facts_of(agent: "Agent") -> dict[str, Any]:
-    to_wall = agent.clock.wall() - agent.clock.now()
-    t0 = agent.t0_wall or 0.0
-    outages = [{k: (None if t is None else round(t + to_wall - t0, 3)) for k, t in vars(o).items()}
-               for o in agent.seq.outages]  # seconds since the synchronised start
-    return {
-        "id": agent.id, "engaged_wall": agent.engaged_wall, "t0_wall": agent.t0_wall,
-        "final_phase": agent.seq.phase.value, "failure": agent.seq.failure, "dropped_messages": agent.dropped,
-        "preflight": json.loads(agent.prearm.report.encode()) if agent.prearm.report is not None else None,
-        "stale_neighbour_events": agent.neighbours.events, "late_ticks": agent.pacer.late_ticks,
-        "skipped_ticks": agent.pacer.skipped_ticks,
-        "mavlink": agent.link.counters.as_dict(),
-        "hover_thrust_configured": agent.spec.vehicle.model.hover_thrust,
-        "hover_thrust_estimate": agent.hover_estimate, **agent.stats.summary(),
-        **agent.view.timesync.summary(), **agent.comp.summary(),
-        "telemetry_loss": agent.link.counters.sequence.loss, "setpoint_loss": agent.view.uplink_loss,
-        "stale_samples": agent.view.stale_samples, "outages": outages,
-        "stream_request_retries": agent.client.request_retries, "stream_requests_pending": agent.client.requests_pending,
-        "warnings": WARNINGS.counts(), "setpoints_refused": agent.guard.refused,
-    }

@@ -12,8 +12,8 @@ from typing import Callable, TypeVar
 
 import zenoh
 
-from gcs.links.channel import Channel, link_seed
-from gcs.links.delayline import DelayLine
+from gcs.bus.link_channel import Channel, link_seed
+from gcs.bus.delay_line import DelayLine
 from gcs.scenario.links import LEADER, LinksSpec
 from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 

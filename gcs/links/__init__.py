@@ -1,2 +1,2 @@
-"""Link emulation: one impairment model (`channel`) applied by the UDP relay of `gcs up` (`relay`), by the
-receiving agent's bus (`delayline`), and by `gcs sim`."""
+"""The emulated MAVLink links of `gcs up` (`relay`): the impairment model of `gcs.bus.link_channel` applied for
+real between each vehicle and its agent."""

@@ -1,5 +1,5 @@
 """`gcs relay`: the emulated MAVLink links of `gcs up`. One process, one UDP relay per agent, between the
-vehicle and its agent, applying each direction's impairment (`channel`) for real:
+vehicle and its agent, applying each direction's impairment (`gcs.bus.link_channel`) for real:
 
   vehicle (binds 14580+i, sends to 14540+i) <-> relay [binds 14540+i | binds an ephemeral port] <->
   agent (udpin on relay_base_port + i, replies to whoever sent the last valid frame: the relay)
@@ -28,7 +28,7 @@ from gcs.errors import InputError
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
 
-from .channel import Channel, link_seed
+from gcs.bus.link_channel import Channel, link_seed
 
 log = logging.getLogger(__name__)
 MAX_WAIT_S = 0.05  # the longest select: the stop flag and the start key are checked this often

@@ -2,7 +2,7 @@
 reordering, blackouts), for the MAVLink link of every agent (each direction) and every Zenoh edge
 (agent i hearing j, and hearing the leader). Defaults for every link, overrides per agent and per edge.
 Typed here, read by `link_reader`; applied by `gcs up` (a UDP relay, and the receiving agent's bus) and
-by `gcs sim`, both through `gcs.links.channel`.
+by `gcs sim`, both through `gcs.bus.link_channel`.
 
   links:
     seed: 0

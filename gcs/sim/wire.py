@@ -7,7 +7,7 @@ from __future__ import annotations
 import heapq
 from typing import Any
 
-from gcs.links.channel import Channel, link_seed
+from gcs.bus.link_channel import Channel, link_seed
 from gcs.scenario.links import LEADER, LinksSpec
 from gcs.scenario.model import Scenario, ScenarioError
 

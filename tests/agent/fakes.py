@@ -9,7 +9,7 @@ import numpy as np
 
 from gcs.agent.loop import Agent
 from gcs.agent.offboard import Phase
-from gcs.agent.recorder import Recorder
+from gcs.agent.reporting import Recorder
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import AgentStatus, Estimate, LeaderState
 from gcs.bus.start_messages import PreflightReport, SwarmStage

@@ -23,7 +23,7 @@ def test_hosted_agents_fly_land_and_exit_on_one_wait_per_period():
         assert a.engaged_wall is not None  # each reached the synchronised start on its own link
         assert len(link.setpoints()) > 300 and all(m.target_system == a.id for m in link.setpoints())
         assert bus.published and bus.statuses[-1].phase == "done"
-        assert abs(np.median(a.stats.periods_ms) - 1000 * a.params.dt) < 0.5
+        assert abs(np.median(a.report.stats.periods_ms) - 1000 * a.params.dt) < 0.5
 
 
 def test_each_hosted_agent_logs_under_its_own_id(caplog):

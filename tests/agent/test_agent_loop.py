@@ -9,7 +9,7 @@ import pytest
 from gcs.agent.batch import solve
 from gcs.agent.loop import Agent
 from gcs.agent.offboard import Phase
-from gcs.agent.recorder import Recorder
+from gcs.agent.reporting import Recorder
 from gcs.bus.messages import Estimate
 from gcs.control.formation import formation_tick
 from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_to_euler

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.agent.loop import Agent
-from gcs.agent.recorder import Recorder
+from gcs.agent.reporting import Recorder
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import Estimate, LeaderState
 from gcs.control.formation import formation_tick

@@ -49,7 +49,7 @@ def test_one_call_for_many_agents_equals_one_call_each():
 
 
 def test_the_status_lines_percentile_is_numpys():
-    from gcs.agent.stats import percentile
+    from gcs.agent.reporting import percentile
     rng = np.random.default_rng(0)
     for n in (1, 2, 3, 50, 100):
         x = list(rng.normal(10.0, 1.0, n))

@@ -10,7 +10,7 @@ import pytest
 
 from gcs.agent.deferred import DeferredWork
 from gcs.agent.host import AgentHost, AgentTag
-from gcs.agent.recorder import Recorder
+from gcs.agent.reporting import Recorder
 from gcs.agent.reporting import STATUS_EVERY_TICKS
 
 from .fakes import StallingClock, hosted
@@ -94,7 +94,7 @@ class SpyRecorder(Recorder):
 
 def _spied(agents, links, events, fail_at: int | None = None):
     for a, link in zip(agents, links):
-        a.rec = SpyRecorder(a.id, events, fail_at if a.id == agents[0].id else None)
+        a.report.rec = SpyRecorder(a.id, events, fail_at if a.id == agents[0].id else None)
         send = link.send
 
         def spy(msg, send=send, i=a.id):
@@ -122,7 +122,7 @@ def test_a_host_writes_each_ticks_records_after_all_its_setpoints_and_loses_none
         assert runs[k] == ("setpoint", 3) and runs[k + 1][0] == "row"
         assert runs[k + 1][1] == 3 or k == streaming[-1]
     for a in agents:
-        assert len(a.rec.rows) == len(a.stats.periods_ms) + 1  # one row per tick, every one written
+        assert len(a.report.rec.rows) == len(a.report.stats.periods_ms) + 1  # one row per tick, every one written
     assert len(host.later) == 0
 
 
@@ -139,7 +139,7 @@ def test_a_host_behind_its_deadlines_postpones_the_records_to_its_slack():
     assert max(setpoint_runs) >= 3 * 3  # the ticks run while behind sent their setpoints; their rows waited
     assert np.median(setpoint_runs) == 3
     for a in agents:
-        assert len(a.rec.rows) == len(a.stats.periods_ms) + 1  # none lost
+        assert len(a.report.rec.rows) == len(a.report.stats.periods_ms) + 1  # none lost
         assert a.facts()["skipped_ticks"] == 0
 
 
@@ -147,7 +147,7 @@ def test_status_lines_report_a_completed_tick_every_tenth_tick_in_turns():
     sc, clock, agents, links, buses = hosted(past_gate=True)
     _spied(agents, links, [])
     AgentHost(agents).run(lambda: False, duration_s=3.0)
-    ticks_at = {a.id: {r.t_wall for r in a.rec.rows} for a in agents}
+    ticks_at = {a.id: {r.t_wall for r in a.report.rec.rows} for a in agents}
     phases = set()
     for a, bus in zip(agents, buses):
         flying = bus.statuses[:-1]  # the last is finish()'s
@@ -166,7 +166,7 @@ def test_a_tick_that_fails_still_leaves_every_queued_record_written():
     with pytest.raises(OSError, match="disk full"):
         host.run(lambda: False, duration_s=3.0)
     assert len(host.later) == 0
-    rows = {a.id: len(a.rec.rows) for a in agents}
+    rows = {a.id: len(a.report.rec.rows) for a in agents}
     assert rows[1] == 120 and rows[2] == rows[3] == 121  # that tick's rows of agents 2 and 3 were drained
 
 
@@ -176,22 +176,19 @@ def test_an_agent_alone_writes_its_record_at_the_end_of_its_tick():
     a = agents[0]
     for k in range(300):
         a.tick(clock.now(), 10.0)
-        assert len(a.later) == 0 and len(a.rec.rows) == k + 1
+        assert len(a.report.later) == 0 and len(a.report.rec.rows) == k + 1
         clock.sleep_until(clock.now() + a.params.dt)
 
 
 def test_one_status_line_waits_at_a_time_and_reports_the_latest_tick():
     """A backlog never bursts copies of one status: a status line still waiting is not queued again."""
-    from types import SimpleNamespace
-
-    from gcs.agent.reporting import hand_on
     sc, clock, agents, links, buses = hosted((1,), past_gate=True)
     a, bus = agents[0], buses[0]
     _spied(agents, links, [])
     for k in range(3):  # three status ticks while the slack never comes
         a.tx_seq = STATUS_EVERY_TICKS * (k + 1) - a.id
-        hand_on(a, SimpleNamespace(wall=clock.wall() + k, gain_scale=1.0 - 0.1 * k), object())
-    assert len(a.later) == 1 + 3  # one status line and three rows
-    a.later.run()
+        a.report.after_tick(tick_number=a.tx_seq, t_wall=clock.wall() + k, gain_scale=1.0 - 0.1 * k, row=object())
+    assert len(a.report.later) == 1 + 3  # one status line and three rows
+    a.report.later.run()
     [st] = bus.statuses
-    assert st.t == clock.wall() + 2 and st.gain_scale == pytest.approx(0.8) and not a.status.queued
+    assert st.t == clock.wall() + 2 and st.gain_scale == pytest.approx(0.8) and not a.report.queued

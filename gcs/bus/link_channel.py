@@ -1,4 +1,4 @@
-"""One direction of one link: the fate of each message (lost, or delivered once or twice, when), drawn
+"""Link emulation, one direction of one link: the fate of each message (lost, or delivered once or twice, when), drawn
 from the link's `Impairment` with a seeded generator. Pure: times are passed in, nothing is read."""
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.agent.guard import HOLD_AFTER_S, SetpointGuard, attitude_quat
+from gcs.agent.safety import HOLD_AFTER_S, SetpointGuard, attitude_quat
 from gcs.control.frames import euler_to_quat
 
 FALLBACK = (np.array([0.0, 0.0, 0.0]), 0.05)

@@ -6,9 +6,9 @@ import heapq
 import threading
 from typing import Callable, Generic, TypeVar
 
-from gcs.bus.latest import Fresh
+from .latest import Fresh
 
-from .channel import Channel
+from .link_channel import Channel
 
 T = TypeVar("T")
 MAX_PENDING = 4096  # held samples per edge (a flood cannot grow it without bound: the oldest go first)
