@@ -1,7 +1,10 @@
-"""Test tiers: everything under tests/integration/ starts real processes or opens real sockets and is
-marked `integration`; everything else is fast (no subprocess, no socket, no fixed sleep)."""
+"""Test tiers: everything under tests/integration/, and every test marked `integration`, starts real processes
+or opens real sockets; everything else is the fast tier (`pytest -m "not integration"`): no subprocess (a fast
+test that starts one fails, see `_no_process_in_the_fast_tier`), no socket beyond loopback UDP in-process, no
+fixed sleep."""
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -13,3 +16,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if INTEGRATION_DIR in Path(str(item.fspath)).parents:
             item.add_marker(pytest.mark.integration)
+
+
+class ProcessInFastTier(AssertionError):
+    pass
+
+
+@pytest.fixture(autouse=True)
+def _no_process_in_the_fast_tier(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A fast test that starts a process fails: mark it `integration` or make it in-process."""
+    if request.node.get_closest_marker("integration") is not None:
+        return
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise ProcessInFastTier(f"{request.node.nodeid} starts a process but is not marked integration: {args[:1]}")
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)

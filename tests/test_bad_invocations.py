@@ -3,7 +3,6 @@ no traceback and leaves no file behind. The table is generated per command where
 (an unknown flag, a missing or absent scenario, a bad --log-level or --set), then lists the particular ones."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -130,9 +129,9 @@ def test_log_level_is_any_case_after_any_subcommand():
     assert args.log_level == "WARNING"
 
 
-def test_version_is_the_installed_distributions():
+def test_version_is_the_installed_distributions(capsys):
     from importlib import metadata
     with pytest.raises(SystemExit) as exc:
         gcs_main(["--version"])
     assert exc.value.code == 0
-    assert metadata.version("swarmlink") in os.popen(f"cd {ROOT} && python -m gcs --version").read()
+    assert metadata.version("swarmlink") in capsys.readouterr().out

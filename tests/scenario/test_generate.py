@@ -138,6 +138,7 @@ def test_a_thousand_agents_load_quickly(tmp_path):
     print(f"1000 agents loaded in {took:.2f} s")  # a figure, not a timed assertion
 
 
+@pytest.mark.integration  # starts a Python process
 def test_cli_writes_a_scenario_that_loads(tmp_path):
     out = tmp_path / "ring12.yaml"
     res = subprocess.run([sys.executable, "-m", "gcs", "scenario", "new", "--agents", "12", "--topology",

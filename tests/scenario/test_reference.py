@@ -185,6 +185,7 @@ def test_the_loader_takes_the_documented_bounds(override):
     load_scenario(SQUARE4, [override])
 
 
+@pytest.mark.integration  # starts a Python process
 def test_the_reference_does_not_depend_on_the_hash_seed():
     """Sets of keys are never walked unsorted: another interpreter with another hash seed writes the same page."""
     env = {**os.environ, "PYTHONHASHSEED": "12345"}

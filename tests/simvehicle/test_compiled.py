@@ -153,6 +153,7 @@ def _python(copy: Path, code: str, *args: str) -> subprocess.CompletedProcess:
                           env=env, timeout=120)
 
 
+@pytest.mark.integration  # starts a Python process
 def test_numba_recompiles_when_a_law_changes_and_reads_its_cache_otherwise(tmp_path):
     copy = _package_copy(tmp_path)
     assert _python(copy, PROBE_CACHE).stdout.split() == ["0", "1"]  # compiled
@@ -164,6 +165,7 @@ def test_numba_recompiles_when_a_law_changes_and_reads_its_cache_otherwise(tmp_p
     assert stamp == compiled.laws_stamp() and 0 <= stamp < 2 ** 63
 
 
+@pytest.mark.integration  # starts a Python process
 def test_a_law_numba_cannot_compile_flies_on_numpy_and_says_why(tmp_path):
     copy = _package_copy(tmp_path)
     tsmc = copy / "gcs" / "control" / "tsmc.py"

@@ -74,6 +74,7 @@ def test_each_hosted_vehicle_keeps_its_own_identity_and_links():
         host.close()
 
 
+@pytest.mark.integration  # starts a Python process
 def test_a_vehicle_alone_never_imports_numba():
     """numba costs ~0.2 s and ~70 MB a process: only a host that compiles a batch imports it."""
     probe = "\n".join([
