@@ -152,7 +152,8 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
                              + sets))
     for group in [(i,) for i in ids] if vehicles is None else vehicles:
         name = member_name("vehicle", group)
-        out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group)) + sets))
+        out.append(ChildSpec(name, "vehicle", (py, "-m", "simvehicle", "--config", config, *_ids_arg(group),
+                                               "--run-dir", str(run_dir)) + sets))
     if leader:
         out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets + zenoh))
     position = {i: k for k, i in enumerate(all_ids or ids)}

@@ -1,9 +1,10 @@
-"""`simvehicle FILE (--id N | --ids 1-32) [--listen HOST] [--remote HOST] [--set key.path=value ...]`."""
+"""`simvehicle FILE (--id N | --ids 1-32) [--listen HOST] [--remote HOST] [--run-dir DIR] [--set key.path=value ...]`."""
 from __future__ import annotations
 
 import argparse
 import logging
 import sys
+from pathlib import Path
 
 import zenoh
 
@@ -33,6 +34,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--remote", default=None, metavar="HOST",
                    help="where its onboard link sends (mavlink.remote_host, as PX4's `mavlink start -t`; it also "
                         "answers whoever last spoke to it, e.g. an agent with udpout:THIS_HOST:14580)")
+    p.add_argument("--run-dir", type=Path, default=None, metavar="DIR",
+                   help="write each vehicle's flight log there, vehicle_<id>.ulg (PX4's ULog; default: none)")
     p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override a scenario key (value parsed as YAML); repeatable")
     log_level_flag(p)
@@ -51,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
         sets = [*args.set, *([f"mavlink.listen_host={args.listen}"] if args.listen else []),
                 *([f"mavlink.remote_host={args.remote}"] if args.remote else [])]
         scenario = preflight(args.config, sets)
+        if args.run_dir is not None:
+            try:
+                args.run_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                print(f"simvehicle: --run-dir {args.run_dir}: {exc.strerror or exc}", file=sys.stderr)
+                return 2
         for i in ids:
             scenario.agent(i)  # each must exist: a ScenarioError names the unknown id
         if scenario.sim.lockstep:  # on the swarm's simulated clock, through the launcher's router
@@ -59,11 +68,11 @@ def main(argv: list[str] | None = None) -> int:
                                       stop.is_set)
                 try:
                     clock.join()
-                    run(scenario, ids, stop, clock)
+                    run(scenario, ids, stop, clock, flight_log_dir=args.run_dir)
                 finally:
                     clock.close()
         else:
-            run(scenario, ids, stop)
+            run(scenario, ids, stop, flight_log_dir=args.run_dir)
     except SwarmlinkError as exc:  # a bad scenario, a taken port, a missing signing key
         print(f"simvehicle: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -17,6 +17,7 @@ import re
 import selectors
 import time
 from collections import deque
+from pathlib import Path
 from types import ModuleType
 from typing import Sequence
 
@@ -141,15 +142,17 @@ class VehicleHost:
 
     def __init__(self, scenario: Scenario, ids: Sequence[int], now: float, loop: LoopConfig = LoopConfig(),
                  transports: TransportFactory = udp_transport, wall: float | None = None,
-                 laws: ModuleType | None | str = FROM_SCENARIO) -> None:
-        """`laws`: what batches step by (`compiled_laws`, or None for numpy); by default, as the scenario says."""
+                 laws: ModuleType | None | str = FROM_SCENARIO, flight_log_dir: Path | None = None) -> None:
+        """`laws`: what batches step by (`compiled_laws`, or None for numpy); by default, as the scenario says.
+        `flight_log_dir`: where each vehicle writes its ULog (None: none)."""
         self.loop = loop
         self._selector: selectors.BaseSelector | None = None
         self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window), wake_late_s=deque(maxlen=loop.stats_window))
         self.vehicles: list[SimVehicle] = []
         try:
             for i in ids:
-                v = SimVehicle(scenario, scenario.agent(i), now, loop, transports, wall=wall)
+                v = SimVehicle(scenario, scenario.agent(i), now, loop, transports, wall=wall,
+                               flight_log_dir=flight_log_dir)
                 self.vehicles.append(v)
         except BaseException:
             self.close()
@@ -233,16 +236,19 @@ def run(
     clock: Clock | None = None,
     loop: LoopConfig = LoopConfig(),
     transports: TransportFactory | None = None,
+    flight_log_dir: Path | None = None,
 ) -> LoopStats:
     """Run the vehicles of `ids` until `stop` is set; returns the host's loop statistics. Their UDP links bind
-    mavlink.listen_host and send to mavlink.remote_host (both mavlink.host unless given)."""
+    mavlink.listen_host and send to mavlink.remote_host (both mavlink.host unless given); with `flight_log_dir`
+    each writes `vehicle_<id>.ulg` there."""
     clock = clock or SystemClock()
     m = scenario.mavlink
     transports = transports or udp_transports(m.listen_host, m.remote_host)
     ids = (ids,) if isinstance(ids, int) else tuple(ids)
     laws = compiled_laws(scenario, ids)  # before the clock starts, so that no step is late
     start = clock.now()
-    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), laws=laws)
+    host = VehicleHost(scenario, ids, start, loop, transports, wall=clock.wall(), laws=laws,
+                       flight_log_dir=flight_log_dir)
     for v in host.vehicles:
         ep = v.endpoints
         log.info("vehicle %d up: sysid %d compid %d, listening on %s:%d, sending to %s:%d; physics %g Hz, attitude %g Hz",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 from gcs.mavlink.codec import MavCodec, SequenceLoss
@@ -24,6 +24,7 @@ from gcs.mavlink.px4 import (
 )
 from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
+from .flight_log import CommandRecord
 from .ftp import FtpServer
 from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink
@@ -54,6 +55,7 @@ class VehicleContext:
     missions: MissionStore
     snapshot: Callable[[], Snapshot]
     replay: ReplayGuard
+    journal: list[CommandRecord] = field(default_factory=list)  # commands handled this wake (the flight log's)
 
 
 class MavlinkServer:
@@ -209,6 +211,10 @@ class MavlinkServer:
             result = mavlink2.MAV_RESULT_UNSUPPORTED
         else:
             result, followups = handler(now, params)
+        self.vehicle.journal.append(CommandRecord(
+            t_s=now, command=cmd, params=params, source_system=msg.get_srcSystem(),
+            source_component=msg.get_srcComponent(), target_system=msg.target_system,
+            target_component=msg.target_component, result=result))
         self.send(self.mav.command_ack_encode(command=cmd, result=result, progress=0, result_param2=0,
                                                   target_system=msg.get_srcSystem(),
                                                   target_component=msg.get_srcComponent()))

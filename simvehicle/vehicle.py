@@ -11,6 +11,7 @@ import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
@@ -26,6 +27,7 @@ from gcs.mavlink.udp import PeerPolicy, UdpTransport
 from gcs.scenario.model import AgentSpec, Scenario, VehicleSpec
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
+from .flight_log import FlightLog
 from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
@@ -114,7 +116,9 @@ class SimVehicle:
     """One PX4-like vehicle. Owns its socket; `tick(now)` does one wake's worth of work."""
 
     def __init__(self, scenario: Scenario, agent: AgentSpec, now: float, loop: LoopConfig = LoopConfig(),
-                 transports: TransportFactory = udp_transport, wall: float | None = None) -> None:
+                 transports: TransportFactory = udp_transport, wall: float | None = None,
+                 flight_log_dir: Path | None = None) -> None:
+        """`flight_log_dir`: where its ULog goes (`vehicle_<id>.ulg`); None: no flight log."""
         spec = agent.vehicle
         self.agent, self.spec, self.loop = agent, spec, loop
         self.model = spec.model
@@ -173,6 +177,10 @@ class SimVehicle:
         self._snapshot_cache: Snapshot | None = None
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
+        self.flight_log = None if flight_log_dir is None else FlightLog(
+            flight_log_dir, vehicle_id=agent.id, boot_s=now, wall0=self.wall0,
+            system_id=self.endpoints.system_id, component_id=self.endpoints.component_id,
+            origin=(identity.home_lat_deg, identity.home_lon_deg, identity.home_alt_m), parameters=self.px4_params.typed())
 
     def _use_signing_key(self, key: bytes | None) -> None:
         for server in self.servers:
@@ -240,6 +248,17 @@ class SimVehicle:
             log.info("mission item %d reached", seq)
         for server in self.servers:
             server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached)
+        self._log_flight(now, texts)
+
+    def _log_flight(self, now: float, texts: tuple[tuple[int, str], ...]) -> None:
+        journal = self.context.journal
+        if self.flight_log is not None:
+            for record in journal:
+                self.flight_log.command(record)
+            for severity, text in texts:
+                self.flight_log.text(now, severity, text)
+            self.flight_log.record(now, self.body_view(), self.px4_params.values)
+        journal.clear()
 
     def _update_command(self, now: float) -> None:
         fsm = self.fsm
@@ -289,4 +308,6 @@ class SimVehicle:
     def close(self) -> None:
         for server in self.servers:
             server.close()
+        if self.flight_log is not None:
+            self.flight_log.close()
 

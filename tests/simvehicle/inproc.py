@@ -18,11 +18,12 @@ class InProcessVehicle:
     """One vehicle on memory transports; `run` advances its fake clock and decodes what it sent."""
 
     def __init__(self, *overrides: str, agent: int = 1, config: Path = CONFIG, sysid: int = GCS_SYSTEM_ID,
-                 compid: int = MAV_COMP_ID_MISSIONPLANNER) -> None:
+                 compid: int = MAV_COMP_ID_MISSIONPLANNER, flight_log_dir: Path | None = None) -> None:
         self.scenario = load_scenario(config, ["mavlink.gcs_link=false", *overrides])
         self.t = 0.0
         self.vehicle = SimVehicle(self.scenario, self.scenario.agent(agent), now=0.0,
-                                  transports=lambda _ep: MemoryTransport(), wall=1.7e9)
+                                  transports=lambda _ep: MemoryTransport(), wall=1.7e9,
+                                  flight_log_dir=flight_log_dir)
         self.transport: MemoryTransport = self.vehicle.server.transport
         self.codec = MavCodec(sysid, compid)
         self.mav = self.codec.mav
