@@ -15,6 +15,7 @@ from typing import Callable
 
 from gcs.mavlink.codec import MavCodec, SequenceLoss
 from gcs.mavlink.endpoint import Transport
+from gcs.mavlink.flight_log import CommandRecord
 from gcs.mavlink.px4 import (
     ARM_FORCE_MAGIC,
     COMMAND_INT_ONLY_SENTINEL,
@@ -24,7 +25,6 @@ from gcs.mavlink.px4 import (
 )
 from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
-from .flight_log import CommandRecord
 from .ftp import FtpServer
 from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink

@@ -8,7 +8,8 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from gcs.mavlink.px4 import PX4_CAPABILITIES, VehicleEndpoints, mavlink2
+from gcs.mavlink.px4 import (PX4_CAPABILITIES, SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV, SIMULATED_PX4_VERSION,
+                             VehicleEndpoints, mavlink2)
 
 # SYS_STATUS sensor bits gyro|accel|mag|abs-pressure|GPS|PREARM_CHECK (§2.4): MAVSDK shows the vehicle healthy.
 SENSOR_BITS = (
@@ -19,9 +20,8 @@ SENSOR_BITS = (
     | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
     | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 )
-FLIGHT_SW_VERSION = (1, 14, 0)  # reported as PX4 v1.14.0, official; the behaviour this sim follows
-BATTERY_CELLS = 4
-BATTERY_CELL_MV = 4050  # constant: the sim has no battery model
+FLIGHT_SW_VERSION = SIMULATED_PX4_VERSION  # reported as PX4 v1.14.0, official
+BATTERY_CELLS, BATTERY_CELL_MV = SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV
 
 # What this vehicle advertises: PX4's set without geofence and rally points, which it does not implement.
 CAPABILITIES = PX4_CAPABILITIES & ~(mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE

@@ -27,7 +27,7 @@ from gcs.mavlink.udp import PeerPolicy, UdpTransport
 from gcs.scenario.model import AgentSpec, Scenario, VehicleSpec
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
-from .flight_log import FlightLog
+from .flight_log import VehicleFlightLog
 from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
@@ -177,10 +177,8 @@ class SimVehicle:
         self._snapshot_cache: Snapshot | None = None
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
-        self.flight_log = None if flight_log_dir is None else FlightLog(
-            flight_log_dir, vehicle_id=agent.id, boot_s=now, wall0=self.wall0,
-            system_id=self.endpoints.system_id, component_id=self.endpoints.component_id,
-            origin=(identity.home_lat_deg, identity.home_lon_deg, identity.home_alt_m), parameters=self.px4_params.typed())
+        self.flight_log = None if flight_log_dir is None else VehicleFlightLog(
+            flight_log_dir, vehicle_id=agent.id, identity=identity, parameters=self.px4_params.typed(), boot_s=now)
 
     def _use_signing_key(self, key: bytes | None) -> None:
         for server in self.servers:
@@ -251,14 +249,9 @@ class SimVehicle:
         self._log_flight(now, texts)
 
     def _log_flight(self, now: float, texts: tuple[tuple[int, str], ...]) -> None:
-        journal = self.context.journal
         if self.flight_log is not None:
-            for record in journal:
-                self.flight_log.command(record)
-            for severity, text in texts:
-                self.flight_log.text(now, severity, text)
-            self.flight_log.record(now, self.body_view(), self.px4_params.values)
-        journal.clear()
+            self.flight_log.record(now, self.body_view(), self.context, texts)
+        self.context.journal.clear()
 
     def _update_command(self, now: float) -> None:
         fsm = self.fsm

@@ -27,7 +27,7 @@ def test_hosts_get_one_command_each_with_their_ids():
     out = swarm_commands("s.yaml", ("a.b=1",), ids, Path("run"), vehicles=[(1, 2, 3), (5, 6)])
     vehicles = [c for c in out if c.role == "vehicle"]
     assert [c.name for c in vehicles] == ["vehicles-1-3", "vehicles-5-6"]
-    assert vehicles[0].argv[-4:] == ("--ids", "1-3", "--set", "a.b=1")
+    assert vehicles[0].argv[-6:] == ("--ids", "1-3", "--run-dir", "run", "--set", "a.b=1")  # its flight logs go there
     assert sum(c.role == "agent" for c in out) == 5
     odd = swarm_commands("s.yaml", (), (1, 3, 4), Path("run"), vehicles=[(1, 3, 4)])
     assert "1,3-4" in next(c for c in odd if c.role == "vehicle").argv  # id_list reads it back as 1, 3, 4

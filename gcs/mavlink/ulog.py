@@ -8,6 +8,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+import numpy as np
+
 MAGIC = b"ULog\x01\x12\x35"
 FILE_VERSION = 1
 SYNC_MAGIC = bytes((0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12))
@@ -17,6 +19,10 @@ MAX_MESSAGE_BYTES = 0xFFFF  # msg_size is a uint16
 TYPE_CODES = {
     "int8_t": "b", "uint8_t": "B", "int16_t": "h", "uint16_t": "H", "int32_t": "i", "uint32_t": "I",
     "int64_t": "q", "uint64_t": "Q", "float": "f", "double": "d", "bool": "?", "char": "c",
+}
+NUMPY_TYPES = {
+    "int8_t": "i1", "uint8_t": "u1", "int16_t": "<i2", "uint16_t": "<u2", "int32_t": "<i4", "uint32_t": "<u4",
+    "int64_t": "<i8", "uint64_t": "<u8", "float": "<f4", "double": "<f8", "bool": "?", "char": "S1",
 }
 # MAVLink severities (0 emergency .. 7 debug) are the levels of a logged string, written as ASCII digits
 LOG_LEVEL_ASCII_BASE = ord("0")
@@ -58,6 +64,14 @@ class Topic:
     @property
     def size(self) -> int:
         return self._struct.size
+
+    def message_dtype(self) -> np.dtype:
+        """A whole data message of this topic (its header, msg_id, then the fields, packed) as a numpy record."""
+        fields: list[tuple] = [("_msg_size", "<u2"), ("_msg_type", "u1"), ("_msg_id", "<u2")]
+        for (ftype, fname), n in zip(self.fields, self._arrays):
+            base = NUMPY_TYPES[ftype.partition("[")[0]]
+            fields.append((fname, base, (n,)) if n else (fname, base))
+        return np.dtype(fields)
 
     def pack(self, values: tuple) -> bytes:
         """One sample, its values in field order (an array field: a sequence of its length)."""
@@ -114,6 +128,16 @@ def subscription(topic: Topic, msg_id: int, multi_id: int = 0) -> bytes:
 
 def data(msg_id: int, topic: Topic, values: tuple) -> bytes:
     return _message("D", struct.pack("<H", msg_id) + topic.pack(values))
+
+
+def data_block(msg_id: int, topic: Topic, columns: dict[str, np.ndarray], n: int) -> bytes:
+    """`n` data messages of `topic` at once, their fields from `columns` (name -> (n,) or (n, k) array; a field
+    left out is zero): the same bytes as `n` calls of `data`."""
+    rows = np.zeros(n, dtype=topic.message_dtype())
+    rows["_msg_size"], rows["_msg_type"], rows["_msg_id"] = 2 + topic.size, ord("D"), msg_id
+    for name, values in columns.items():
+        rows[name] = values
+    return rows.tobytes()
 
 
 def logged_string(level: int, t_us: int, text: str) -> bytes:

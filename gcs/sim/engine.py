@@ -31,10 +31,10 @@ from .wire import SimLinks
 FLOAT_LOOP_MAX_AGENTS = 16
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SimResult:
     t: np.ndarray  # (T,) control-tick times, s since start (the synchronised start is t = 0)
-    p: np.ndarray  # (T, N, 3) world ENU
+    p: np.ndarray  # (T, N, 3) world ENU, as each agent saw it (noise, link delay)
     v: np.ndarray
     p_hat: np.ndarray
     v_hat: np.ndarray
@@ -45,6 +45,11 @@ class SimResult:
     t_state: np.ndarray  # (T, N) when the state each agent used was sampled (t itself on a clean link)
     link_stats: dict  # per emulated link direction: sent, lost, ...
     a_hat: np.ndarray  # (T, N, 3) the order-3 observer's acceleration estimate (0 for order 2)
+    body_p: np.ndarray  # (T, N, 3) the true state at each tick: world ENU position,
+    body_v: np.ndarray  # velocity,
+    body_omega: np.ndarray  # body rates (FLU); the true attitude is `eta`
+    thrust_held: np.ndarray  # (T, N) the setpoint each vehicle holds after the tick (a delayed link: an older one)
+    eta_held: np.ndarray  # (T, N, 3)
 
 
 class _Group:
@@ -139,7 +144,9 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
     thrust_sp = np.zeros(n)
 
     n_ticks = int(round(duration_s / dt_ctrl))
-    rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "a_hat", "eta", "eta_d")}
+    rec = {k: np.zeros((n_ticks, n, 3)) for k in ("p", "v", "p_hat", "v_hat", "a_hat", "eta", "eta_d", "body_p",
+                                                   "body_v", "body_omega", "eta_held")}
+    rec_thrust_held = np.zeros((n_ticks, n))
     rec_thrust, rec_p0, rec_t = np.zeros((n_ticks, n)), np.zeros((n_ticks, 3)), np.zeros(n_ticks)
     rec_t_state = np.zeros((n_ticks, n))
     traj = scenario.leader.trajectory
@@ -152,7 +159,8 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
             nbr_idx, nbr_w = graph.neighbour_table()
         p0, v0, u0 = traj.sample(t)
         # what each controller sees: its vehicle's telemetry, its neighbours' estimates, the leader
-        p_seen, v_seen = noise.apply(gather("p"), gather("v"))
+        body_p, body_v = gather("p"), gather("v")
+        p_seen, v_seen = noise.apply(body_p, body_v)
         p_in, v_in, t_state, lead = p_seen.copy(), v_seen.copy(), np.full(n, t), np.zeros(n)
         nb_p, nb_v, nb_a = pub_p_hat[nbr_idx], pub_v_hat[nbr_idx], pub_a_hat[nbr_idx]
         b, lp0, lv0, lu0 = graph.b.copy(), np.tile(p0, (n, 1)), np.tile(v0, (n, 1)), np.tile(u0, (n, 1))
@@ -170,6 +178,7 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
         rec["p"][k], rec["v"][k], rec["p_hat"][k], rec["v_hat"][k], rec["a_hat"][k] = p_rec, v_rec, p_hat, v_hat, a_hat
         rec["eta"][k], rec["eta_d"][k], rec_thrust[k], rec_p0[k], rec_t[k] = gather("eta"), new_eta, new_thrust, p0, t
         rec_t_state[k] = t_state
+        rec["body_p"][k], rec["body_v"][k], rec["body_omega"][k] = body_p, body_v, gather("omega")
         p_hat, v_hat, a_hat = new_p_hat, new_v_hat, new_a_hat
         pub_p_hat, pub_v_hat, pub_a_hat = p_hat.copy(), v_hat.copy(), a_hat.copy()
         impaired.publish(t, p_hat, v_hat, a_hat, graph)
@@ -177,6 +186,7 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
         clean = ~impaired.up_mask
         eta_sp[clean], thrust_sp[clean] = new_eta[clean], new_thrust[clean]
         impaired.send_setpoints(t, new_eta, new_thrust, force, v_in)
+        rec["eta_held"][k], rec_thrust_held[k] = eta_sp, thrust_sp
         for g in vehicles:
             g.command(eta_sp[g.ix], thrust_sp[g.ix])
         tick_end = step + ctrl_every
@@ -188,8 +198,10 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
             for g in vehicles:
                 g.step(upto - step)
             step = upto
-    return SimResult(rec_t, rec["p"], rec["v"], rec["p_hat"], rec["v_hat"], rec["eta"], rec["eta_d"], rec_thrust,
-                     rec_p0, rec_t_state, wire.stats(), rec["a_hat"])
+    return SimResult(t=rec_t, p=rec["p"], v=rec["v"], p_hat=rec["p_hat"], v_hat=rec["v_hat"], eta=rec["eta"],
+                     eta_d=rec["eta_d"], thrust=rec_thrust, p0=rec_p0, t_state=rec_t_state, link_stats=wire.stats(),
+                     a_hat=rec["a_hat"], body_p=rec["body_p"], body_v=rec["body_v"], body_omega=rec["body_omega"],
+                     thrust_held=rec_thrust_held, eta_held=rec["eta_held"])
 
 
 def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:

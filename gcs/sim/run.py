@@ -11,6 +11,7 @@ from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 
 from .engine import SimResult, simulate
+from .flight_logs import write_flight_logs
 
 SIM_EPOCH = 0.0  # sim time is written as wall time; the synchronised start and OFFBOARD are both at 0
 FLYING = ("flying", "OFFBOARD")  # the sim's agents fly from t = 0, in OFFBOARD, armed and engaged
@@ -50,9 +51,11 @@ def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, config: str | 
             overrides: tuple[str, ...] = ()) -> dict:
     result = simulate(scenario, duration_s)
     write_run_dir(scenario, result, run_dir)
+    log_problems = write_flight_logs(scenario, result, run_dir)
     if config is not None:  # the file as given plus the overrides, as `gcs up` records them
         (run_dir / "scenario.yaml").write_text(Path(config).read_text())
         (run_dir / "meta.json").write_text(json.dumps({"t0_wall": SIM_EPOCH, "config": config, "overrides": list(overrides)}))
     return summarise(scenario, run_dir, SIM_EPOCH, extra={
         "engine": "sim", "duration_s": duration_s, "links": scenario.links.as_dict(scenario.ids),
-        "link_stats": result.link_stats, "run_dir": str(run_dir)})
+        "link_stats": result.link_stats, "run_dir": str(run_dir),
+        **({"flight_log_problems": log_problems} if log_problems else {})})

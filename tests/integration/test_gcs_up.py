@@ -112,6 +112,25 @@ def test_gcs_sim_agrees_with_gcs_up(square4_run, tmp_path):
         assert abs(sim[i]["steady_rms_m"] - up[i]["steady_rms_m"]) < 0.02
 
 
+def test_every_vehicle_leaves_a_ulog_that_agrees_with_its_agents_view(square4_run):
+    """The vehicle's true state (its ULog) and what its agent measured (the CSV, ENU about the origin) are the
+    same flight: the highest point of each agrees to a few centimetres, and the vehicle ends landed."""
+    import numpy as np
+    pyulog = pytest.importorskip("pyulog")
+    from gcs.scenario.loader import load_scenario
+    from gcs.scenario.records import read_table
+    cfg, run_dir, _, _, _ = square4_run
+    sc = load_scenario(cfg)
+    for i in range(1, 5):
+        log = pyulog.ULog(str(run_dir / f"vehicle_{i}.ulg"))
+        lp = log.get_dataset("vehicle_local_position").data
+        assert len(lp["z"]) >= 10 * FLIGHT_S  # PX4's 10 Hz, over the whole flight
+        up_m = -lp["z"] + sc.agent(i).spawn_m[2]  # NED about the spawn point -> height
+        table = read_table(run_dir / f"agent_{i}.csv")
+        assert abs(up_m.max() - np.nanmax(table.p[:, 2])) < 0.05
+        assert up_m[-1] < 0.2 and log.get_dataset("vehicle_status").data["arming_state"][-1] == 1  # down, disarmed
+
+
 def test_tlogs_of_every_agent_link_are_readable_by_pymavlink(square4_run):
     _, run_dir, _, _, _ = square4_run
     from pymavlink import mavutil

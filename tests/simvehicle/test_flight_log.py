@@ -11,7 +11,7 @@ from gcs.control.frames import enu_to_ned
 from gcs.mavlink import ulog
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.mavlink.ulog_topics import NAV_STATE, VEHICLE_LOCAL_POSITION
-from simvehicle.flight_log import flight_log_path
+from gcs.mavlink.flight_log import flight_log_path
 
 from .inproc import InProcessVehicle
 
@@ -104,7 +104,7 @@ def test_a_parameter_change_is_logged_in_flight(tmp_path):
 def test_a_log_cut_mid_write_still_opens(tmp_path):
     v, _, _ = _fly(tmp_path, seconds=2.0)
     path = flight_log_path(tmp_path, 2)
-    v.vehicle.flight_log._flush()  # what a killed vehicle leaves: no closing sync  # noqa: SLF001
+    v.vehicle.flight_log.writer._flush()  # what a killed vehicle leaves: no closing sync  # noqa: SLF001
     whole = path.read_bytes()
     v.close()
     for cut in (len(whole) - 1, len(whole) - 37, len(whole) // 2 + 3):
@@ -120,3 +120,47 @@ def test_a_vehicle_started_again_writes_a_new_log_beside_the_first(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["vehicle_3.2.ulg", "vehicle_3.ulg"]
     for p in tmp_path.iterdir():
         assert pyulog.ULog(str(p)).msg_info_dict["sys_name"] == "PX4"
+
+
+def test_a_data_block_is_the_same_bytes_as_its_messages_one_by_one():
+    t = ulog.Topic("demo", (("uint64_t", "timestamp"), ("float[3]", "xyz"), ("uint8_t", "n"), ("bool", "ok")))
+    one_by_one = b"".join(ulog.data(5, t, (k, [k + 0.5, -1.0, 2.0], k % 3, k % 2 == 0)) for k in range(4))
+    k = np.arange(4)
+    block = ulog.data_block(5, t, {"timestamp": k, "xyz": np.column_stack([k + 0.5, -np.ones(4), 2 * np.ones(4)]),
+                                   "n": k % 3, "ok": k % 2 == 0}, 4)
+    assert block == one_by_one
+
+
+def test_a_whole_series_logs_what_the_samples_one_by_one_log(tmp_path):
+    """`gcs sim` writes a flight at once (`series`), simvehicle sample by sample: the same samples, the same
+    values, in PX4's frames."""
+    from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity, SampleGrid
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 3.0, 0.01)
+    p, v, eta, omega, eta_d = (rng.normal(0, 1, (len(t), 3)) for _ in range(5))
+    thrust = rng.uniform(0, 1, len(t))
+    ident = lambda vid: LogIdentity(vehicle_id=vid, system_id=vid, component_id=1, origin=(47.0, 8.0, 400.0),  # noqa: E731
+                                    parameters=[("MAV_SYS_ID", vid, True)])
+    whole = FlightLogWriter(tmp_path, ident(1), boot_s=0.0)
+    whole.series(SampleGrid.of(t), p_enu=p, v_enu=v, eta=eta, omega_flu=omega, eta_d=eta_d, thrust=thrust,
+                 mode=Px4Mode.OFFBOARD, battery_v=16.2, cells=4)
+    whole.close()
+    single = FlightLogWriter(tmp_path, ident(2), boot_s=0.0)
+    for k, now in enumerate(t):
+        single.body(now, p_enu=p[k], v_enu=v[k], eta=eta[k], omega_flu=omega[k])
+        single.setpoint(now, eta_d=eta_d[k], thrust=thrust[k])
+        single.battery(now, voltage_v=16.2, cells=4, remaining=1.0)
+        single.status(now, armed=True, took_off=True, mode=Px4Mode.OFFBOARD, failsafe=False, gcs_lost=False)
+    single.close()
+    a, b = (pyulog.ULog(str(flight_log_path(tmp_path, i))) for i in (1, 2))
+    for topic in ("vehicle_local_position", "vehicle_attitude", "vehicle_angular_velocity",
+                  "vehicle_attitude_setpoint", "battery_status"):
+        da, db = a.get_dataset(topic).data, b.get_dataset(topic).data
+        assert set(da) == set(db) and len(da["timestamp"]) > 10
+        for name in da:
+            np.testing.assert_array_equal(da[name], db[name], err_msg=f"{topic}.{name}")
+    sa, sb = a.get_dataset("vehicle_status").data, b.get_dataset("vehicle_status").data
+    assert list(sa["nav_state"]) == list(sb["nav_state"]) == [NAV_STATE[Px4Mode.OFFBOARD]] * len(sa["nav_state"])
+    lp = a.get_dataset("vehicle_local_position").data
+    np.testing.assert_allclose(lp["x"], p[::10, 1], rtol=1e-6)  # NED north = ENU y, every 0.1 s
+    np.testing.assert_allclose(lp["z"], -p[::10, 2], rtol=1e-6)

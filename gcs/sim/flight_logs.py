@@ -1,0 +1,38 @@
+"""The flight log of every vehicle `gcs sim` flew (`vehicle_<id>.ulg`, PX4's ULog), written by the same writer as
+`simvehicle`'s (`gcs.mavlink.flight_log`) from the true state the engine recorded at each control tick, so a
+user's analysis script reads a simulated run, a `gcs up` run and a real PX4 flight alike. The sim's vehicles
+fly in OFFBOARD, armed, from t = 0; they log the parameters the scenario gives them (MAV_SYS_ID, MPC_THR_HOVER)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from gcs.control.frames import enu_offset_to_geodetic
+from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity, SampleGrid
+from gcs.mavlink.px4 import SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV, Px4Mode
+from gcs.scenario.model import Scenario
+
+from .engine import SimResult
+
+def write_flight_logs(scenario: Scenario, result: SimResult, run_dir: Path) -> list[str]:
+    """One ULog per vehicle; the problems met (a full disk), one line each."""
+    h = scenario.home
+    grid = SampleGrid.of(result.t)
+    problems = []
+    for i, a in enumerate(scenario.agents):
+        ep = scenario.endpoints(a.id)
+        spawn = scenario.spawns[i]
+        writer = FlightLogWriter(run_dir, LogIdentity(
+            vehicle_id=a.id, system_id=ep.system_id, component_id=ep.component_id,
+            origin=enu_offset_to_geodetic(spawn, h.lat_deg, h.lon_deg, h.alt_m),
+            parameters=[("MAV_SYS_ID", ep.system_id, True), ("MPC_THR_HOVER", a.vehicle.model.hover_thrust, False)],
+            hardware="SWARMLINK_GCS_SIM"), boot_s=0.0)
+        try:
+            writer.series(grid, p_enu=result.body_p[:, i] - spawn, v_enu=result.body_v[:, i], eta=result.eta[:, i],
+                          omega_flu=result.body_omega[:, i], eta_d=result.eta_held[:, i],
+                          thrust=result.thrust_held[:, i], mode=Px4Mode.OFFBOARD,
+                          battery_v=SIMULATED_BATTERY_CELLS * SIMULATED_CELL_MV / 1000.0, cells=SIMULATED_BATTERY_CELLS)
+        finally:
+            writer.close()
+        if writer.problem:
+            problems.append(writer.problem)
+    return problems

@@ -1,0 +1,46 @@
+"""`gcs sim` leaves the flight log of every vehicle it flew, as `gcs up` does: PX4's ULog of the true state the
+engine flew (not what the agents saw), at PX4's logging rates, read by pyulog."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.control.frames import enu_to_ned
+from gcs.mavlink.flight_log import flight_log_path
+from gcs.scenario import load_scenario
+from gcs.scenario.template import scenario_text
+from gcs.scenario.generate import TopologyRule
+from gcs.sim.engine import simulate
+from gcs.sim.flight_logs import write_flight_logs
+
+pyulog = pytest.importorskip("pyulog")
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
+
+
+def test_each_simulated_vehicle_logs_its_true_state(tmp_path):
+    sc = load_scenario(CONFIG, ["vehicle.noise.position_m=0.05"])  # what the agents saw differs from the truth
+    result = simulate(sc, 3.0)
+    assert write_flight_logs(sc, result, tmp_path) == []
+    for i, a in enumerate(sc.agents):
+        lp = pyulog.ULog(str(flight_log_path(tmp_path, a.id))).get_dataset("vehicle_local_position").data
+        k = np.round(lp["timestamp"] / 1e6 / (result.t[1] - result.t[0])).astype(int)
+        assert len(k) == 30
+        want = enu_to_ned(result.body_p[k, i] - sc.spawns[i])
+        np.testing.assert_allclose(np.column_stack([lp["x"], lp["y"], lp["z"]]), want, atol=1e-5)
+        seen = enu_to_ned(result.p[k, i] - sc.spawns[i])
+        assert np.abs(seen - want).max() > 0.01  # the truth, not the noisy view
+
+
+def test_a_hundred_vehicles_each_get_their_log(tmp_path):
+    path = tmp_path / "grid100.yaml"
+    path.write_text(scenario_text("grid100", 100, "grid", 4.0, TopologyRule("k-nearest", 3), "scenario new"))
+    sc = load_scenario(path)
+    result = simulate(sc, 1.0)
+    assert write_flight_logs(sc, result, tmp_path) == []
+    logs = sorted(tmp_path.glob("vehicle_*.ulg"))
+    assert len(logs) == 100
+    last = pyulog.ULog(str(flight_log_path(tmp_path, sc.agents[-1].id)))
+    assert last.initial_parameters["MAV_SYS_ID"] == sc.agents[-1].id
+    assert len(last.get_dataset("vehicle_angular_velocity").data["timestamp"]) == 50
