@@ -25,6 +25,7 @@ from .bus.start_messages import SwarmStage
 from .launch_lockstep import router_child, wait_for_router
 from .links.relay import agent_connection, relay_ports
 from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
+from .report.mcap_export import export_run_mcap
 from .report.monitor import Monitor, gate_table, refusals
 from .report.run_dirs import check_free_space, default_run_dir, mark_latest, prepare_run_dir, run_bytes
 from .report.summary import format_table, summarise
@@ -101,6 +102,7 @@ def run_up(launch: Launch, stop: StopFlag, out=sys.stdout) -> int:
         sys.stdout.write(json.dumps({**summary, "run_dir": str(run_dir)}) + "\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": outcome.t0, "config": launch.config,
                                                    "overrides": list(launch.overrides)}))
+    export_run_mcap(run_dir)
     mark_latest(run_dir)
     if outcome.code:
         return outcome.code

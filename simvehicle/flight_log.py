@@ -14,12 +14,14 @@ from .telemetry import BATTERY_CELL_MV, BATTERY_CELLS, Identity
 
 
 class VehicleFlightLog:
-    def __init__(self, run_dir: Path, *, vehicle_id: int, identity: Identity, parameters: list, boot_s: float) -> None:
+    def __init__(self, run_dir: Path, *, vehicle_id: int, identity: Identity, parameters: list, boot_s: float,
+                 boot_wall_s: float) -> None:
         ep = identity.endpoints
         self.writer = FlightLogWriter(run_dir, LogIdentity(
             vehicle_id=vehicle_id, system_id=ep.system_id, component_id=ep.component_id,
             origin=(identity.home_lat_deg, identity.home_lon_deg, identity.home_alt_m),
-            parameters=[(name, value, ptype == INT32) for name, value, ptype, _ in parameters]), boot_s=boot_s)
+            parameters=[(name, value, ptype == INT32) for name, value, ptype, _ in parameters],
+            boot_wall_s=boot_wall_s), boot_s=boot_s)
 
     def record(self, now: float, view: BodyView, context: VehicleContext,
                texts: tuple[tuple[int, str], ...]) -> None:

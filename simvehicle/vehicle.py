@@ -178,7 +178,8 @@ class SimVehicle:
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
         self.flight_log = None if flight_log_dir is None else VehicleFlightLog(
-            flight_log_dir, vehicle_id=agent.id, identity=identity, parameters=self.px4_params.typed(), boot_s=now)
+            flight_log_dir, vehicle_id=agent.id, identity=identity, parameters=self.px4_params.typed(), boot_s=now,
+            boot_wall_s=self.wall0)
 
     def _use_signing_key(self, key: bytes | None) -> None:
         for server in self.servers:

@@ -43,6 +43,7 @@ log = logging.getLogger(__name__)
 FLUSH_EVERY_S = 0.1
 DUE_TOLERANCE_S = 1e-6  # a sample due at t is taken at t - this (ticks on a float grid land a hair early)
 STATUS_FLOOR_S = 0.5  # vehicle_status: on every change and at least this often (as PX4's commander publishes)
+BOOT_WALL_INFO = "swarmlink_boot_unix_us"  # an info key of our own: the Unix time (us) of timestamp 0
 MSG_ID = {t.topic.name: i for i, t in enumerate(FLIGHT_LOG_TOPICS)}
 
 
@@ -72,6 +73,7 @@ class LogIdentity:
     component_id: int
     origin: tuple[float, float, float]
     parameters: Sequence[tuple[str, float, bool]]
+    boot_wall_s: float  # the wall clock (Unix s) at timestamp 0: how a reader lines the log up with the run
     hardware: str = "SWARMLINK_SIM"
 
 
@@ -146,6 +148,7 @@ class FlightLogWriter:
         b += ulog.info("sys_toolchain", "CPython")
         b += ulog.info("sys_uuid", f"swarmlink-vehicle-{ident.vehicle_id}")
         b += ulog.info("time_ref_utc", 0)
+        b += ulog.info(BOOT_WALL_INFO, int(round(ident.boot_wall_s * 1e6)), "uint64_t")
         for name, value, is_int in ident.parameters:
             b += ulog.parameter(name, value, is_int)
         for t in FLIGHT_LOG_TOPICS:

@@ -8,13 +8,16 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
 from gcs.control.graph import Graph, ProblemKind
 from gcs.control.observer import ObserverGains, gain_bound
 from gcs.errors import InputError
+
+if TYPE_CHECKING:
+    from .model import Scenario
 
 MAX_DOCUMENT_BYTES = 1 << 20  # a topology document larger than this is refused unparsed
 DOCUMENT_BASE_BYTES = 16 * 1024  # a swarm's document: this, plus room for a dense W in JSON
@@ -214,3 +217,15 @@ def format_graph(doc: TopologyDoc) -> str:
         lead = f", leader (b={b:g})" if b > 0 else ""
         lines.append(f"  agent {aid} hears: {hears}{lead}")
     return "\n".join(lines)
+
+
+def scheduled_documents(scenario: "Scenario") -> list[tuple[float, TopologyDoc]]:
+    """(time after the synchronised start, document) of each change of the scenario's topology_schedule, built
+    as the launcher builds them (versions 2, 3, ...)."""
+    doc, out = TopologyDoc(1, scenario.topology), []
+    for change in scenario.topology_schedule:
+        doc = build(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force,
+                    dt_s=1.0 / scenario.control.rate_hz, default_gains=scenario.control.observer,
+                    order=scenario.control.observer_order)
+        out.append((change.at_s, doc))
+    return out

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from gcs.report.mcap_export import export_run_mcap
 from gcs.report.run_dirs import default_run_dir, mark_latest
 from gcs.report.summary import format_table
 from gcs.runtime import StopFlag
@@ -32,6 +33,7 @@ def sim(args: argparse.Namespace, stop: StopFlag) -> int:
     scenario = preflight(args.config, overrides, flies=False)
     run_dir = args.run_dir or default_run_dir(scenario)
     summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, args.config, overrides)
+    export_run_mcap(run_dir)
     table = sys.stderr if args.json else sys.stdout
     print(format_table(summary), file=table)
     print(f"run directory: {run_dir}", file=table)

@@ -21,7 +21,7 @@ from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial
 from gcs.control.graph import Graph
 from gcs.control.numerics import split3
 from gcs.scenario.model import Scenario, ScenarioError, VehicleSpec
-from gcs.scenario.topology import TopologyDoc, apply_edit, build
+from gcs.scenario.topology import scheduled_documents
 
 from .impaired import _Impaired
 from .wire import SimLinks
@@ -29,6 +29,7 @@ from .wire import SimLinks
 # Up to this many agents of one vehicle type, a Python loop over agents on floats beats one call on
 # arrays of shape (n,) (numpy's per-call cost); measured with bench/bench_sim.py, see _Group.
 FLOAT_LOOP_MAX_AGENTS = 16
+SIM_EPOCH = 0.0  # sim time is written as wall time; the synchronised start and OFFBOARD are both at 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -206,16 +207,11 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
 
 def _schedule(scenario: Scenario) -> list[tuple[float, Graph]]:
     """(time, graph) of each scheduled change, built as the launcher builds them."""
-    doc, out = TopologyDoc(1, scenario.topology), []
     for k, change in enumerate(scenario.topology_schedule):
         if "observer_gains" in change.edit:
             raise ScenarioError(f"{scenario.source}: topology_schedule[{k}].observer_gains: gcs sim runs one set of "
                                 "observer gains per vehicle type; per-agent gains need gcs up")
-        doc = build(apply_edit(doc, change.edit), scenario.ids, version=doc.version + 1, force=change.force,
-                    dt_s=1.0 / scenario.control.rate_hz, default_gains=scenario.control.observer,
-                    order=scenario.control.observer_order)
-        out.append((change.at_s, doc.graph))
-    return out
+    return [(t, doc.graph) for t, doc in scheduled_documents(scenario)]
 
 
 class _Noise:

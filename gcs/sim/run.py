@@ -10,10 +10,9 @@ from gcs.scenario.records import AgentTable, write_run_records
 from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 
-from .engine import SimResult, simulate
+from .engine import SIM_EPOCH, SimResult, simulate
 from .flight_logs import write_flight_logs
 
-SIM_EPOCH = 0.0  # sim time is written as wall time; the synchronised start and OFFBOARD are both at 0
 FLYING = ("flying", "OFFBOARD")  # the sim's agents fly from t = 0, in OFFBOARD, armed and engaged
 
 

@@ -140,7 +140,7 @@ def test_a_whole_series_logs_what_the_samples_one_by_one_log(tmp_path):
     p, v, eta, omega, eta_d = (rng.normal(0, 1, (len(t), 3)) for _ in range(5))
     thrust = rng.uniform(0, 1, len(t))
     ident = lambda vid: LogIdentity(vehicle_id=vid, system_id=vid, component_id=1, origin=(47.0, 8.0, 400.0),  # noqa: E731
-                                    parameters=[("MAV_SYS_ID", vid, True)])
+                                    parameters=[("MAV_SYS_ID", vid, True)], boot_wall_s=1.7e9)
     whole = FlightLogWriter(tmp_path, ident(1), boot_s=0.0)
     whole.series(SampleGrid.of(t), p_enu=p, v_enu=v, eta=eta, omega_flu=omega, eta_d=eta_d, thrust=thrust,
                  mode=Px4Mode.OFFBOARD, battery_v=16.2, cells=4)

@@ -1,0 +1,142 @@
+"""`run.mcap`: a run directory (of `gcs up` or `gcs sim`, the same code for both) as one MCAP file that Foxglove
+and Lichtblick open with no setup (`foxglove_channels`), written through foxglove-sdk's MCAP writer.
+
+What it holds, at MCAP_RATE_HZ (less for a large swarm, `mcap_rate_hz`): each agent's pose, its observer estimate, its slot and its state (from its
+records); the vehicles' true poses where their flight logs are there (`vehicle_<id>.ulg`, read with pyulog);
+the leader; the scene with the graph; every topology version at the time it took effect; the link statistics."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import foxglove
+import numpy as np
+
+from gcs.control.frames import euler_to_quat, ned_to_enu, quat_ned_frd_to_enu_flu
+from gcs.mavlink.flight_log import BOOT_WALL_INFO, flight_log_path
+from gcs.scenario.model import Scenario
+from gcs.scenario.topology import scheduled_documents
+
+from .foxglove_channels import AgentSample, GraphView, SwarmChannels
+from .run_data import AgentSeries, ReportError, RunData, leader_path, load_run, load_scenario_of_run
+
+log = logging.getLogger(__name__)
+
+MCAP_FILE = "run.mcap"
+MCAP_RATE_HZ = 20.0  # the agents' channels, up to MCAP_SWARM_SAMPLES_PER_S / N for a large swarm
+MCAP_SWARM_SAMPLES_PER_S = 1000.0  # agent samples per second of flight (bounds the cost at any N)
+MCAP_MIN_RATE_HZ = 1.0
+SCENE_EVERY = 4  # the scene at every fourth of those instants
+
+
+def mcap_rate_hz(n_agents: int) -> float:
+    return min(MCAP_RATE_HZ, max(MCAP_MIN_RATE_HZ, MCAP_SWARM_SAMPLES_PER_S / max(n_agents, 1)))
+
+
+class TruePoses:
+    """A vehicle's true pose over time from its flight log, ENU world, on the run's time axis (s since t0)."""
+
+    def __init__(self, t_s: np.ndarray, p: np.ndarray, q_wxyz_t: np.ndarray, q_wxyz: np.ndarray) -> None:
+        self.t_s, self.p, self.q_t, self.q = t_s, p, q_wxyz_t, q_wxyz
+
+    @classmethod
+    def read(cls, path: Path, spawn: np.ndarray, t0_wall: float) -> "TruePoses | None":
+        try:
+            import pyulog
+            ulg = pyulog.ULog(str(path), ["vehicle_local_position", "vehicle_attitude"])
+            boot_wall = float(ulg.msg_info_dict[BOOT_WALL_INFO]) / 1e6
+            lp = ulg.get_dataset("vehicle_local_position").data
+            att = ulg.get_dataset("vehicle_attitude").data
+        except (ImportError, OSError, KeyError, IndexError, ValueError) as exc:
+            log.warning("%s: no true poses from it (%s)", path, exc)
+            return None
+        to_run = boot_wall - t0_wall
+        p = ned_to_enu(np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)) + spawn
+        q = quat_ned_frd_to_enu_flu(np.column_stack([att[f"q[{k}]"] for k in range(4)]).astype(float))
+        return cls(lp["timestamp"] / 1e6 + to_run, p, att["timestamp"] / 1e6 + to_run, q)
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The position interpolated between the logged samples, the attitude of the latest one; None outside
+        the log."""
+        if len(self.t_s) < 2 or not len(self.q_t) or t < self.t_s[0] or t > self.t_s[-1]:
+            return None
+        p = np.array([np.interp(t, self.t_s, self.p[:, k]) for k in range(3)])
+        j = min(max(int(np.searchsorted(self.q_t, t, side="right")) - 1, 0), len(self.q_t) - 1)
+        return p, self.q[j]
+
+
+def topology_timeline(scenario: Scenario, summary: dict, t0_wall: float) -> list[tuple[float, GraphView]]:
+    """Every topology version with the time (s since t0) it was published: `gcs up` records them in its
+    summary; `gcs sim` applies the scenario's schedule."""
+    changes = (summary.get("topology") or {}).get("changes")
+    if changes:
+        out = []
+        for c in changes:
+            doc = c.get("doc") or {}
+            out.append((float(c.get("published_wall", t0_wall)) - t0_wall, GraphView(
+                version=int(c["version"]), ids=tuple(doc.get("ids", scenario.ids)),
+                w=np.asarray(doc.get("W"), dtype=float), b=np.asarray(doc.get("B"), dtype=float))))
+        return sorted(out, key=lambda tv: tv[0])
+    g = scenario.topology
+    return [(-np.inf, GraphView(version=1, ids=g.ids, w=g.w, b=g.b))] + [
+        (t, GraphView(version=doc.version, ids=doc.ids, w=doc.graph.w, b=doc.graph.b))
+        for t, doc in scheduled_documents(scenario)]
+
+
+def _sample(a: AgentSeries, t: float, true: TruePoses | None) -> AgentSample | None:
+    k = int(np.searchsorted(a.t_s, t, side="right")) - 1
+    if k < 0:
+        return None
+    slot = a.p0[k] + a.offset_m
+    pose = true.at(t) if true is not None else None
+    p, q = pose if pose is not None else (a.p[k], euler_to_quat(a.eta[k]))
+    return AgentSample(agent_id=a.id, p=p, q_wxyz=q, p_hat=a.p_hat[k], slot=slot, eta=a.eta[k], eta_d=a.eta_d[k],
+                       engaged=bool(a.engaged[k]))
+
+
+def write_run_mcap(run_dir: Path, run: RunData | None = None) -> Path:
+    """Write `run_dir/run.mcap` (replacing one already there); returns its path."""
+    run_dir = Path(run_dir)
+    run = run or load_run(run_dir)
+    scenario = load_scenario_of_run(run_dir)
+    t0 = float(run.summary.get("t0_wall") or 0.0)
+    true = {a.id: TruePoses.read(flight_log_path(run_dir, a.id), np.asarray(scenario.agent(a.id).spawn_m, float), t0)
+            for a in run.agents if flight_log_path(run_dir, a.id).exists()}
+    timeline = topology_timeline(scenario, run.summary, t0)
+    t_end = max((float(a.t_s[-1]) for a in run.agents), default=0.0)
+    t_start = min((float(a.t_s[0]) for a in run.agents), default=0.0)
+    times = np.arange(t_start, t_end + 1e-9, 1.0 / mcap_rate_hz(len(run.agents)))
+    path = run_dir / MCAP_FILE
+    context = foxglove.Context()
+    writer = foxglove.open_mcap(path, allow_overwrite=True, context=context)
+    channels = SwarmChannels([a.id for a in run.agents], context)
+    try:
+        version, graph = None, timeline[0][1]
+        leader = leader_path(scenario, times)
+        for k, (t, p0) in enumerate(zip(times, leader)):
+            t_ns = int(round((t0 + t) * 1e9))
+            for t_v, g in timeline:
+                if t_v <= t:
+                    graph = g
+            if graph.version != version:
+                version = graph.version
+                channels.topology(t_ns, graph)
+            samples = [s for a in run.agents if (s := _sample(a, float(t), true.get(a.id))) is not None]
+            channels.agents(t_ns, samples, p0)
+            if k % SCENE_EVERY == 0:
+                channels.scene(t_ns, samples, p0, graph)
+        channels.links(int(round((t0 + t_end) * 1e9)), run.summary.get("link_stats") or {})
+    finally:
+        channels.close()
+        writer.close()
+    return path
+
+
+def export_run_mcap(run_dir: Path) -> Path | None:
+    """`write_run_mcap` at the end of a run: a failure costs the MCAP file, never the run, and is said in one
+    line."""
+    try:
+        return write_run_mcap(run_dir)
+    except (ReportError, OSError, ValueError, RuntimeError) as exc:
+        log.warning("%s: no %s written: %s", run_dir, MCAP_FILE, exc)
+        return None
