@@ -33,7 +33,7 @@ from .scenario.ids import id_list
 from .scenario.model import ZENOH_DEFAULT_PORT
 from .scenario.command import scenario, scenario_args
 from .scenario.preflight import preflight
-from .web.access import DEFAULT_LISTEN, WEB_TOKEN_ENV, parse_listen
+from .web.access import DEFAULT_FOXGLOVE_LISTEN, DEFAULT_LISTEN, WEB_TOKEN_ENV, parse_listen
 
 log = logging.getLogger("gcs")
 
@@ -49,6 +49,9 @@ def _up_args(p: argparse.ArgumentParser) -> None:
                         "so swarms run side by side (overrides the scenario's `instance`)")
     p.add_argument("--web", nargs="?", const=DEFAULT_LISTEN, default=None, metavar="HOST:PORT",
                    help=f"also serve the web view (default {DEFAULT_LISTEN}); its address is printed")
+    p.add_argument("--foxglove", nargs="?", const=DEFAULT_FOXGLOVE_LISTEN, default=None, metavar="HOST:PORT",
+                   help=f"also serve the swarm live over the Foxglove WebSocket protocol (default "
+                        f"{DEFAULT_FOXGLOVE_LISTEN}), for Foxglove or Lichtblick")
     p.add_argument("--lockstep", action="store_true",
                    help="run every process on one simulated clock that advances when all have finished their "
                         "step (slower than real time on a small machine, results independent of its load)")
@@ -78,8 +81,9 @@ def _up(args: argparse.Namespace, stop: StopFlag) -> int:
         scenario = preflight(args.config, overrides, every_role=True)
     check_ports_free(scenario, parts)
     web = parse_listen(args.web) if args.web is not None else None
+    fox = parse_listen(args.foxglove) if args.foxglove is not None else None
     return run_up(Launch(scenario=scenario, config=args.config, overrides=overrides, duration_s=args.duration,
-                         run_dir=args.run_dir, parts=parts, web=web, zenoh_mode=args.zenoh_mode,
+                         run_dir=args.run_dir, parts=parts, web=web, foxglove=fox, zenoh_mode=args.zenoh_mode,
                          zenoh_connect=tuple(args.zenoh_connect), json_summary=args.json),
                   stop, sys.stderr if args.json else sys.stdout)
 
@@ -150,6 +154,22 @@ def _web_args(p: argparse.ArgumentParser) -> None:
                    help=f"where to serve the page (default {DEFAULT_LISTEN}; elsewhere, edits need the printed token)")
     zenoh_flags(p)
     set_flag(p)
+
+
+def _foxglove_args(p: argparse.ArgumentParser) -> None:
+    scenario_flag(p)
+    p.add_argument("--listen", default=DEFAULT_FOXGLOVE_LISTEN, metavar="HOST:PORT",
+                   help=f"where to serve the Foxglove WebSocket (default {DEFAULT_FOXGLOVE_LISTEN}; port 0: any)")
+    zenoh_flags(p)
+    set_flag(p)
+
+
+def _foxglove(args: argparse.Namespace, stop: StopFlag) -> int:
+    listen = parse_listen(args.listen, allow_any_port=True)
+    scenario = preflight(args.config, args.overrides, flies=False, zenoh_roles=("cli",))
+    from .web.foxglove_live import run_foxglove_live  # foxglove-sdk's server is loaded only here
+
+    return run_foxglove_live(scenario, listen.host, listen.port, stop, args.zenoh_mode, tuple(args.zenoh_connect))
 
 
 def _web(args: argparse.Namespace, stop: StopFlag) -> int:
@@ -296,6 +316,8 @@ SUBCOMMANDS = (
     Subcommand("leader", "publish the virtual leader's trajectory", _leader_args, _leader),
     Subcommand("web", "the formation, its errors and the graph in a browser: a running swarm, or a run replayed",
                _web_args, _web),
+    Subcommand("foxglove", "a running swarm live in Foxglove or Lichtblick (Foxglove WebSocket); runs: run.mcap",
+               _foxglove_args, _foxglove),
     Subcommand("router", "run a Zenoh router (for swarms across machines)", _router_args, _router),
     Subcommand("relay", "emulate the scenario's MAVLink links between vehicles and agents (gcs up starts it)",
                _relay_args, _relay),

@@ -37,7 +37,7 @@ from .topology.faults import budget_of, children_died, repair, scheduled_edits
 from .topology.flight import Flight, Stage, SwarmView, signal_exit_code
 from .topology.service import TopologyService
 from .web.access import Listen
-from .web.run import web_command
+from .web.run import foxglove_command, web_command
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +60,7 @@ class Launch:
     run_dir: Path | None = None
     parts: Parts = field(default_factory=Parts)
     web: Listen | None = None
+    foxglove: Listen | None = None  # also serve the swarm live to Foxglove (`gcs foxglove`) there
     zenoh_mode: str | None = None
     zenoh_connect: tuple[str, ...] = ()
     json_summary: bool = False  # the summary as one JSON object on stdout (the tables then go to `out`, stderr)
@@ -319,6 +320,9 @@ def _start_web(launch: Launch, sup: Supervisor, out) -> None:
     if launch.web is not None:  # a child like the others, but the swarm flies on if it stops
         sup.start(web_command(launch.config, launch.overrides, launch.web))
         out.write(f"web view: {launch.web.url()}\n")
+    if launch.foxglove is not None:
+        sup.start(foxglove_command(launch.config, launch.overrides, launch.foxglove))
+        out.write(f"foxglove: ws://{launch.foxglove.address}\n")
         out.flush()
 
 

@@ -17,6 +17,7 @@ from gcs.errors import InputError
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 DEFAULT_LISTEN = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+DEFAULT_FOXGLOVE_LISTEN = f"{DEFAULT_HOST}:{DEFAULT_PORT + 1}"  # `gcs foxglove`, beside the web view
 WEB_TOKEN_ENV = "SWARMLINK_WEB_TOKEN"  # how the launcher hands its web child the token (not on the command line)
 TOKEN_HEADER = "X-Swarmlink-Token"
 OPEN_HOSTS = frozenset({"127.0.0.1", "::1", "localhost"})
@@ -54,8 +55,9 @@ class Listen:
         return self.token is not None and given is not None and hmac.compare_digest(self.token, given)
 
 
-def parse_listen(text: str, token: str | None = None) -> Listen:
-    """HOST:PORT (IPv6 as [::1]:PORT); a token is made when the host is not loopback and none is given."""
+def parse_listen(text: str, token: str | None = None, allow_any_port: bool = False) -> Listen:
+    """HOST:PORT (IPv6 as [::1]:PORT); a token is made when the host is not loopback and none is given.
+    `allow_any_port`: port 0 (any free one) is accepted."""
     host, sep, port_text = text.strip().rpartition(":")
     if not sep or not host:
         raise ListenError(f"--listen/--web: expected HOST:PORT such as {DEFAULT_LISTEN}, got {text!r}")
@@ -64,7 +66,7 @@ def parse_listen(text: str, token: str | None = None) -> Listen:
         port = int(port_text)
     except ValueError:
         raise ListenError(f"--listen/--web: port {port_text!r} is not a number (in {text!r})") from None
-    if not 0 < port < 65536:
+    if not (0 if allow_any_port else 1) <= port < 65536:
         raise ListenError(f"--listen/--web: port {port} is out of range 1..65535")
     if host != "localhost":
         try:

@@ -43,3 +43,10 @@ def web_command(config: str, overrides: tuple[str, ...], listen: Listen) -> Chil
     sets = tuple(x for o in overrides for x in ("--set", o))
     argv = (sys.executable, "-m", "gcs", "web", "--config", config, "--listen", listen.address) + sets
     return ChildSpec("web", "web", argv, env=((WEB_TOKEN_ENV, listen.token),) if listen.token else (), essential=False)
+
+
+def foxglove_command(config: str, overrides: tuple[str, ...], listen: Listen) -> ChildSpec:
+    """The live Foxglove server of a swarm (pure); the swarm flies on if it stops."""
+    sets = tuple(x for o in overrides for x in ("--set", o))
+    argv = (sys.executable, "-m", "gcs", "foxglove", "--config", config, "--listen", listen.address) + sets
+    return ChildSpec("foxglove", "foxglove", argv, essential=False)
