@@ -5,12 +5,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
+from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
 from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity
 
 from .param_table import INT32
 from .server import VehicleContext
-from .snapshot import BodyView
+from .autopilot import InnerCommand
+from .state import FlightState
 from .telemetry import BATTERY_CELL_MV, BATTERY_CELLS, Identity
+
+
+def status_key(fsm: FlightState) -> tuple:
+    """What vehicle_status reports that can change between two of its samples."""
+    return fsm.armed, fsm.mode, fsm.took_off, fsm.failsafe, fsm.gcs_lost
 
 
 class VehicleFlightLog:
@@ -22,8 +31,16 @@ class VehicleFlightLog:
             origin=(identity.home_lat_deg, identity.home_lon_deg, identity.home_alt_m),
             parameters=[(name, value, ptype == INT32) for name, value, ptype, _ in parameters],
             boot_wall_s=boot_wall_s), boot_s=boot_s)
+        self._status_key: tuple | None = None
+        self._values: dict | None = None
 
-    def record(self, now: float, view: BodyView, context: VehicleContext,
+    def due(self, now: float, context: VehicleContext, texts: tuple, fsm: FlightState) -> bool:
+        """Whether this wake logs anything (most wakes do not: the fastest topic is every 20 ms)."""
+        return (now >= self.writer.next_due or bool(texts) or bool(context.journal)
+                or status_key(fsm) != self._status_key or context.params.values is not self._values)
+
+    def record(self, now: float, *, body: RigidBodyState, spawn: np.ndarray, command: InnerCommand,
+               model: QuadrotorParams, fsm: FlightState, context: VehicleContext,
                texts: tuple[tuple[int, str], ...]) -> None:
         """This wake: the commands the servers journalled, the texts sent, the samples due, any parameter change."""
         w = self.writer
@@ -31,11 +48,11 @@ class VehicleFlightLog:
             w.command(record)
         for severity, text in texts:
             w.text(now, severity, text)
-        body, fsm = view.body, view.fsm
-        w.body(now, p_enu=body.p - view.spawn, v_enu=body.v, eta=body.eta, omega_flu=body.omega)
-        w.setpoint(now, eta_d=view.command.eta_sp_rad, thrust=view.command.thrust_normalised(view.model))
+        w.body(now, p_enu=body.p - spawn, v_enu=body.v, eta=body.eta, omega_flu=body.omega)
+        w.setpoint(now, eta_d=command.eta_sp_rad, thrust=command.thrust_normalised(model))
         w.status(now, armed=fsm.armed, took_off=fsm.took_off, mode=fsm.mode, failsafe=fsm.failsafe,
                  gcs_lost=fsm.gcs_lost)
+        self._status_key, self._values = status_key(fsm), context.params.values
         w.battery(now, voltage_v=BATTERY_CELLS * BATTERY_CELL_MV / 1000.0, cells=BATTERY_CELLS, remaining=1.0)
         w.parameters(context.params.values)
         w.flush_due(now)

@@ -250,8 +250,10 @@ class SimVehicle:
         self._log_flight(now, texts)
 
     def _log_flight(self, now: float, texts: tuple[tuple[int, str], ...]) -> None:
-        if self.flight_log is not None:
-            self.flight_log.record(now, self.body_view(), self.context, texts)
+        flight_log = self.flight_log
+        if flight_log is not None and flight_log.due(now, self.context, texts, self.fsm):
+            flight_log.record(now, body=self.body, spawn=self.spawn, command=self.command, model=self.model,
+                              fsm=self.fsm, context=self.context, texts=texts)
         self.context.journal.clear()
 
     def _update_command(self, now: float) -> None:

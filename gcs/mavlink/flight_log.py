@@ -44,7 +44,10 @@ FLUSH_EVERY_S = 0.1
 DUE_TOLERANCE_S = 1e-6  # a sample due at t is taken at t - this (ticks on a float grid land a hair early)
 STATUS_FLOOR_S = 0.5  # vehicle_status: on every change and at least this often (as PX4's commander publishes)
 BOOT_WALL_INFO = "swarmlink_boot_unix_us"  # an info key of our own: the Unix time (us) of timestamp 0
+NO_RESET = (0.0, 0.0, 0.0, 0.0)
+ZERO3 = (0.0, 0.0, 0.0)
 MSG_ID = {t.topic.name: i for i, t in enumerate(FLIGHT_LOG_TOPICS)}
+DATA_HEADER = {t.topic.name: t.topic.data_header(MSG_ID[t.topic.name]) for t in FLIGHT_LOG_TOPICS}
 
 
 def flight_log_path(run_dir: Path, vehicle_id: int, boot: int = 1) -> Path:
@@ -117,17 +120,13 @@ class SampleGrid:
                    | {VEHICLE_STATUS.topic.name: due_indices(t, STATUS_FLOOR_S)})
 
 
-def _floats(x: np.ndarray) -> list[float]:
-    return [float(v) for v in x]
-
-
 class FlightLogWriter:
     def __init__(self, run_dir: Path, ident: LogIdentity, *, boot_s: float) -> None:
         self.ident, self._boot_s = ident, boot_s
         self.path, file = open_new_log(run_dir, ident.vehicle_id)
         self._file: BinaryIO | None = file
         self._buffer = bytearray()
-        self._due = {t.topic.name: -math.inf for t in FLIGHT_LOG_TOPICS}
+        self._due = {t.topic.name: -math.inf for t in FLIGHT_LOG_TOPICS if t.interval_s > 0}  # the rate-limited
         self._flushed_at = boot_s
         self._status: tuple | None = None
         self._status_due = -math.inf
@@ -139,6 +138,7 @@ class FlightLogWriter:
         self._mode: Px4Mode | None = None
         self.problem: str | None = None
         self.samples = 0
+        self.next_due = -math.inf  # the next rate-limited sample, status floor or flush (see flush_due)
         b = bytearray(ulog.header(0))
         b += ulog.info("sys_name", "PX4")
         b += ulog.info("ver_hw", ident.hardware)
@@ -162,6 +162,10 @@ class FlightLogWriter:
     def open(self) -> bool:
         return self._file is not None
 
+    def _update_next_due(self) -> None:
+        self.next_due = min(min(self._due.values()), self._status_due, self._flushed_at + FLUSH_EVERY_S) \
+            - DUE_TOLERANCE_S
+
     def _us(self, t_s: float) -> int:
         return max(0, int(round((t_s - self._boot_s) * 1e6)))
 
@@ -172,7 +176,9 @@ class FlightLogWriter:
         return True
 
     def _add(self, lt: LoggedTopic, values: tuple) -> None:
-        self._buffer += ulog.data(MSG_ID[lt.topic.name], lt.topic, values)
+        """One sample: the bytes of `ulog.data`, its header made once per topic."""
+        self._buffer += DATA_HEADER[lt.topic.name]
+        self._buffer += lt.topic.pack(values)
         self.samples += 1
 
     # -- what is logged --------------------------------------------------------------------------
@@ -184,22 +190,21 @@ class FlightLogWriter:
             return
         t = self._us(now)
         if self._due_now(VEHICLE_LOCAL_POSITION, now):
-            p, v = enu_to_ned(p_enu), enu_to_ned(v_enu)
+            p, v = enu_to_ned(p_enu).tolist(), enu_to_ned(v_enu).tolist()
             lat, lon, alt = self.ident.origin
             self._add(VEHICLE_LOCAL_POSITION, (
-                t, t, 0, lat, lon, *_floats(p), *_floats(v), float(v[2]), 0.0, 0.0, 0.0,
-                float(euler_enu_to_ned(eta)[2]), alt, float(-p[2]), 0.0, 0.0, 0.0, 0.0,
-                True, True, True, True, True, True, True))
+                t, t, 0, lat, lon, *p, *v, v[2], 0.0, 0.0, 0.0, float(euler_enu_to_ned(eta)[2]), alt, -p[2],
+                0.0, 0.0, 0.0, 0.0, True, True, True, True, True, True, True))
         if self._due_now(VEHICLE_ATTITUDE, now):
-            self._add(VEHICLE_ATTITUDE, (t, t, _floats(quat_enu_flu_to_ned_frd(euler_to_quat(eta))), [0.0] * 4, 0))
+            self._add(VEHICLE_ATTITUDE, (t, t, quat_enu_flu_to_ned_frd(euler_to_quat(eta)).tolist(), NO_RESET, 0))
         if self._due_now(VEHICLE_ANGULAR_VELOCITY, now):
-            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, _floats(flu_to_frd(omega_flu)), [0.0, 0.0, 0.0]))
+            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, flu_to_frd(omega_flu).tolist(), ZERO3))
 
     def setpoint(self, now: float, *, eta_d: np.ndarray, thrust: float) -> None:
         """The attitude setpoint the vehicle holds (ZYX, ENU/FLU) and its normalised thrust."""
         if self._file is not None and self._due_now(VEHICLE_ATTITUDE_SETPOINT, now):
-            q_d = _floats(quat_enu_flu_to_ned_frd(euler_to_quat(eta_d)))
-            self._add(VEHICLE_ATTITUDE_SETPOINT, (self._us(now), 0.0, q_d, [0.0, 0.0, -float(thrust)]))
+            q_d = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d)).tolist()
+            self._add(VEHICLE_ATTITUDE_SETPOINT, (self._us(now), 0.0, q_d, (0.0, 0.0, -float(thrust))))
 
     def status(self, now: float, *, armed: bool, took_off: bool, mode: Px4Mode, failsafe: bool,
                gcs_lost: bool) -> None:
@@ -294,10 +299,12 @@ class FlightLogWriter:
 
     # -- the file -------------------------------------------------------------------------------
     def flush_due(self, now: float) -> None:
-        """Write what is buffered, behind a sync marker, if FLUSH_EVERY_S has passed since the last write."""
+        """Write what is buffered, behind a sync marker, if FLUSH_EVERY_S has passed since the last write; and
+        say when the writer is next due (`next_due`: a caller may skip the wakes before it)."""
         if now - self._flushed_at >= FLUSH_EVERY_S:
             self._flushed_at = now
             self.flush()
+        self._update_next_due()
 
     def flush(self) -> None:
         if self._file is not None and self._buffer:

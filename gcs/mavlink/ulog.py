@@ -75,6 +75,8 @@ class Topic:
 
     def pack(self, values: tuple) -> bytes:
         """One sample, its values in field order (an array field: a sequence of its length)."""
+        if not any(self._arrays):
+            return self._struct.pack(*values)
         flat: list = []
         for n, value in zip(self._arrays, values):
             if n:
@@ -82,6 +84,10 @@ class Topic:
             else:
                 flat.append(value)
         return self._struct.pack(*flat)
+
+    def data_header(self, msg_id: int) -> bytes:
+        """The first bytes of every data message of this topic under `msg_id` (its size is fixed)."""
+        return struct.pack("<HBH", 2 + self.size, ord("D"), msg_id)
 
 
 def _message(msg_type: str, payload: bytes) -> bytes:

@@ -164,3 +164,8 @@ def test_a_whole_series_logs_what_the_samples_one_by_one_log(tmp_path):
     lp = a.get_dataset("vehicle_local_position").data
     np.testing.assert_allclose(lp["x"], p[::10, 1], rtol=1e-6)  # NED north = ENU y, every 0.1 s
     np.testing.assert_allclose(lp["z"], -p[::10, 2], rtol=1e-6)
+
+
+def test_a_data_message_header_is_made_once_per_topic():
+    t = ulog.Topic("demo", (("uint64_t", "timestamp"), ("float", "x")))
+    assert t.data_header(7) + t.pack((1, 2.0)) == ulog.data(7, t, (1, 2.0))
