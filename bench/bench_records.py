@@ -135,6 +135,10 @@ def bench_live(sizes: list[int], window: float) -> None:
                             raise RuntimeError(f"N = {n}: the Foxglove server did not start") from None
                         time.sleep(0.2)
                 time.sleep(10 if n <= 8 else 20)  # the swarm takes off
+                if not Path(f"/proc/{fox}").exists():
+                    log = Path(d) / "run" / "logs" / "foxglove.log"
+                    raise RuntimeError(f"N = {n}: the Foxglove server exited: "
+                                       f"{log.read_text()[-600:] if log.exists() else 'no log'}")
                 c0, t0 = cpu_s(fox), time.monotonic()
                 time.sleep(window)
                 idle = 100 * (cpu_s(fox) - c0) / (time.monotonic() - t0)

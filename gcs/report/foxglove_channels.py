@@ -146,22 +146,29 @@ class SwarmChannels:
                                        context=context)
 
     def agents(self, t_ns: int, samples: Sequence[AgentSample], leader_p: np.ndarray) -> None:
-        """Every agent's channels and the leader, at one instant."""
+        """Every agent's channels and the leader, at one instant (a channel nobody takes is skipped: a live
+        server with no client builds no message)."""
         for s in samples:
             i = s.agent_id
-            self._pose[i].log(_pose(t_ns, s.p, s.q_wxyz), log_time=t_ns)
-            self._estimate[i].log(_pose(t_ns, s.p_hat), log_time=t_ns)
-            p, p_hat, slot = s.p.tolist(), s.p_hat.tolist(), s.slot.tolist()
-            state = {"p": p, "p_hat": p_hat, "slot": slot, "formation_error_m": math.dist(p, slot),
-                     "observer_error_m": math.dist(p_hat, slot),
-                     "eta": None if s.eta is None else s.eta.tolist(),
-                     "eta_d": None if s.eta_d is None else s.eta_d.tolist(),
-                     "thrust": None if s.thrust is None else float(s.thrust), "engaged": bool(s.engaged)}
-            self._state[i].log(_json(state), log_time=t_ns)
-        self._leader.log(_pose(t_ns, leader_p), log_time=t_ns)
+            if self._pose[i].has_sinks():
+                self._pose[i].log(_pose(t_ns, s.p, s.q_wxyz), log_time=t_ns)
+            if self._estimate[i].has_sinks():
+                self._estimate[i].log(_pose(t_ns, s.p_hat), log_time=t_ns)
+            if self._state[i].has_sinks():
+                p, p_hat, slot = s.p.tolist(), s.p_hat.tolist(), s.slot.tolist()
+                state = {"p": p, "p_hat": p_hat, "slot": slot, "formation_error_m": math.dist(p, slot),
+                         "observer_error_m": math.dist(p_hat, slot),
+                         "eta": None if s.eta is None else s.eta.tolist(),
+                         "eta_d": None if s.eta_d is None else s.eta_d.tolist(),
+                         "thrust": None if s.thrust is None else float(s.thrust), "engaged": bool(s.engaged)}
+                self._state[i].log(_json(state), log_time=t_ns)
+        if self._leader.has_sinks():
+            self._leader.log(_pose(t_ns, leader_p), log_time=t_ns)
 
     def scene(self, t_ns: int, samples: Sequence[AgentSample], leader_p: np.ndarray, graph: GraphView) -> None:
         """The 3-D picture: vehicles, slots, the leader, and the edges j -> i of the graph (and the pins)."""
+        if not self._scene.has_sinks():
+            return
         where = {s.agent_id: np.asarray(s.p, dtype=float) for s in samples}
         stamp = timestamp(t_ns)
         entities = [SceneEntity(timestamp=stamp, frame_id=WORLD, id="vehicles",

@@ -90,3 +90,17 @@ def test_without_flight_logs_the_pose_is_what_the_agent_measured(tmp_path):
     for m in [m for _, m in by_topic["/agent/1/state"]][2:]:
         k = int(np.searchsorted(table.t_state, m.log_time / 1e9, side="right")) - 1
         np.testing.assert_allclose(json.loads(m.data)["p"], table.p[k], atol=1e-9)
+
+
+def test_the_foxglove_layout_in_the_repo_shows_channels_a_run_has(sim_run):
+    sc, d = sim_run
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json").read_text())
+    schemas, _ = _messages(d / MCAP_FILE)
+    shown = set(layout["configById"]["3D!swarm"]["topics"])
+    plotted = {p["value"].split(".")[0] for k, c in layout["configById"].items() if k.startswith("Plot!")
+               for p in c["paths"]}
+    assert shown | plotted <= set(schemas)
+    fields = {p["value"].split(".", 1)[1] for k, c in layout["configById"].items() if k.startswith("Plot!")
+              for p in c["paths"]}
+    _, by_topic = _messages(d / MCAP_FILE)
+    assert fields <= set(json.loads(by_topic["/agent/1/state"][0][1].data))
