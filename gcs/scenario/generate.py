@@ -94,25 +94,60 @@ def edges(ids: tuple[int, ...], rule: TopologyRule, offsets: np.ndarray) -> list
     elif rule.kind == "complete":
         out = [(ids[i], ids[j], 1.0) for i in range(n) for j in range(n) if i != j]
     else:
-        k = min(rule.k, n - 1)
-        d = np.linalg.norm(offsets[:, None, :2] - offsets[None, :, :2], axis=-1)
-        np.fill_diagonal(d, np.inf)
-        order = np.argsort(d, axis=1, kind="stable")[:, :k]
+        order = k_nearest(np.asarray(offsets, dtype=float)[:, :2], min(rule.k, n - 1))
         out = [(ids[i], ids[int(j)], 1.0) for i in range(n) for j in order[i]]
     return out
 
 
+def k_nearest(xy: np.ndarray, k: int) -> np.ndarray:
+    """(n, k): each point's k nearest others in the plane, nearest first, a tie going to the lower index.
+    Points are bucketed in square cells holding ~k each; each point searches rings of cells outwards until
+    its k-th distance is inside the rings searched (every point that close is then among the candidates)."""
+    n = len(xy)
+    span = np.ptp(xy, axis=0)
+    cell = max(math.sqrt(max(span[0], 0.0) * max(span[1], 0.0) * k / n), float(span.max()) * k / n, 1e-9)
+    keys = np.floor((xy - xy.min(axis=0)) / cell).astype(np.int64)
+    buckets: dict[tuple[int, int], list[int]] = {}
+    for i, (cx, cy) in enumerate(keys.tolist()):
+        buckets.setdefault((cx, cy), []).append(i)
+    out = np.empty((n, k), dtype=np.int64)
+    for i, (cx, cy) in enumerate(keys.tolist()):
+        cand: list[int] = []
+        r = 0
+        while True:
+            for dx in range(-r, r + 1):
+                for dy in ((-r, r) if abs(dx) != r else range(-r, r + 1)):
+                    cand.extend(buckets.get((cx + dx, cy + dy), ()))
+            if len(cand) > k:
+                others = np.array([j for j in cand if j != i])
+                d = np.linalg.norm(xy[others] - xy[i], axis=1)
+                order = np.lexsort((others, d))[:k]
+                if d[order[-1]] <= r * cell or len(others) == n - 1:
+                    out[i] = others[order]
+                    break
+            r += 1
+    return out
+
+
 def closest_pair(offsets: np.ndarray) -> tuple[float, int, int]:
-    """(distance, i, j) of the two closest slots (rows), in blocks so 1000 agents stay cheap."""
-    n = len(offsets)
+    """(distance, i, j), i < j, of the two closest points (rows): sorted along their widest axis, each point is
+    compared with the k-th next one, k = 1, 2, ..., until the gap along that axis alone exceeds the best distance
+    found (no pair further apart in the order can be closer). O(N log N) for a formation's slots."""
+    pts = np.asarray(offsets, dtype=float)
+    n = len(pts)
+    if n < 2:
+        return math.inf, 0, 0
+    axis = int(np.argmax(np.ptp(pts, axis=0)))
+    order = np.argsort(pts[:, axis], kind="stable")
+    p = pts[order]
+    x = p[:, axis]
     best = (math.inf, 0, 0)
-    for start in range(0, n, 256):
-        block = offsets[start:start + 256, None, :] - offsets[None, :, :]
-        d = np.linalg.norm(block, axis=-1)
-        for r in range(d.shape[0]):
-            d[r, start + r] = np.inf
-        idx = int(np.argmin(d))
-        r, c = divmod(idx, n)
-        if d[r, c] < best[0]:
-            best = (float(d[r, c]), start + r, c)
+    for k in range(1, n):
+        if float((x[k:] - x[:-k]).min()) >= best[0]:
+            break
+        d = np.linalg.norm(p[k:] - p[:-k], axis=1)
+        r = int(np.argmin(d))
+        if d[r] < best[0]:
+            i, j = int(order[r]), int(order[r + k])
+            best = (float(d[r]), min(i, j), max(i, j))
     return best

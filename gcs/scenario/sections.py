@@ -345,11 +345,13 @@ def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_s
     if not isinstance(agents_raw, list) or not agents_raw:
         top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
     out: list[AgentSpec] = []
+    seen: set[int] = set()
     for k, entry in enumerate(agents_raw):
         an = Node(entry, f"agents[{k}]", top.source)
         aid = an.integer("id", min_value=1)  # the vehicle's MAVLink system id (1-254 to fly: loader.check_flyable)
-        if any(a.id == aid for a in out):
+        if aid in seen:
             an.fail(f"agent id {aid} is used twice (ids are the vehicles' system ids: unique)", "id")
+        seen.add(aid)
         offset = an.vector("offset_m")
         default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
         spawn = an.vector("spawn_m", default_spawn)

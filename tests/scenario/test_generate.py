@@ -49,6 +49,43 @@ def test_pins_must_be_agents():
         edges((1, 2, 3), TopologyRule("ring", pins=(7,)), slots(3, "line", 1.0))
 
 
+@pytest.mark.parametrize("shape", ["lattice", "vertical line", "two coincide", "plane"])
+def test_closest_pair_of_regular_shapes_matches_brute_force(shape):
+    rng = np.random.default_rng(11)
+    if shape == "lattice":
+        pts = np.stack(np.meshgrid(*[np.arange(6.0)] * 3), -1).reshape(-1, 3) * 2.0 + rng.normal(0, 0.01, (216, 3))
+    elif shape == "vertical line":  # every point on one x: a sweep along x alone would compare all pairs
+        pts = np.column_stack([np.zeros(300), np.zeros(300), rng.permutation(300) * 1.5])
+    elif shape == "two coincide":
+        pts = rng.uniform(-9, 9, (50, 3))
+        pts[37] = pts[4]
+    else:
+        pts = np.column_stack([rng.uniform(-30, 30, (400, 2)), np.full(400, 3.0)])
+    d, i, j = closest_pair(pts)
+    full = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    np.fill_diagonal(full, np.inf)
+    assert i < j and d == pytest.approx(full.min()) and full[i, j] == pytest.approx(d)
+
+
+@pytest.mark.parametrize("shape", ["random", "grid", "line", "clusters"])
+def test_k_nearest_is_the_brute_force_order_ties_to_the_lower_index(shape):
+    from gcs.scenario.generate import k_nearest
+    rng = np.random.default_rng(5)
+    if shape == "random":
+        xy = rng.uniform(-40, 40, (500, 2))
+    elif shape == "grid":  # many equal distances: the ties decide
+        xy = np.stack(np.meshgrid(np.arange(15.0), np.arange(12.0)), -1).reshape(-1, 2) * 4.0
+    elif shape == "line":
+        xy = np.column_stack([np.arange(200.0) * 2.0, np.zeros(200)])
+    else:
+        xy = np.concatenate([rng.normal(c, 0.5, (60, 2)) for c in ((0, 0), (50, 50), (-80, 10))])
+    for k in (1, 3, 6):
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        want = np.argsort(d, axis=1, kind="stable")[:, :k]
+        np.testing.assert_array_equal(k_nearest(xy, k), want)
+
+
 def test_closest_pair_over_blocks_matches_brute_force():
     rng = np.random.default_rng(3)
     pts = rng.uniform(-50, 50, size=(700, 3))
