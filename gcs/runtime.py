@@ -54,8 +54,8 @@ class SystemClock:
 def settle_heap() -> None:
     """Call once before a real-time loop starts. Everything alive by then (modules, the MAVLink dialect,
     sessions, tables) is collected once and then frozen out of the garbage collector's reach (`gc.freeze`).
-    A full collection then scans only what the flight allocates, not the ~35,000 startup objects. Without this
-    a full collection takes ~12 ms on this machine, at random ticks, which is longer than a control period."""
+    A full collection then scans only what the flight allocates, not the startup objects. Without this a full
+    collection, at random ticks, takes longer than a control period (bench/bench_scale.py)."""
     gc.collect()
     gc.freeze()
 

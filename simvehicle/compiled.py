@@ -4,8 +4,9 @@ numba and looped over the vehicles, several physics steps per call.
 Nothing here restates a law. The laws' float path (`numerics.SCALAR`) is registered with numba, which compiles
 those same functions for floats (`register_jitable`); the two dispatchers that pick a path by the type of a
 component (`ns`, and the per-axis helpers that stack a batch) are told which float function they stand for.
-A batch in numpy costs ~100 us a step whatever its size (the cost of each numpy call); compiled, ~0.25 us a
-vehicle and step, plus ~7 us a call. Without numba (`available()`) the host steps its batch in numpy.
+A batch in numpy costs about the same per step whatever its size (the cost of each numpy call); compiled, it
+costs per vehicle and step, plus a little per call (figures: bench/bench_simvehicle.py, docs/benchmarks.md).
+Without numba (`available()`) the host steps its batch in numpy.
 
 State of a batch: `state` (N, STATE_WIDTH) rows of p, v, eta, omega, eta_f, eta_f', torque (slices below) and
 `on_ground` (N,) bools. Compiled once per process on the first call (`warm_up` does it before flying), and

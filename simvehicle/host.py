@@ -3,9 +3,10 @@ SITL runs many autopilots on one machine: every vehicle keeps its own sysid, por
 machine, failsafes, signing, parameters and telemetry schedule (`SimVehicle`); only the physics is shared.
 
 Vehicles with the same inner-loop parameters form a `PhysicsBatch`, stepped by the one inner-loop law
-(`inner_step_c`) compiled for floats and looped over the vehicles (`compiled`: a wake of 16 vehicles ~25 us),
+(`inner_step_c`) compiled for floats and looped over the vehicles (`compiled`),
 or on arrays where numba is missing or switched off (`inner_step_c` works over components: floats for one
-vehicle, arrays for a batch; ~100 us a step for 2 vehicles as for 32). A vehicle alone keeps the float path.
+vehicle, arrays for a batch; a step costs about as much for 2 vehicles as for 32). A vehicle alone keeps the
+float path.
 One wake grid for the whole host: every wake runs the physics steps that are due, then serves every vehicle's
 links.
 """
@@ -38,8 +39,8 @@ FROM_SCENARIO = "scenario"  # VehicleHost(laws=...): compiled or not as the scen
 
 
 def _import_compiled():  # noqa: ANN202
-    """`simvehicle.compiled`, imported only where a batch is compiled (numba costs a process ~0.2 s and, with the
-    kernel, ~130 MB of RSS), or None where numba is not installed or does not load (then the batch steps in
+    """`simvehicle.compiled`, imported only where a batch is compiled (numba costs a process start-up time and,
+    with the kernel, memory), or None where numba is not installed or does not load (then the batch steps in
     numpy, and a warning says so)."""
     if importlib.util.find_spec("numba") is None:
         log.info("numba is not installed (pip install 'swarmlink[fast]'): the hosted physics steps on numpy arrays")

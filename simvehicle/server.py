@@ -349,9 +349,6 @@ class MavlinkServer:
                 if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
                     self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
 
-    def next_due(self) -> float:
-        return self.streams.next_due()
-
     def _send_now(self, msg_id: int) -> None:
         if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
             self.send(ENCODERS[msg_id](self.mav, self.snapshot(), self.identity))

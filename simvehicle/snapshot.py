@@ -34,8 +34,7 @@ NO_TARGET.flags.writeable = False
 
 class lazy(Generic[T]):
     """A field computed on first use and kept in the instance: `functools.cached_property` without the lock it
-    takes on every first use before Python 3.12 (a snapshot lives for one wake of one thread: 0.23 us against
-    0.51 us here for a new instance and its first read)."""
+    takes on every first use before Python 3.12 (a snapshot lives for one wake of one thread: it needs none)."""
 
     def __init__(self, fn: Callable[[Any], T]) -> None:
         self._fn, self._name = fn, fn.__name__

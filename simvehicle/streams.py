@@ -61,6 +61,3 @@ class StreamScheduler:
                 self._next[msg_id] = t if t > now - iv else now + iv
         self._soonest = min(self._next.values(), default=math.inf)
         return out
-
-    def next_due(self) -> float:
-        return self._soonest

@@ -10,16 +10,18 @@ in-neighbours are padded to the longest list with weight 0, which eq. 8 leaves o
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from gcs.control.formation import FormationParams, Setpoint, formation_tick
 
-from .neighbours import A, F, P, ROW, V, Carry, NeighbourInputs, carry
+from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, ESTIMATE_VALUES
+
+from .neighbours import CarryLimits, NeighbourInputs, carry_estimates
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LawInputs:
     p: np.ndarray  # (3,) the vehicle's state when the setpoint acts (predicted), world ENU
     v: np.ndarray
@@ -29,7 +31,7 @@ class LawInputs:
     offset: np.ndarray  # (3,) f_i
     nbr: NeighbourInputs  # (K, 12) the in-neighbours' estimates as received, (K,) weights and stamps
     now_wall: float  # the estimates are carried to this wall time ...
-    carry: Carry  # ... as far as delay compensation carries them
+    carry_limits: CarryLimits  # ... as far as delay compensation carries them
     b: float  # b_i (0 when the leader's sample is stale or the agent is not pinned)
     p0: np.ndarray
     v0: np.ndarray
@@ -47,7 +49,7 @@ class LawOutputs:
     setpoint: Setpoint
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PendingTick:
     """What a tick has gathered before the law, for `Agent.complete`."""
 
@@ -63,11 +65,12 @@ class PendingTick:
 
 def solve(law: LawInputs) -> LawOutputs:
     """One agent's law."""
-    n, c = law.nbr, law.carry
-    x = carry(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
+    n, c = law.nbr, law.carry_limits
+    x = carry_estimates(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
     p_hat, v_hat, a_hat, sp = formation_tick(
-        law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, P], x[:, V], x[:, F], n.w, np.array(law.b), law.p0,
-        law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat, nbr_a_hat=x[:, A], u0=law.u0)
+        law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, ESTIMATE_P], x[:, ESTIMATE_V], x[:, ESTIMATE_F], n.w,
+        np.array(law.b), law.p0, law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat,
+        nbr_a_hat=x[:, ESTIMATE_A], u0=law.u0)
     _read_only(p_hat, v_hat, a_hat, sp)
     return LawOutputs(p_hat, v_hat, a_hat, sp)
 
@@ -89,23 +92,23 @@ def solve_many(laws: Sequence[LawInputs]) -> list[LawOutputs]:
 
 def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutputs]:
     n, k = len(laws), max(len(law.nbr.w) for law in laws)
-    x, w, t = np.zeros((n, k, ROW)), np.zeros((n, k)), np.zeros((n, k))
+    x, w, t = np.zeros((n, k, ESTIMATE_VALUES)), np.zeros((n, k)), np.zeros((n, k))
     for i, law in enumerate(laws):  # each agent's rows in one copy, padded with weight 0 (left out of eq. 8)
         nb = law.nbr
         m = len(nb.w)
         x[i, :m], w[i, :m], t[i, :m] = nb.x, nb.w, nb.t
 
-    def rows(name: str) -> np.ndarray:
-        return np.array([getattr(law, name) for law in laws], dtype=float)
+    def rows(field: Callable[[LawInputs], object]) -> np.ndarray:
+        return np.array([field(law) for law in laws], dtype=float)
 
-    def limits(name: str) -> np.ndarray:
-        return np.array([getattr(law.carry, name) for law in laws])[:, None]
-
-    x = carry(x, t, rows("now_wall")[:, None], limits("back_s"), limits("covered_s"))
+    x = carry_estimates(x, t, rows(lambda law: law.now_wall)[:, None], rows(lambda law: law.carry_limits.back_s)[:, None],
+                        rows(lambda law: law.carry_limits.covered_s)[:, None])
     p_hat, v_hat, a_hat, sp = formation_tick(
-        rows("p"), rows("v"), rows("p_hat"), rows("v_hat"), rows("offset"), x[..., P], x[..., V], x[..., F], w,
-        rows("b"), rows("p0"), rows("v0"), np.array([law.engaged for law in laws]), params, rows("lead_s"),
-        a_hat=rows("a_hat"), nbr_a_hat=x[..., A], u0=rows("u0"))
+        rows(lambda law: law.p), rows(lambda law: law.v), rows(lambda law: law.p_hat), rows(lambda law: law.v_hat),
+        rows(lambda law: law.offset), x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_F], w,
+        rows(lambda law: law.b), rows(lambda law: law.p0), rows(lambda law: law.v0),
+        np.array([law.engaged for law in laws]), params, rows(lambda law: law.lead_s),
+        a_hat=rows(lambda law: law.a_hat), nbr_a_hat=x[..., ESTIMATE_A], u0=rows(lambda law: law.u0))
     _read_only(p_hat, v_hat, a_hat, sp)  # each agent's outputs are views of these: none can change another's
     return [LawOutputs(p_hat[i], v_hat[i], a_hat[i], Setpoint(sp.eta_d[i], sp.thrust[i], sp.force_n[i]))
             for i in range(n)]

@@ -21,7 +21,7 @@ from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
 from gcs.scenario.model import DelayCompensation, VehicleSpec
 
-from .neighbours import Carry
+from .neighbours import CarryLimits
 
 MAX_COMMANDS = 512  # setpoints remembered (5 s at 100 Hz: far beyond any horizon we predict over)
 
@@ -37,15 +37,15 @@ class Compensated:
 
 class Compensator:
     def __init__(self, spec: DelayCompensation, model: QuadrotorParams, period_s: float = 0.0) -> None:
-        """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours.Carry`)."""
+        """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours.CarryLimits`)."""
         self.spec, self.model = spec, model
         self.params = PredictorParams(spec.bandwidth_rad_s)
         self.commands: deque[Command] = deque(maxlen=MAX_COMMANDS)
         self.filter: FilterState | None = None
         self.horizons_ms: deque[float] = deque(maxlen=360_000)
         self.degraded_ticks = 0
-        # how far the neighbours' estimates are carried to this agent's tick (see `neighbours.carry`)
-        self.carry = Carry(period_s, spec.covered_s) if spec.enabled else Carry()
+        # how far the neighbours' estimates are carried to this agent's tick (see `neighbours.carry_estimates`)
+        self.carry_limits = CarryLimits(period_s, spec.covered_s) if spec.enabled else CarryLimits()
 
     @classmethod
     def for_vehicle(cls, spec: DelayCompensation, vehicle: VehicleSpec, period_s: float) -> "Compensator":

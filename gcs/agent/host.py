@@ -25,7 +25,7 @@ from .pacer import Pacer
 log = logging.getLogger(__name__)
 
 AFTER_TELEMETRY_S = 0.001  # tick this long after the telemetry's phase, so this period's samples are in
-SLACK_MARGIN_S = 0.001  # deferred work stops this long before the next tick (an item takes ~0.15 ms at most)
+SLACK_MARGIN_S = 0.001  # deferred work stops this long before the next tick (longer than an item takes)
 
 
 class AgentTag(HostedTag, label="agent"):

@@ -28,7 +28,7 @@ from .batch import LawInputs, LawOutputs, PendingTick, solve
 from .compensator import Compensator
 from .gate import GateNeeds
 from .neighbours import NeighbourTable
-from .offboard import WAITING, OffboardSequencer, Phase, obey
+from .offboard import WAITING, OffboardSequencer, Phase, apply_swarm_command
 from .pacer import Pacer
 from .ports import SwarmBus, VehicleLink
 from .prearm import PreArm
@@ -122,11 +122,11 @@ class Agent:
     def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
         """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
         self.serve(now)
-        self.client.keep_up(now, self.view)  # HEARTBEAT, TIMESYNC, stream requests awaiting their ACK
+        self.client.send_periodic(now, self.view)  # HEARTBEAT, TIMESYNC, stream requests awaiting their ACK
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()
         self.offer_topology(self.bus.topology_update())
-        obey(self.seq, self.bus.command(), now)
+        apply_swarm_command(self.seq, self.bus.command(), now)
         v = self.view
         self.bus.set_vehicle_alive(v.heartbeat_at is not None and now - v.heartbeat_at < VEHICLE_LINK_TIMEOUT_S)
         if self.seq.phase in WAITING:  # the preflight gate, then the coordinator's order: no setpoint yet
@@ -143,17 +143,19 @@ class Agent:
         for cmd in self.seq.update(now, v, link_ok):
             self.client.command(cmd)
         engaged, wall = self._engaged(), self.clock.wall()
-        nbr, said = self.neighbours.inputs(now, self.bus.neighbour_estimates(), self.bus.lost(), self.seq.engaged)
-        for line in said:
+        nbr, events = self.neighbours.inputs(now, self.bus.neighbour_estimates(), self.bus.lost(), self.seq.engaged)
+        for line in events:
             log.warning("%s", line)
         p0, v0, u0, b, leader_fresh = self._leader(now, wall)
         uplink = self._uplink_delay()
         own = self.comp.own_state(v.p, v.v, v.sample_time, now, uplink)  # the state when this setpoint acts
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
-        law = LawInputs(own.p, own.v, self.p_hat, self.v_hat, self.a_hat, self.offset, nbr, wall, self.comp.carry, b,
-                        p0, v0, u0, self.engaged_wall is not None, own.lead_s, params)
-        return PendingTick(now, period_ms, wall, engaged, leader_fresh, own.gain_scale, nbr.n_fresh, law)
+        law = LawInputs(p=own.p, v=own.v, p_hat=self.p_hat, v_hat=self.v_hat, a_hat=self.a_hat, offset=self.offset,
+                        nbr=nbr, now_wall=wall, carry_limits=self.comp.carry_limits, b=b, p0=p0, v0=v0, u0=u0,
+                        engaged=self.engaged_wall is not None, lead_s=own.lead_s, params=params)
+        return PendingTick(now=now, period_ms=period_ms, wall=wall, engaged=engaged, leader_fresh=leader_fresh,
+                           gain_scale=own.gain_scale, n_fresh=nbr.n_fresh, law=law)
 
     def complete(self, t: "PendingTick", out: LawOutputs) -> None:
         """The law's outputs: the observer advances, the setpoint goes, the estimate and the record follow."""
@@ -170,8 +172,10 @@ class Agent:
         self.bus.publish_estimate(Estimate(self.tx_seq, wall + self.params.dt, self.p_hat, self.v_hat, self.offset,
                                            self.a_hat))
         self.report.after_tick(tick_number=self.tx_seq, t_wall=wall, gain_scale=t.gain_scale, row=AgentRow(
-            wall, wall - age_s, self.seq.phase.value, v.mode.name if v.mode else "", v.armed, t.engaged, v.p, v.v,
-            p_hat_now, self.v_hat, v.eta, eta_d, thrust, age_s * 1e3, t.period_ms, t.n_fresh, t.leader_fresh))
+            t_wall=wall, t_state=wall - age_s, phase=self.seq.phase.value, mode=v.mode.name if v.mode else "",
+            armed=v.armed, engaged=t.engaged, p=v.p, v=v.v, p_hat=p_hat_now, v_hat=self.v_hat, eta=v.eta,
+            eta_d=eta_d, thrust=thrust, state_age_ms=age_s * 1e3, period_ms=t.period_ms, n_neighbours_fresh=t.n_fresh,
+            leader_fresh=t.leader_fresh))
 
     def _uplink_delay(self) -> float:
         """Half the median TIMESYNC round trip: how long a setpoint takes to reach the vehicle."""

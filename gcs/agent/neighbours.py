@@ -8,12 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.bus.latest import Fresh
-from gcs.bus.messages import ESTIMATE_A as A
-from gcs.bus.messages import ESTIMATE_F as F
-from gcs.bus.messages import ESTIMATE_P as P
-from gcs.bus.messages import ESTIMATE_V as V
-from gcs.bus.messages import ESTIMATE_VALUES as ROW
-from gcs.bus.messages import Estimate
+from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, ESTIMATE_VALUES, Estimate
 from gcs.control.predictor import carried, sample_age
 
 
@@ -30,12 +25,12 @@ class NeighbourInputs:
     @classmethod
     def of(cls, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray, w: np.ndarray,
            t: np.ndarray, n_fresh: int) -> "NeighbourInputs":
-        """From (K, 3) columns; the row's columns are `P`, `V`, `A`, `F` (an estimate's wire order)."""
+        """From (K, 3) columns; a row's columns are ESTIMATE_P, _V, _A, _F (an estimate's wire order)."""
         return cls(np.concatenate([p_hat, v_hat, a_hat, offset], axis=-1), w, t, n_fresh)
 
 
 @dataclass(frozen=True)
-class Carry:
+class CarryLimits:
     """How far the in-neighbours' estimates are carried to the receiver's tick (delay compensation; the default
     leaves them as they are). An estimate is stamped with the time it is valid for, one period after its sender's
     tick, so a receiver whose tick falls within that period uses it early: it is carried back, by at most
@@ -46,13 +41,13 @@ class Carry:
     covered_s: float = 0.0  # carried forward by at most this
 
 
-def carry(x: np.ndarray, t: np.ndarray, now_wall: np.ndarray | float, back_s: np.ndarray | float,
+def carry_estimates(x: np.ndarray, t: np.ndarray, now_wall: np.ndarray | float, back_s: np.ndarray | float,
           covered_s: np.ndarray | float) -> np.ndarray:
     """(..., K, 12) estimate rows stamped t (..., K), each carried to now_wall by its age: the estimated leader
     moves at vhat and accelerates at ahat. One agent's rows, or a host's agents' stacked with (..., 1) limits."""
     age = sample_age(now_wall, t, back_s, covered_s)[..., None]
     out = x.copy()
-    out[..., P], out[..., V] = carried(x[..., P], x[..., V], x[..., A], age)
+    out[..., ESTIMATE_P], out[..., ESTIMATE_V] = carried(x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_A], age)
     return out
 
 
@@ -78,27 +73,27 @@ class NeighbourTable:
                engaged: bool) -> tuple[NeighbourInputs, list[str]]:
         """This tick's eq. 8 inputs, and what changed (for the log)."""
         k = max(1, len(self.weights))
-        x, w, t = np.zeros((k, ROW)), np.zeros(k), np.zeros(k)
-        n_fresh, said = 0, []
+        x, w, t = np.zeros((k, ESTIMATE_VALUES)), np.zeros(k), np.zeros(k)
+        n_fresh, events = 0, []
         for slot, (j, w_ij) in enumerate(sorted(self.weights.items())):
             if j in lost_ids:
                 if j not in self.lost:
                     self.lost.add(j)
                     self.events += 1
-                    said.append(f"neighbour {j} lost (liveliness token gone); left out of the observer")
+                    events.append(f"neighbour {j} lost (liveliness token gone); left out of the observer")
                 continue
             self.lost.discard(j)
             est = fresh.get(j)
             if est is not None and now - est.seen_at <= self.timeout_s:
                 e, row = est.value, x[slot]
-                row[P], row[V], row[A], row[F] = e.p_hat, e.v_hat, e.a_hat, e.offset
+                row[ESTIMATE_P], row[ESTIMATE_V], row[ESTIMATE_A], row[ESTIMATE_F] = e.p_hat, e.v_hat, e.a_hat, e.offset
                 w[slot], t[slot] = w_ij, e.t
                 n_fresh += 1
                 if j in self.stale:
                     self.stale.discard(j)
-                    said.append(f"neighbour {j} is back")
+                    events.append(f"neighbour {j} is back")
             elif engaged and j not in self.stale:
                 self.stale.add(j)
                 self.events += 1
-                said.append(f"neighbour {j}: no estimate for {self.timeout_s:.1f} s; left out of the observer")
-        return NeighbourInputs(x, w, t, n_fresh), said
+                events.append(f"neighbour {j}: no estimate for {self.timeout_s:.1f} s; left out of the observer")
+        return NeighbourInputs(x, w, t, n_fresh), events

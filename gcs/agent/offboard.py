@@ -293,7 +293,7 @@ class OffboardSequencer:
         return self.phase in (Phase.PRESTREAM, Phase.ARMING, Phase.ENGAGING, Phase.FLYING)
 
 
-def obey(seq: OffboardSequencer, cmd: SwarmCommand | None, now: float) -> None:
+def apply_swarm_command(seq: OffboardSequencer, cmd: SwarmCommand | None, now: float) -> None:
     """A swarm command from the ground: land, or hold (stop streaming; the vehicle holds where it is)."""
     if cmd is None:
         return

@@ -31,7 +31,7 @@ class Connecting:
     def step(self, now: float) -> bool:
         """True once connected, or once the deadline has passed (the agent's gate is then refused)."""
         agent, view, c = self.agent, self.agent.view, self.agent.sc.control
-        agent.client.keep_up(now, view)
+        agent.client.send_periodic(now, view)
         if view.heartbeat_at is not None:
             agent.client.request_streams(c.frame, c.telemetry_hz)
             log.info("vehicle %d connected on %s (sysid %d)", agent.id, self.where, agent.link.target_system)

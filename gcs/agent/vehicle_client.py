@@ -50,7 +50,7 @@ class VehicleClient:
         self._request_sent: float | None = None
         self.request_retries = 0
 
-    def keep_up(self, now: float, view: VehicleView) -> None:
+    def send_periodic(self, now: float, view: VehicleView) -> None:
         """What the link needs every tick: our heartbeat, TIMESYNC, the next stream request."""
         self.heartbeat(now)
         self.timesync(now, view)

@@ -7,9 +7,12 @@ in a payload: it comes from the key (see `keys`).
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import struct
+import types
+import typing
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
@@ -142,15 +145,22 @@ def load_json(payload: bytes, what: str) -> dict[str, Any]:
     return d
 
 
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    """The dataclass's annotations as types (resolved once per class)."""
+    return typing.get_type_hints(cls)
+
+
 def _typed(cls: type, d: dict[str, Any], what: str) -> dict[str, Any]:
     """d's fields checked against the dataclass's annotations (str, int, float, bool, lists of numbers)."""
     out: dict[str, Any] = {}
+    types_of = _field_types(cls)
     for f in fields(cls):
         if f.name not in d:
             if f.default is not MISSING or f.default_factory is not MISSING:
                 continue
             raise MessageError(f"{what}: field {f.name!r} is missing")
-        out[f.name] = _check_field(d[f.name], str(f.type), f"{what}.{f.name}")
+        out[f.name] = _check_field(d[f.name], types_of[f.name], f"{what}.{f.name}")
     unknown = set(d) - {f.name for f in fields(cls)}
     if unknown:
         raise MessageError(f"{what}: unknown field(s) {sorted(unknown)[:5]}")
@@ -169,38 +179,44 @@ def _number(x: Any, what: str) -> float:
     return value
 
 
-def _check_field(x: Any, type_name: str, what: str) -> Any:
-    optional = "None" in type_name
-    if x is None:
-        if optional:
+def _integer(x: Any, what: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or abs(x) > 2**53:
+        raise MessageError(f"{what}: expected an integer")
+    return x
+
+
+def _check_field(x: Any, tp: Any, what: str) -> Any:
+    """x as a field of type `tp`: str, bool, int, float, list[int], list[float], dict[str, int], or one of these
+    or None."""
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
+        if x is None:
             return None
+        (tp,) = [a for a in args if a is not type(None)]
+    elif x is None:
         raise MessageError(f"{what}: null is not allowed")
-    base = type_name.replace(" | None", "")
-    if base == "str":
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if tp is str:
         if not isinstance(x, str) or len(x) > 1000:
             raise MessageError(f"{what}: expected a short string")
         return x
-    if base == "bool":
+    if tp is bool:
         if not isinstance(x, bool):
             raise MessageError(f"{what}: expected true or false")
         return x
-    if base == "int":
-        if isinstance(x, bool) or not isinstance(x, int) or abs(x) > 2**53:
-            raise MessageError(f"{what}: expected an integer")
-        return x
-    if base == "float":
+    if tp is int:
+        return _integer(x, what)
+    if tp is float:
         return _number(x, what)
-    if base in ("list[float]", "list[int]"):
+    if origin is list and args in ((float,), (int,)):
         if not isinstance(x, list) or len(x) > 10_000:
             raise MessageError(f"{what}: expected a list of numbers")
-        if base == "list[int]":
-            return [_check_field(v, "int", what) for v in x]
-        return [_number(v, what) for v in x]
-    if base == "dict[str, int]":
+        return [_integer(v, what) for v in x] if args == (int,) else [_number(v, what) for v in x]
+    if origin is dict and args == (str, int):
         if not isinstance(x, dict) or len(x) > 10_000:
             raise MessageError(f"{what}: expected a mapping of counts")
-        return {str(k)[:40]: _check_field(v, "int", what) for k, v in x.items()}
-    raise MessageError(f"{what}: unsupported field type {type_name}")
+        return {str(k)[:40]: _integer(v, what) for k, v in x.items()}
+    raise MessageError(f"{what}: unsupported field type {tp}")
 
 
 class JsonMessage:

@@ -89,8 +89,8 @@ class PreflightReport:
             if item.state not in CHECK_STATES:
                 raise MessageError(f"{what}: state {item.state[:20]!r} is not one of {', '.join(CHECK_STATES)}")
             out.append(item)
-        return cls(_number(d["t"], "preflight report.t"), _check_field(d["system_id"], "int", "preflight report.system_id"),
-                   tuple(out), _check_field(d["final"], "bool", "preflight report.final"))
+        return cls(_number(d["t"], "preflight report.t"), _check_field(d["system_id"], int, "preflight report.system_id"),
+                   tuple(out), _check_field(d["final"], bool, "preflight report.final"))
 
 
 def _short_text(x: Any, what: str) -> str:

@@ -1,2 +1,2 @@
-"""The MAVLink edge: PX4 wire conventions (`px4`), the frame conversions at the wire (`convert`),
-and the UDP link with its non-blocking reader (`link`)."""
+"""The MAVLink edge: the sans-IO codec (`codec`), PX4 wire conventions (`px4`), the transports (`udp`, `memory`),
+the agent's link (`link`), signing, and PX4's flight log format (`ulog`, `flight_log`)."""

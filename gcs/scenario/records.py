@@ -52,7 +52,7 @@ def _column_names(name: str, kind: str) -> list[str]:
 COLUMNS: tuple[str, ...] = tuple(c for name, kind in SCHEMA for c in _column_names(name, kind))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class AgentRow:
     t_wall: float
     t_state: float

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from gcs.agent.compensator import Compensator
-from gcs.agent.neighbours import Carry
+from gcs.agent.neighbours import CarryLimits
 from gcs.control.graph import Graph
 from gcs.control.predictor import carried, sample_age
 from gcs.control.trajectory import Trajectory
@@ -114,7 +114,7 @@ class _Impaired:
                     w[i, slot] = 0.0
                     continue
                 stamp, p_hat, v_hat, a_hat = line.latest[1]
-                c = comp.carry if comp is not None else Carry()
+                c = comp.carry_limits if comp is not None else CarryLimits()
                 # carried as the agent's law carries it (a_hat = 0 for order 2)
                 nb_p[i, slot], nb_v[i, slot] = carried(p_hat, v_hat, a_hat, sample_age(t, stamp, c.back_s, c.covered_s))
                 nb_a[i, slot] = a_hat

@@ -90,7 +90,7 @@ def test_an_old_neighbour_estimate_enters_the_law_carried_to_the_agents_tick():
     p0, v0 = np.array([0.0, 1.0, 3.0]), np.array([0.5, 0.0, 0.0])
     bus.hear_leader(p0, v0)
     pending = agent.prepare(clock.now(), 10.0)
-    assert pending.law.now_wall == clock.wall() and pending.law.carry == agent.comp.carry
+    assert pending.law.now_wall == clock.wall() and pending.law.carry_limits == agent.comp.carry_limits
     law = pending.law
     want_p, _, _, want = formation_tick(
         law.p, law.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), (nbr.p_hat + nbr.v_hat * age)[None],
