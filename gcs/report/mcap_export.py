@@ -99,7 +99,7 @@ def write_run_mcap(run_dir: Path, run: RunData | None = None) -> Path:
     run_dir = Path(run_dir)
     run = run or load_run(run_dir)
     scenario = load_scenario_of_run(run_dir)
-    t0 = float(run.summary.get("t0_wall") or 0.0)
+    t0 = run.t0_wall
     true = {a.id: TruePoses.read(flight_log_path(run_dir, a.id), np.asarray(scenario.agent(a.id).spawn_m, float), t0)
             for a in run.agents if flight_log_path(run_dir, a.id).exists()}
     timeline = topology_timeline(scenario, run.summary, t0)
@@ -137,6 +137,8 @@ def export_run_mcap(run_dir: Path) -> Path | None:
     line."""
     try:
         return write_run_mcap(run_dir)
-    except (ReportError, OSError, ValueError, RuntimeError) as exc:
+    except ReportError as exc:
         log.warning("%s: no %s written: %s", run_dir, MCAP_FILE, exc)
-        return None
+    except Exception:  # noqa: BLE001 (an export after the flight never fails the run: said with its traceback)
+        log.exception("%s: no %s written", run_dir, MCAP_FILE)
+    return None

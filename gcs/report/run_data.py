@@ -73,6 +73,7 @@ class RunData:
     leader_p: np.ndarray  # (L, 3)
     nominal_period_ms: float  # 1000 / control rate
     has_start: bool  # False when the run never reached its synchronised start (t = 0 is then the first row)
+    t0_wall: float  # the wall time of t = 0
 
 
 def leader_path(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
@@ -159,4 +160,5 @@ def load_run(run_dir: Path) -> RunData:
         leader_p=leader_path(scenario, leader_t),
         nominal_period_ms=1000.0 / scenario.control.rate_hz,
         has_start=has_start,
+        t0_wall=t0_wall,
     )

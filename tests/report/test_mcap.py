@@ -104,3 +104,22 @@ def test_the_foxglove_layout_in_the_repo_shows_channels_a_run_has(sim_run):
               for p in c["paths"]}
     _, by_topic = _messages(d / MCAP_FILE)
     assert fields <= set(json.loads(by_topic["/agent/1/state"][0][1].data))
+
+
+def test_a_run_that_never_started_exports_on_its_own_clock(tmp_path):
+    """No synchronised start (the gate refused, the launcher was stopped): times count from the first row."""
+    sc = load_scenario(CONFIG)
+    run_sim(sc, 1.0, tmp_path, str(CONFIG))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary.pop("t0_wall", None)
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    write_run_mcap(tmp_path)
+    _, by_topic = _messages(tmp_path / MCAP_FILE)
+    times = [m.log_time for _, m in by_topic["/agent/1/state"]]
+    assert times and min(times) >= 0 and times == sorted(times)
+
+
+def test_an_export_that_fails_costs_the_file_not_the_run(tmp_path, caplog):
+    from gcs.report.mcap_export import export_run_mcap
+    assert export_run_mcap(tmp_path) is None  # not a run directory
+    assert "no run.mcap written" in caplog.text
