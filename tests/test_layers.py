@@ -103,3 +103,8 @@ def test_the_checks_see_real_violations() -> None:
     assert part_of("gcs/agent/loop.py") == "Agent" and part_of("gcs/agentx.py") is None
     assert part_of("gcs/control/observer.py") == "Math" and ("Math", "Scenario") in NEVER
     assert ("Agent", "Scenario") not in NEVER and ("Ground", "Agent") not in NEVER
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=IDS)
+def test_each_module_says_what_it_owns(path: Path) -> None:
+    assert ast.get_docstring(ast.parse(path.read_text())), "start it with a docstring: what this module owns"
