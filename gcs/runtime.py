@@ -16,7 +16,7 @@ from typing import Any, Callable, ClassVar, Iterator, Protocol, TypeVar
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
-PARENT_POLL_S = 0.5
+PARENT_POLL_S = 0.1  # the watchdog's look at its parent (a getppid call)
 
 
 T = TypeVar("T")
@@ -161,33 +161,49 @@ def _exit_now(code: int) -> None:
 
 
 def die_with_parent(poll_s: float = PARENT_POLL_S) -> None:
-    """If started by the launcher, get ORPHAN_SIGNAL when it dies, and exit if it is already gone. Linux: the kernel
-    sends it (PR_SET_PDEATHSIG); elsewhere (macOS, Windows) a daemon thread watches the parent id and sends it.
-    An orphan stops as on SIGTERM (an agent asks its vehicle to land) but is gone within ORPHAN_EXIT_S whatever
-    it was doing: a launcher killed outright takes every child with it at once."""
+    """If started by the launcher, get ORPHAN_SIGNAL when it dies, and exit if it is already gone. An orphan stops
+    as on SIGTERM (an agent asks its vehicle to land) but is gone within ORPHAN_EXIT_S whatever it was doing: a
+    launcher killed outright takes every child with it at once.
+
+    Two ways, because a Python signal handler runs only when the main thread comes back to the interpreter, which
+    a blocking native call (a Zenoh put or close towards a dead peer) can delay indefinitely: the kernel sends
+    ORPHAN_SIGNAL (Linux: PR_SET_PDEATHSIG), and a watchdog thread that sees the launcher gone arms the kernel's
+    own timer (SIGALRM, whose default action ends the process) from its thread, then sends the signal itself."""
     want = os.environ.get(PARENT_PID_ENV)
     if not want:
         return
-    if str(os.getppid()) != want:
-        logging.getLogger(__name__).error("launcher (pid %s) is gone; exiting", want)
-        sys.exit(1)
+    if hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)  # the orphan's end; nothing of ours handles SIGALRM
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
-            if libc.prctl(_PR_SET_PDEATHSIG, ORPHAN_SIGNAL) == 0:
-                return
+            if libc.prctl(_PR_SET_PDEATHSIG, ORPHAN_SIGNAL) != 0:
+                raise OSError(ctypes.get_errno(), "prctl")
         except (OSError, AttributeError):
-            pass
-        logging.getLogger(__name__).warning("prctl(PR_SET_PDEATHSIG) unavailable; watching the launcher instead")
+            logging.getLogger(__name__).warning("prctl(PR_SET_PDEATHSIG) unavailable; watching the launcher instead")
+    if str(os.getppid()) != want:  # after the prctl: a launcher that died before it sent nothing
+        logging.getLogger(__name__).error("launcher (pid %s) is gone; exiting", want)
+        sys.exit(1)
     threading.Thread(target=_watch_parent, args=(want, poll_s), name="parent-watchdog", daemon=True).start()
 
 
 def _watch_parent(parent_pid: str, poll_s: float) -> None:
-    """Re-parenting (to init or a subreaper) means the launcher died: stop like on SIGTERM."""
+    """Re-parenting (to init or a subreaper) means the launcher died: the process ends within ORPHAN_EXIT_S."""
     while str(os.getppid()) == parent_pid:
         time.sleep(poll_s)
+    arm_orphan_timer()
     logging.getLogger(__name__).error("launcher (pid %s) is gone; stopping", parent_pid)
     os.kill(os.getpid(), ORPHAN_SIGNAL)
+
+
+def arm_orphan_timer() -> None:
+    """The kernel ends the process ORPHAN_EXIT_S from now (an earlier timer is kept), whatever its threads do."""
+    if hasattr(signal, "setitimer"):
+        remaining, _ = signal.getitimer(signal.ITIMER_REAL)
+        if remaining == 0.0:
+            signal.setitimer(signal.ITIMER_REAL, ORPHAN_EXIT_S)
+    else:
+        threading.Timer(ORPHAN_EXIT_S, _exit_now, args=(128 + int(ORPHAN_SIGNAL),)).start()
 
 
 class StopFlag:
@@ -209,11 +225,7 @@ class StopFlag:
             # first the timer, and one the kernel keeps: nothing may keep an orphan alive (a log line written while
             # the interrupted code wrote to the same stream raises in here; a native call that holds the GIL,
             # such as a Zenoh session closing towards a dead peer, would starve a Python timer)
-            if hasattr(signal, "setitimer"):
-                signal.signal(signal.SIGALRM, signal.SIG_DFL)  # SIGALRM's default action ends the process
-                signal.setitimer(signal.ITIMER_REAL, ORPHAN_EXIT_S)
-            else:
-                threading.Timer(ORPHAN_EXIT_S, _exit_now, args=(128 + int(ORPHAN_SIGNAL),)).start()
+            arm_orphan_timer()
         self.signal_name = signal.Signals(signum).name
         self._event.set()
 
