@@ -29,11 +29,11 @@ from .report.mcap_export import export_run_mcap
 from .report.monitor import Monitor, gate_table, refusals
 from .report.run_dirs import check_free_space, default_run_dir, mark_latest, prepare_run_dir, run_bytes
 from .report.summary import format_table, summarise
-from .runtime import WARNINGS, Clock, StopFlag, SystemClock
+from .runtime import ALWAYS, WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
 from .supervisor import Parts, Supervisor, crowding, host_groups, hosting, swarm_commands, vehicle_groups
 from .topology.broadcast import StageBroadcast
-from .topology.faults import budget_of, children_died, repair, scheduled_edits
+from .topology.faults import budget_of, children_died, finish_landings, orphan_landings, repair, scheduled_edits
 from .topology.flight import Flight, Stage, SwarmView, signal_exit_code
 from .topology.service import TopologyService
 from .web.access import Listen
@@ -177,6 +177,7 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
     real_start = time.monotonic()
     lost_agents: set[str] = set()
     budget = budget_of(sc)
+    landings = orphan_landings(sc)
     try:
         children = _children(launch, run_dir)
         if sc.sim.lockstep:
@@ -195,6 +196,8 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
         while not flight.done:
             now = clock.now()
             crashed, deaths = children_died(sup, flight, lost_agents, launch.config, budget)
+            for line in landings.begin(lost_agents, time.monotonic()) + landings.step(time.monotonic()):
+                log.warning("%s", line, extra=ALWAYS)
             topology.poll()
             status = topology.status()
             view = SwarmView(now=now, wall=clock.wall(), statuses=monitor.latest(), reports=monitor.reports(),
@@ -240,11 +243,14 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
         sup.signal_role("agent")
         if not sup.wait_role("agent", land_wait):
             log.error("agents still running %.0f s after the landing order", land_wait)
+        finish_landings(landings)
         extra = _extra(sc, sup, duration, run_dir, topology, monitor, lost_agents,
                        _clock_report(coordinator, time.monotonic() - real_start))
+        extra["orphan_landings"] = landings.report()
         extra["flight"] = {"stage": flight.stage.value, "failure": flight.failure, "code": flight.code}
         extra["preflight"] = {str(i): json.loads(r.encode()) for i, r in monitor.reports().items() if r is not None}
     finally:
+        landings.close()
         sup.stop_all()
         broadcast.close()
         topology.close()

@@ -1,7 +1,7 @@
 """What the launcher does about faults in flight: children that die (restarted by `supervision.restart` within its
-budget, else left dead, each death said as systemd says it and never rate-limited), agents lost to the graph
-(`supervision.on_loss: repin`: a new topology version, `gcs.topology.repair`), and the scenario's scheduled
-topology changes."""
+budget, else left dead, each death said as systemd says it and never rate-limited, and the vehicle of an agent
+left dead landed over its own link, `orphan_landing`), agents lost to the graph (`supervision.on_loss: repin`: a
+new topology version, `gcs.topology.repair`), and the scenario's scheduled topology changes."""
 from __future__ import annotations
 
 import logging
@@ -13,10 +13,12 @@ from gcs.scenario.topology import TopologyError
 from gcs.supervisor import RestartBudget, Supervisor
 
 from .flight import Flight, Stage
+from .orphan_landing import OrphanLandings
 from .repair import repair_edit
 from .service import TopologyService
 
 log = logging.getLogger("gcs.launcher")
+ORPHAN_LANDING_MARGIN_S = 10.0  # beyond control.land_timeout_s: the vehicle first holds, then descends
 
 
 def budget_of(sc: Scenario) -> RestartBudget | None:
@@ -84,3 +86,18 @@ def scheduled_edits(schedule: list, topology: TopologyService, flown: float) -> 
             topology.publish_edit(change.edit, change.force)
         except TopologyError as exc:  # checked at load time; a refusal here is a bug
             log.error("scheduled topology change at %.1f s refused: %s", change.at_s, exc)
+
+
+def orphan_landings(sc: Scenario) -> OrphanLandings:
+    """The landings of vehicles whose agents are left dead; the launcher cannot sign nor keep a lockstep's time."""
+    why_not = ("its links are signed (mavlink.signing)" if sc.mavlink.signing.enabled else
+               "the swarm runs in lockstep" if sc.sim.lockstep else None)
+    return OrphanLandings(sc.endpoints, sc.control.land_timeout_s + ORPHAN_LANDING_MARGIN_S, why_not)
+
+
+def finish_landings(landings: OrphanLandings, poll_s: float = 0.05) -> None:
+    """After the flight: the landings still under way, to their end (each has its own timeout)."""
+    while landings.active:
+        for line in landings.step(time.monotonic()):
+            log.warning("%s", line, extra=ALWAYS)
+        time.sleep(poll_s)

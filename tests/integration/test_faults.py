@@ -120,6 +120,10 @@ def test_without_restarts_the_graph_is_repaired_around_the_dead_agent(tmp_path):
         assert _back_within(t, err, killed_wall - t0) <= 5.0, f"agent {i}"
     three = next(a for a in summary["agents"] if a["id"] == 3)
     assert "did not finish" in three.get("records_problem", ""), three  # judged on its rows, and said so
+    # nobody flies vehicle 3 any more: the launcher landed it over its own link
+    assert "landing vehicle 3, whose agent is lost" in text and "vehicle 3 (its agent lost) landed and disarmed" in text
+    [landed] = summary["orphan_landings"]
+    assert landed["agent"] == 3 and landed["landed"] and landed["after_s"] < 20
 
 
 def test_a_run_directory_that_fills_in_flight_costs_the_records_not_the_flight(tmp_path):
