@@ -19,6 +19,9 @@ from gcs.scenario.model import VehicleSpec
 from .mission_flight import MissionRunner
 
 SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION)
+# modes PX4 does not arm in (its Land mode "prevents arming"); a disarm in one of them leaves the vehicle in HOLD, as
+# PX4's user mode intention does on disarm, so that it can be armed again at once
+NO_ARMING_MODES = (Px4Mode.LAND, Px4Mode.RTL)
 QUAT_NORM_TOL = 1e-3
 
 _ROLL_PITCH_RATE_IGNORE = (
@@ -166,6 +169,9 @@ class FlightState:
                 return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
             if not force and not self.landed:
                 return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+            if not force and self.mode in NO_ARMING_MODES:
+                self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Arming denied: {self.mode.name.capitalize()} mode")
+                return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
             self.armed, self.took_off, self.failsafe, self._armed_at = True, False, False, now
             self._enter(self.mode)
             self._say(mavlink2.MAV_SEVERITY_INFO, "Armed by external command")
@@ -287,6 +293,8 @@ class FlightState:
     def _disarm(self, why: str) -> None:
         self.armed, self.failsafe = False, False
         self._say(mavlink2.MAV_SEVERITY_INFO, why)
+        if self.mode in NO_ARMING_MODES:
+            self._enter(Px4Mode.HOLD)
 
     def _say(self, severity: int, text: str) -> None:
         self.outbox.append((severity, text))

@@ -97,6 +97,28 @@ def test_land_disarms_on_touchdown_after_landed_detection() -> None:
     assert f.landed and not f.armed
 
 
+def test_after_an_automatic_landing_it_arms_again_in_hold_and_waits_com_disarm_prflt() -> None:
+    """As PX4: Land mode prevents arming, and a disarm there leaves the vehicle in Hold, so arming right after the
+    landing works; armed on the ground it then disarms after COM_DISARM_PRFLT, not at once."""
+    f = _fsm(disarm_preflight_s=10.0)
+    _sp(f, 0.0)
+    f.request_arm(0.1, True)
+    f.request_mode(0.1, Px4Mode.OFFBOARD)
+    _fly(f, 0.1, 1.0)
+    f.request_mode(1.0, Px4Mode.LAND)
+    f.update(1.5, True, GROUND, 0.0)
+    f.update(1.5 + f.behaviour.land_detect_s, True, GROUND, 0.0)
+    assert not f.armed and f.mode == Px4Mode.HOLD
+    t = 2.0
+    assert f.request_arm(t, True) == ACC and f.ground_idle
+    f.update(t + 9.9, True, GROUND, 0.0)
+    assert f.armed and f.mode == Px4Mode.HOLD
+    f.update(t + 10.0, True, GROUND, 0.0)
+    assert not f.armed
+    f.request_mode(20.0, Px4Mode.LAND)  # disarmed, a ground station may select Land; it does not arm there
+    assert f.request_arm(20.0, True) == TMP and not f.armed
+
+
 def test_auto_disarm_preflight_and_after_landing() -> None:
     f = _fsm(disarm_preflight_s=10.0)
     f.request_arm(0.0, True)
