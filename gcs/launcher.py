@@ -37,7 +37,7 @@ from .topology.faults import budget_of, children_died, finish_landings, orphan_l
 from .topology.flight import Flight, Stage, SwarmView, signal_exit_code
 from .topology.service import TopologyService
 from .web.access import Listen
-from .web.run import foxglove_command, web_command
+from .web.commands import foxglove_command, web_command
 
 log = logging.getLogger(__name__)
 

@@ -3,15 +3,13 @@ from __future__ import annotations
 
 import asyncio
 import functools
-import sys
 from pathlib import Path
 
 from gcs.bus.session import open_session, session_spec_for
 from gcs.runtime import StopFlag
 from gcs.scenario.model import Scenario
-from gcs.supervisor import ChildSpec
 
-from .access import WEB_TOKEN_ENV, Listen
+from .access import Listen
 from .live import LiveSource
 from .replay import ReplaySource
 from .server import lower_priority, serve
@@ -37,16 +35,3 @@ def run_web_replay(run_dir: Path, listen: Listen, stop: StopFlag) -> int:
     asyncio.run(serve(source, listen, stop, announce))
     return 0
 
-
-def web_command(config: str, overrides: tuple[str, ...], listen: Listen) -> ChildSpec:
-    """The web view of a swarm (pure); its token, if any, goes through the environment."""
-    sets = tuple(x for o in overrides for x in ("--set", o))
-    argv = (sys.executable, "-m", "gcs", "web", "--config", config, "--listen", listen.address) + sets
-    return ChildSpec("web", "web", argv, env=((WEB_TOKEN_ENV, listen.token),) if listen.token else (), essential=False)
-
-
-def foxglove_command(config: str, overrides: tuple[str, ...], listen: Listen) -> ChildSpec:
-    """The live Foxglove server of a swarm (pure); the swarm flies on if it stops."""
-    sets = tuple(x for o in overrides for x in ("--set", o))
-    argv = (sys.executable, "-m", "gcs", "foxglove", "--config", config, "--listen", listen.address) + sets
-    return ChildSpec("foxglove", "foxglove", argv, essential=False)

@@ -62,7 +62,8 @@ def test_leader_link_moves_from_1_to_3_in_flight(tmp_path, launch):
 def test_isolating_cut_is_refused_unless_forced_and_then_reported(tmp_path, launch):
     cfg = scenario_copy(tmp_path)
     run_dir = tmp_path / "run"
-    p = launch("up", str(cfg), "--duration", "8", "--run-dir", str(run_dir), marker=str(cfg))
+    # four `gcs topology` commands while it flies: a second or more each on a slow machine
+    p = launch("up", str(cfg), "--duration", "14", "--run-dir", str(run_dir), marker=str(cfg))
     assert wait_for(lambda: "synchronised start" in _lines(run_dir / "logs" / "agent-1.log")
                     or "formation control engaged" in _lines(run_dir / "logs" / "agent-1.log"), 30)
     refused = _gcs("topology", "cut", "4", "1", "--config", str(cfg))

@@ -1,7 +1,7 @@
 """How `gcs up --web` starts the web view, and what the view may write on a secured router."""
 from gcs.bus import keys
 from gcs.bus.acl import OPERATOR, acl_config, role_grants
-from gcs.web.run import web_command
+from gcs.web.commands import web_command
 from gcs.web.access import WEB_TOKEN_ENV, parse_listen
 
 
