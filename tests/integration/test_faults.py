@@ -156,8 +156,6 @@ def test_a_run_directory_that_fills_in_flight_costs_the_records_not_the_flight(t
         subprocess.run(["umount", "-l", str(disk)])
 
 
-@pytest.mark.skip(reason="intermittent: about 1 run in 8 an agent outlives its killed launcher by > 5 s (SIGHUP "
-                         "then a kernel timer should end it in 0.5 s); under investigation, see the stop-32 note")
 def test_a_killed_launcher_takes_every_child_within_1_s(tmp_path):
     cfg, run = scenario_copy(tmp_path), tmp_path / "run"
     p, out = _start(cfg, run)
