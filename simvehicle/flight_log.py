@@ -8,13 +8,24 @@ from pathlib import Path
 import numpy as np
 
 from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
-from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity
+from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity, flight_log_path
 
 from .param_table import INT32
 from .server import VehicleContext
 from .autopilot import InnerCommand
 from .state import FlightState
 from .telemetry import BATTERY_CELL_MV, BATTERY_CELLS, Identity
+
+
+def vehicle_logs(run_dir: Path | None, vehicle_id: int) -> list[Path]:
+    """This vehicle's ULogs in `run_dir`, in the order it wrote them (vehicle_<id>.ulg, .2.ulg, ...)."""
+    if run_dir is None:
+        return []
+    out, boot = [], 1
+    while (path := flight_log_path(run_dir, vehicle_id, boot)).exists():
+        out.append(path)
+        boot += 1
+    return out
 
 
 def status_key(fsm: FlightState) -> tuple:

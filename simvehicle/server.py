@@ -11,6 +11,7 @@ import logging
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 from gcs.mavlink.codec import MavCodec, SequenceLoss
@@ -26,6 +27,7 @@ from gcs.mavlink.px4 import (
 from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
 from .ftp import FtpServer
+from .log_transfer import LOG_MESSAGES, LogTransfer
 from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink
 from .params import ParamStore
@@ -56,6 +58,7 @@ class VehicleContext:
     snapshot: Callable[[], Snapshot]
     replay: ReplayGuard
     journal: list[CommandRecord] = field(default_factory=list)  # commands handled this wake (the flight log's)
+    flight_logs: Callable[[], list[Path]] = lambda: []  # its ULogs, oldest first, served by the log protocol
 
 
 class MavlinkServer:
@@ -79,6 +82,7 @@ class MavlinkServer:
         self.link_id = link_id
         self.streams = StreamScheduler(now, LINK_MODES[link_mode])
         self.param_link = ParamLink(vehicle.params)
+        self.logs = LogTransfer(vehicle.flight_logs)
         self.mission = MissionTransfer(vehicle.missions, link_id, endpoints.system_id, endpoints.component_id)
         self.ftp = FtpServer(vehicle.params.typed)
         # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
@@ -99,6 +103,7 @@ class MavlinkServer:
             "PARAM_REQUEST_READ": self._on_param,
             "PARAM_SET": self._on_param,
             "FILE_TRANSFER_PROTOCOL": self._on_ftp,
+            **{kind: self._on_log for kind in LOG_MESSAGES},
             "SETUP_SIGNING": self._on_setup_signing,
             **{kind: self._on_mission for kind in (
                 "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
@@ -287,6 +292,13 @@ class MavlinkServer:
                                                              target_component=msg.get_srcComponent(),
                                                              payload=list(payload)))
 
+    def _on_log(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=False):
+            self.ignored["LOG(other)"] += 1
+            return
+        for reply in self.logs.handle(msg, self.mav):
+            self.send(reply)
+
     def _on_mission(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if not self.mission.for_us(msg):
             return
@@ -340,7 +352,8 @@ class MavlinkServer:
             self.send(self.mav.mission_item_reached_encode(seq=seq))
         if reached:
             self._send_now(mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT)  # PX4 sends it at once on a change
-        for msg in self.param_link.due(self.mav) + self.mission.tick(now, self.fsm.behaviour.mission_retry_s, self.mav):
+        for msg in (*self.param_link.due(self.mav), *self.mission.tick(now, self.fsm.behaviour.mission_retry_s, self.mav),
+                    *self.logs.due(self.mav)):
             self.send(msg)
         due = self.streams.due(now, early_s)
         if due:

@@ -27,7 +27,7 @@ from gcs.mavlink.udp import PeerPolicy, UdpTransport
 from gcs.scenario.model import AgentSpec, Scenario, VehicleSpec
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
-from .flight_log import VehicleFlightLog
+from .flight_log import VehicleFlightLog, vehicle_logs
 from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
@@ -153,7 +153,8 @@ class SimVehicle:
         self._command_setpoint: AttitudeSetpoint | None = None  # in OFFBOARD, armed: the setpoint of the command
         self._offboard = False  # the last command was OFFBOARD's
         self.replay = ReplayGuard(timestamp=signing_timestamp(self.wall0))
-        self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay)
+        self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay,
+                                      flight_logs=lambda: vehicle_logs(flight_log_dir, agent.id))
         self.server = MavlinkServer(self.endpoints, self.context, now, transports(self.endpoints),
                                     on_signing_key=self._use_signing_key)
         self.servers = [self.server]
