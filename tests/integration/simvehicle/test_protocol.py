@@ -75,10 +75,11 @@ def test_offboard_loss_can_land_instead(gcs: MavClient) -> None:
     gcs.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert _set_mode(gcs, Px4Mode.OFFBOARD).result == mavlink2.MAV_RESULT_ACCEPTED
     gcs.stream_setpoints(0.6, thrust=0.3)  # on the ground: LAND then touchdown -> disarm
-    _heartbeat_shows(gcs, lambda m: m.custom_mode == Px4Mode.LAND.custom_mode, timeout=4.0)
-    # disarmed, it leaves Land (a mode PX4 does not arm in) for Hold, as PX4 does
+    # landed at once (it was on the ground), disarmed, it leaves Land (a mode PX4 does not arm in) for Hold, as PX4
     _heartbeat_shows(gcs, lambda m: m.custom_mode == Px4Mode.HOLD.custom_mode
                      and not m.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED, timeout=4.0)
+    said = [r.msg.text for r in gcs.log if r.msg.get_type() == "STATUSTEXT"]
+    assert "Offboard loss, failsafe: LAND" in said and "Landing detected, disarmed" in said, said
 
 
 def _rate(c: MavClient, kind: str, window: float) -> float:
