@@ -3,15 +3,18 @@ with the parent."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import gc
 import logging
 import os
+import platform
 import signal
 import sys
 import threading
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
+from pathlib import Path
 from typing import Any, Callable, ClassVar, Iterator, Protocol, TypeVar
 
 PARENT_PID_ENV = "SWARMLINK_PARENT_PID"
@@ -248,3 +251,39 @@ def version_line(prog: str) -> str:
     except metadata.PackageNotFoundError:  # run from a source tree that was never installed
         version = "unknown (not installed)"
     return f"{prog} (Swarmlink) {version}"
+
+
+@functools.cache
+def source_revision() -> str:
+    """The git commit (40 hex digits) of the source tree this runs from, read from .git without starting a
+    process; "" when it is not a git checkout (an installed wheel)."""
+    git = Path(__file__).resolve().parents[1] / ".git"
+    try:
+        head = (git / "HEAD").read_text().strip()
+        if not head.startswith("ref: "):
+            return head if _is_hash(head) else ""
+        ref = head[5:]
+        loose = git / ref
+        if loose.exists():
+            sha = loose.read_text().strip()
+            return sha if _is_hash(sha) else ""
+        for line in (git / "packed-refs").read_text().splitlines():
+            sha, _, name = line.partition(" ")
+            if name == ref and _is_hash(sha):
+                return sha
+    except OSError:
+        pass
+    return ""
+
+
+def _is_hash(text: str) -> bool:
+    return len(text) == 40 and all(c in "0123456789abcdef" for c in text)
+
+
+def os_release() -> tuple[int, int, int]:
+    """The kernel's release as (major, minor, patch), e.g. 6.1.0 (0s where it does not say)."""
+    parts = []
+    for piece in platform.release().replace("-", ".").split(".")[:3]:
+        digits = "".join(c for c in piece if c.isdigit())
+        parts.append(int(digits) if digits else 0)
+    return tuple((parts + [0, 0, 0])[:3])  # type: ignore[return-value]

@@ -9,6 +9,7 @@ import numpy as np
 
 from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
 from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity, flight_log_path
+from gcs.runtime import source_revision
 
 from .param_table import INT32
 from .server import VehicleContext
@@ -41,7 +42,7 @@ class VehicleFlightLog:
             vehicle_id=vehicle_id, system_id=ep.system_id, component_id=ep.component_id,
             origin=(identity.home_lat_deg, identity.home_lon_deg, identity.home_alt_m),
             parameters=[(name, value, ptype == INT32) for name, value, ptype, _ in parameters],
-            boot_wall_s=boot_wall_s), boot_s=boot_s)
+            boot_wall_s=boot_wall_s, software_revision=source_revision()), boot_s=boot_s)
         self._status_key: tuple | None = None
         self._values: dict | None = None
 

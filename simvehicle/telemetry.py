@@ -9,7 +9,8 @@ from typing import Callable, Protocol
 import numpy as np
 
 from gcs.mavlink.px4 import (PX4_CAPABILITIES, SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV, SIMULATED_PX4_VERSION,
-                             VehicleEndpoints, mavlink2)
+                             VehicleEndpoints, mavlink2, release_number)
+from gcs.runtime import os_release, source_revision
 
 # SYS_STATUS sensor bits gyro|accel|mag|abs-pressure|GPS|PREARM_CHECK (§2.4): MAVSDK shows the vehicle healthy.
 SENSOR_BITS = (
@@ -163,11 +164,13 @@ def home_position(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -> "mav
 
 
 def autopilot_version(mav: "mavlink2.MAVLink", s: Snapshot, ident: Identity) -> "mavlink2.MAVLink_message":
-    major, minor, patch = FLIGHT_SW_VERSION
+    """As PX4 fills it: the flight software's version and the first 8 bytes of its git hash (here Swarmlink's,
+    where it runs from a checkout), the OS's version (the kernel's release)."""
+    rev = source_revision()
     return mav.autopilot_version_encode(
-        capabilities=CAPABILITIES, flight_sw_version=(major << 24) | (minor << 16) | (patch << 8) | 255,
-        middleware_sw_version=0, os_sw_version=0, board_version=0,
-        flight_custom_version=[patch, minor, major, 0, 0, 0, 0, 0], middleware_custom_version=[0] * 8,
+        capabilities=CAPABILITIES, flight_sw_version=release_number(*FLIGHT_SW_VERSION),
+        middleware_sw_version=0, os_sw_version=release_number(*os_release()), board_version=0,
+        flight_custom_version=list(bytes.fromhex(rev[:16])) if rev else [0] * 8, middleware_custom_version=[0] * 8,
         os_custom_version=[0] * 8, vendor_id=0, product_id=0, uid=ident.endpoints.system_id)
 
 

@@ -38,3 +38,13 @@ def test_the_orphan_timer_is_the_kernels_and_an_earlier_one_is_kept(monkeypatch)
     runtime.arm_orphan_timer()
     runtime.arm_orphan_timer()  # already counting down: not pushed back
     assert armed == [runtime.ORPHAN_EXIT_S] and signal.getsignal(signal.SIGALRM) is not None
+
+
+def test_the_source_revision_is_the_checkouts_head_and_the_os_release_is_numbers(tmp_path, monkeypatch) -> None:
+    git = runtime.Path(runtime.__file__).resolve().parents[1] / ".git"
+    rev = runtime.source_revision()
+    if git.exists():  # a checkout (CI's clone is one): HEAD's commit, read without starting git
+        head = (git / "HEAD").read_text().strip()
+        assert len(rev) == 40 and (rev == head or head.startswith("ref: "))
+    major, minor, patch = runtime.os_release()
+    assert major > 0 and minor >= 0 and patch >= 0

@@ -19,7 +19,7 @@ import numpy as np
 from gcs.control.frames import enu_to_ned, euler_enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd
 
 from . import ulog
-from .px4 import SIMULATED_PX4_VERSION, Px4Mode, mavlink2
+from .px4 import SIMULATED_PX4_VERSION, Px4Mode, mavlink2, release_number
 from .ulog_topics import (
     ARMING_STATE_ARMED,
     ARMING_STATE_DISARMED,
@@ -35,7 +35,6 @@ from .ulog_topics import (
     VEHICLE_STATUS,
     VEHICLE_TYPE_ROTARY_WING,
     LoggedTopic,
-    release_number,
 )
 
 log = logging.getLogger(__name__)
@@ -77,6 +76,7 @@ class LogIdentity:
     origin: tuple[float, float, float]
     parameters: Sequence[tuple[str, float, bool]]
     boot_wall_s: float  # the wall clock (Unix s) at timestamp 0: how a reader lines the log up with the run
+    software_revision: str = ""  # the writer's git commit (40 hex digits), ULog's ver_sw
     hardware: str = "SWARMLINK_SIM"
 
 
@@ -142,7 +142,7 @@ class FlightLogWriter:
         b = bytearray(ulog.header(0))
         b += ulog.info("sys_name", "PX4")
         b += ulog.info("ver_hw", ident.hardware)
-        b += ulog.info("ver_sw", "0" * 40)  # no PX4 git hash: this is not PX4's code
+        b += ulog.info("ver_sw", ident.software_revision or "0" * 40)  # Swarmlink's commit, not PX4's
         b += ulog.info("ver_sw_release", release_number(*SIMULATED_PX4_VERSION), "uint32_t")
         b += ulog.info("sys_os_name", "Linux")
         b += ulog.info("sys_toolchain", "CPython")

@@ -48,6 +48,12 @@ SIMULATED_PX4_VERSION = (1, 14, 0)  # the PX4 release whose behaviour Swarmlink'
 SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV = 4, 4050  # its battery: constant (no battery model)
 
 
+def release_number(major: int, minor: int, patch: int) -> int:
+    """A version as PX4 encodes it (AUTOPILOT_VERSION's versions, ULog's ver_sw_release): 0xAABBCCTT, TT = 255 for
+    a release."""
+    return (major << 24) | (minor << 16) | (patch << 8) | 255
+
+
 class Px4Mode(Enum):
     """PX4 flight modes as (main_mode, sub_mode); custom_mode = main << 16 | sub << 24."""
 

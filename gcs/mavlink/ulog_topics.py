@@ -60,8 +60,3 @@ NAV_STATE = {  # NAVIGATION_STATE_* of each PX4 mode
     Px4Mode.MANUAL: 0, Px4Mode.ALTCTL: 1, Px4Mode.POSCTL: 2, Px4Mode.MISSION: 3, Px4Mode.HOLD: 4, Px4Mode.RTL: 5,
     Px4Mode.ACRO: 10, Px4Mode.OFFBOARD: 14, Px4Mode.STABILIZED: 15, Px4Mode.TAKEOFF: 17, Px4Mode.LAND: 18,
 }
-
-
-def release_number(major: int, minor: int, patch: int) -> int:
-    """`ver_sw_release` as PX4 encodes it: 0xAABBCCTT, TT = 255 for a release."""
-    return (major << 24) | (minor << 16) | (patch << 8) | 255

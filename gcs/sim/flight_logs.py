@@ -9,6 +9,7 @@ from pathlib import Path
 from gcs.control.frames import enu_offset_to_geodetic
 from gcs.mavlink.flight_log import FlightLogWriter, LogIdentity, SampleGrid
 from gcs.mavlink.px4 import SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV, Px4Mode
+from gcs.runtime import source_revision
 from gcs.scenario.model import Scenario
 
 from .engine import SIM_EPOCH, SimResult
@@ -25,7 +26,8 @@ def write_flight_logs(scenario: Scenario, result: SimResult, run_dir: Path) -> l
             vehicle_id=a.id, system_id=ep.system_id, component_id=ep.component_id,
             origin=enu_offset_to_geodetic(spawn, h.lat_deg, h.lon_deg, h.alt_m),
             parameters=[("MAV_SYS_ID", ep.system_id, True), ("MPC_THR_HOVER", a.vehicle.model.hover_thrust, False)],
-            boot_wall_s=SIM_EPOCH, hardware="SWARMLINK_GCS_SIM"), boot_s=0.0)
+            boot_wall_s=SIM_EPOCH, software_revision=source_revision(), hardware="SWARMLINK_GCS_SIM"),
+            boot_s=0.0)
         try:
             writer.series(grid, p_enu=result.body_p[:, i] - spawn, v_enu=result.body_v[:, i], eta=result.eta[:, i],
                           omega_flu=result.body_omega[:, i], eta_d=result.eta_held[:, i],

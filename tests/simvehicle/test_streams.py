@@ -68,8 +68,13 @@ def test_gps_fix_time_and_hud_fields(v: InProcessVehicle) -> None:
     assert odo.frame_id == M.MAV_FRAME_LOCAL_NED and odo.estimator_type == M.MAV_ESTIMATOR_TYPE_AUTOPILOT
     av_id = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
     v.send(v.mav.command_long_encode(4, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, av_id, 0, 0, 0, 0, 0, 0))
-    caps = v.wait_for("AUTOPILOT_VERSION").capabilities
+    av = v.wait_for("AUTOPILOT_VERSION")
+    caps = av.capabilities
     assert caps & M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE and caps & M.MAV_PROTOCOL_CAPABILITY_FTP
+    from gcs.runtime import os_release, source_revision
+    assert av.flight_sw_version == (1 << 24) | (14 << 16) | 255  # PX4 v1.14.0, a release
+    assert bytes(av.flight_custom_version) == (bytes.fromhex(source_revision()[:16]) if source_revision() else bytes(8))
+    assert av.os_sw_version >> 24 == os_release()[0] and av.os_sw_version & 0xFF == 255
     assert caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT and not caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
 
 
