@@ -31,6 +31,7 @@ from .report.run_dirs import check_free_space, default_run_dir, mark_latest, pre
 from .report.summary import format_table, summarise
 from .runtime import ALWAYS, WARNINGS, Clock, StopFlag, SystemClock
 from .scenario.model import Scenario
+from .scenario.run_records import write_companion
 from .supervisor import Parts, Supervisor, crowding, host_groups, hosting, swarm_commands, vehicle_groups
 from .topology.broadcast import StageBroadcast
 from .topology.faults import budget_of, children_died, finish_landings, orphan_landings, repair, scheduled_edits
@@ -103,11 +104,20 @@ def run_up(launch: Launch, stop: StopFlag, out=sys.stdout) -> int:
         sys.stdout.write(json.dumps({**summary, "run_dir": str(run_dir)}) + "\n")
     (run_dir / "meta.json").write_text(json.dumps({"t0_wall": outcome.t0, "config": launch.config,
                                                    "overrides": list(launch.overrides)}))
+    _companion(run_dir, ids)
     export_run_mcap(run_dir)
     mark_latest(run_dir)
     if outcome.code:
         return outcome.code
     return 0 if summary["passed"] else 1
+
+
+def _companion(run_dir: Path, ids: tuple[int, ...]) -> None:
+    """agents.npz beside the agents' CSVs: the run's records in the one format that reads at any size."""
+    try:
+        write_companion(run_dir, ids)
+    except (OSError, ValueError) as exc:  # a full disk, a CSV that does not read: the CSVs are still there
+        log.warning("%s: no agents.npz written: %s", run_dir, exc)
 
 
 def _with_run_dir(launch: Launch, run_dir: Path) -> Launch:

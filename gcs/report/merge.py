@@ -11,7 +11,7 @@ from pathlib import Path
 
 from gcs.errors import InputError
 
-from gcs.scenario.records import COLUMNAR_FILE, RunRecords
+from gcs.scenario.run_records import RunRecords
 from .run_data import META_FILE, SCENARIO_FILE, SUMMARY_FILE, ReportError, load_scenario_of_run
 from .summary import format_table, summarise
 
@@ -67,8 +67,8 @@ def merge_runs(parts: list[Path], out: Path) -> Path:
     for p in parts:
         if not p.is_dir():
             raise InputError(f"{p}: not a directory")
-        if (p / COLUMNAR_FILE).exists():
-            raise InputError(f"{p}: a columnar run ({COLUMNAR_FILE}, from gcs sim) has no parts to merge")
+        if (p / "agents.json").exists():
+            raise InputError(f"{p}: a gcs sim run of a large swarm (agents.npz, agents.json) has no parts to merge")
     scenarios = [p / SCENARIO_FILE for p in parts if (p / SCENARIO_FILE).exists()]
     if not scenarios:
         raise InputError(f"none of {', '.join(map(str, parts))} has a {SCENARIO_FILE}: were they written by gcs up?")

@@ -18,7 +18,8 @@ from gcs.control.frames import wrap_angle
 from gcs.errors import InputError
 from gcs.scenario import Scenario, ScenarioError, load_scenario
 
-from gcs.scenario.records import AgentTable, RunRecords
+from gcs.scenario.records import AgentTable
+from gcs.scenario.run_records import RunRecords
 
 log = logging.getLogger(__name__)
 

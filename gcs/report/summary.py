@@ -18,7 +18,8 @@ from gcs.control.formation import formation_error
 from gcs.scenario.ids import id_text
 from gcs.scenario.model import Scenario
 
-from gcs.scenario.records import AgentTable, RunRecords
+from gcs.scenario.records import AgentTable
+from gcs.scenario.run_records import RunRecords
 
 SETTLE_THRESHOLDS_M = (0.1, 0.05)
 REAL_TIME_MIN_SHARE = 0.98  # a loop slower than this share of the control rate: the machine did not keep up

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.scenario.records import AgentTable, write_run_records
+from gcs.scenario.records import AgentTable
+from gcs.scenario.run_records import write_run_records
 from gcs.report.summary import summarise
 from gcs.scenario.model import Scenario
 

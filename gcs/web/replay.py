@@ -14,7 +14,8 @@ from typing import Any, Callable
 import numpy as np
 
 from gcs.bus.messages import ProposalReply, TopologyStatus
-from gcs.scenario.records import AgentTable, RunRecords
+from gcs.scenario.records import AgentTable
+from gcs.scenario.run_records import RunRecords
 from gcs.report.run_data import SUMMARY_FILE, ReportError, leader_path, load_scenario_of_run
 from gcs.scenario.topology import TopologyDoc, TopologyError
 

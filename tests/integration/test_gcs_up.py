@@ -49,6 +49,12 @@ def test_square4_flies_the_paper_formation(square4_run):
         assert a["final_phase"] == "done"  # landed and disarmed
     for i in range(1, 5):
         assert (run_dir / f"agent_{i}.csv").stat().st_size > 10_000
+    import numpy as np
+    from gcs.scenario.records import read_table
+    with np.load(run_dir / "agents.npz") as data:  # the companion: every agent's rows, the CSVs' columns
+        agent, p_z = data["agent"], data["p_z"]
+    assert sorted(set(agent.tolist())) == [1, 2, 3, 4]
+    np.testing.assert_allclose(p_z[agent == 3], read_table(run_dir / "agent_3.csv").p[:, 2], atol=1e-5)
     assert "PASSED" in out and "OFFBOARD" in out  # the live table and the verdict
     assert processes_mentioning(str(cfg)) == []
 

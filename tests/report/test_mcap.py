@@ -79,7 +79,7 @@ def test_a_large_swarm_is_sampled_less_often():
 
 
 def test_without_flight_logs_the_pose_is_what_the_agent_measured(tmp_path):
-    from gcs.scenario.records import RunRecords
+    from gcs.scenario.run_records import RunRecords
     sc = load_scenario(CONFIG, ["vehicle.noise.position_m=0.05"])
     run_sim(sc, 1.0, tmp_path, str(CONFIG), ("vehicle.noise.position_m=0.05",))
     for log in tmp_path.glob("vehicle_*.ulg"):

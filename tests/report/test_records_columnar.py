@@ -1,15 +1,10 @@
-"""A large swarm's records in one agents.npz, read back through the same schema as the per-agent CSVs."""
+"""Every run's records in one agents.npz (a long table: the CSV's columns plus `agent`), read back through the same
+schema as the per-agent CSVs; a large gcs sim swarm keeps it alone; the (T, N) layout of older runs still reads."""
 import numpy as np
 import pytest
 
-from gcs.scenario.records import (
-    COLUMNAR_FILE,
-    COLUMNAR_MIN_AGENTS,
-    SCHEMA,
-    AgentTable,
-    RunRecords,
-    write_run_records,
-)
+from gcs.scenario.records import COLUMNS, SCHEMA, AgentTable
+from gcs.scenario.run_records import COLUMNAR_FILE, COLUMNAR_MIN_AGENTS, RunRecords, write_run_records
 
 
 def _table(rng: np.random.Generator, t: int) -> AgentTable:
@@ -44,16 +39,47 @@ def test_a_large_swarm_reads_back_as_written(tmp_path):
         assert rec.facts(i) == {"id": i, "final_phase": "done"}
     assert not rec.has(ids[-1] + 1)
     with np.load(tmp_path / COLUMNAR_FILE) as data:
-        assert data["p"].dtype == np.float32 and data["phase"].dtype == np.uint8 and data["t_wall"].dtype == np.float64
+        assert data["p_x"].dtype == np.float32 and data["phase"].dtype == np.uint8 and data["t_wall"].dtype == np.float64
+        assert len(data["agent"]) == 50 * len(ids) and set(data.files) >= {"agent", *COLUMNS}
 
 
 def test_a_small_swarm_keeps_a_csv_per_agent(tmp_path):
     rng = np.random.default_rng(6)
     tables = {i: _table(rng, 20) for i in (1, 2)}
     write_run_records(tmp_path, tables, {i: {"id": i} for i in (1, 2)})
-    assert (tmp_path / "agent_1.csv").exists() and not (tmp_path / COLUMNAR_FILE).exists()
+    assert (tmp_path / "agent_1.csv").exists() and (tmp_path / COLUMNAR_FILE).exists()  # the CSVs and the companion
     rec = RunRecords(tmp_path)
     np.testing.assert_allclose(rec.table(2).p, tables[2].p, atol=1e-6)  # CSV keeps 6 decimals
+    assert rec.facts(2) == {"id": 2}
+
+
+def test_the_companion_is_one_table_pandas_style_at_any_size(tmp_path):
+    """What the docs' snippet does: every column a flat array of one length, the CSV's names plus `agent`."""
+    rng = np.random.default_rng(8)
+    tables = {3: _table(rng, 7), 5: _table(rng, 11)}  # agents of different lengths (one died early, in gcs up)
+    write_run_records(tmp_path, tables, {3: {}, 5: {}})
+    with np.load(tmp_path / COLUMNAR_FILE) as data:
+        flat = {k: data[k] for k in data.files if not k.endswith("__names")}
+        names = data["phase__names"]
+    assert {len(v) for v in flat.values()} == {18} and list(flat["agent"]) == [3] * 7 + [5] * 11
+    np.testing.assert_allclose(flat["p_y"][7:], tables[5].p[:, 1], rtol=1e-6)
+    assert list(names[flat["phase"][:7]]) == list(tables[3].phase)
+
+
+def test_a_run_of_the_older_layout_still_reads(tmp_path):
+    """(T, N) arrays with `ids`, as gcs sim wrote large swarms before the long table."""
+    rng = np.random.default_rng(2)
+    tables = {i: _table(rng, 12) for i in (1, 2)}
+    cols = {}
+    for name, kind in SCHEMA:
+        col = np.stack([np.asarray(getattr(tables[a], name)) for a in (1, 2)], axis=1)
+        if kind == "s":
+            names, codes = np.unique(col, return_inverse=True)
+            cols[name], cols[name + "__names"] = codes.reshape(col.shape).astype(np.uint8), names
+        else:
+            cols[name] = col
+    np.savez(tmp_path / COLUMNAR_FILE, ids=np.array([1, 2]), **cols)
+    _equal(tables[2], RunRecords(tmp_path).table(2))
 
 
 def test_rows_written_one_per_tick_match_the_table_written_at_once(tmp_path):
@@ -111,9 +137,9 @@ def test_a_long_table_is_written_in_chunks_and_reads_back(tmp_path, monkeypatch)
 
 
 def test_a_columnar_run_reads_without_its_facts_and_a_broken_one_is_named(tmp_path):
-    from gcs.scenario.records import FACTS_FILE
+    from gcs.scenario.run_records import FACTS_FILE
     rng = np.random.default_rng(4)
-    write_run_records(tmp_path, {i: _table(rng, 30) for i in (1, 2)}, {1: {}, 2: {}}, columnar=True)
+    write_run_records(tmp_path, {i: _table(rng, 30) for i in (1, 2)}, {1: {}, 2: {}}, per_agent=False)
     (tmp_path / FACTS_FILE).unlink()
     assert len(RunRecords(tmp_path).table(2)) == 30  # the tables alone (a replay) need no agents.json
     (tmp_path / COLUMNAR_FILE).write_bytes((tmp_path / COLUMNAR_FILE).read_bytes()[:300])

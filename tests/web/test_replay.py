@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.scenario.records import AgentTable, agent_csv_path, write_run_records, write_table
+from gcs.scenario.records import AgentTable, agent_csv_path, write_table
+from gcs.scenario.run_records import write_run_records
 from gcs.report.run_data import ReportError
 from gcs.scenario import load_scenario
 from gcs.web.replay import ReplaySource, loop_rate
@@ -35,7 +36,7 @@ def make_run(tmp_path, record_docs=True, columnar=False):
     sc = load_scenario(CONFIG)
     if columnar:  # one agents.npz, as a large swarm's run keeps them (every agent flies to the end)
         tables = {i: table(sc, i, np.arange(-1.0, 3.0, 0.01)) for i in (1, 2, 3, 4)}
-        write_run_records(run, tables, {i: {} for i in tables}, columnar=True)
+        write_run_records(run, tables, {i: {} for i in tables}, per_agent=False)
     for i in () if columnar else (1, 2, 3, 4):
         end = 0.2 if i == 4 else 3.0  # agent 4's process dies 0.2 s after the start
         write_table(agent_csv_path(run, i), table(sc, i, np.arange(-1.0, end, 0.01)))
