@@ -77,10 +77,14 @@ class RunData:
     t0_wall: float  # the wall time of t = 0
 
 
-def leader_path(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
-    """(T, 3) p0 at each time, sampling the trajectory once per distinct time."""
+def leader_path(scenario: Scenario, t_s: np.ndarray, known: dict[float, np.ndarray] | None = None) -> np.ndarray:
+    """(T, 3) p0 at each time, sampling the trajectory once per distinct time (`known`: samples already taken, and
+    where the new ones go: every agent of a gcs sim run ticks at the same times)."""
     uniq, inverse = np.unique(t_s, return_inverse=True)
-    p0 = np.array([scenario.leader.trajectory.sample(float(t))[0] for t in uniq]).reshape(-1, 3)
+    known = {} if known is None else known
+    traj = scenario.leader.trajectory
+    p0 = np.array([known[t] if t in known else known.setdefault(t, traj.sample(t)[0])
+                   for t in uniq.tolist()]).reshape(-1, 3)
     return p0[inverse.reshape(-1)]
 
 
@@ -104,7 +108,8 @@ def load_scenario_of_run(run_dir: Path) -> Scenario:
         raise ReportError(str(exc)) from exc
 
 
-def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: float) -> AgentSeries:
+def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: float,
+                 leader_samples: dict[float, np.ndarray] | None = None) -> AgentSeries:
     t_s = data.t_state - t0_wall
     return AgentSeries(
         id=agent_id,
@@ -115,7 +120,7 @@ def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: f
         p_hat=data.p_hat,
         eta=data.eta,
         eta_d=data.eta_d,
-        p0=leader_path(scenario, t_s),
+        p0=leader_path(scenario, t_s, leader_samples),
         period_ms=data.period_ms,
         state_age_ms=data.state_age_ms,
     )
@@ -148,7 +153,8 @@ def load_run(run_dir: Path) -> RunData:
         starts = [float(d.t_wall[0]) for d in tables.values() if len(d)]
         t0_wall = min(starts) if starts else 0.0
         log.warning("%s: the run has no synchronised start; times are from its first row", run_dir)
-    agents = tuple(agent_series(scenario, i, d, t0_wall) for i, d in tables.items() if len(d))
+    samples: dict[float, np.ndarray] = {}
+    agents = tuple(agent_series(scenario, i, d, t0_wall, samples) for i, d in tables.items() if len(d))
     t_end = max((float(a.t_s[-1]) for a in agents), default=0.0)
     leader_t = np.linspace(0.0, max(t_end, 0.0), LEADER_PATH_SAMPLES)
     return RunData(
