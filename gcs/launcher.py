@@ -206,10 +206,13 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
         while not flight.done:
             now = clock.now()
             crashed, deaths = children_died(sup, flight, lost_agents, launch.config, budget)
-            for line in landings.begin(lost_agents, time.monotonic()) + landings.step(time.monotonic()):
-                log.warning("%s", line, extra=ALWAYS)
             topology.poll()
             status = topology.status()
+            if flight.stage in (Stage.LANDING, Stage.DONE):  # the swarm lands: the vehicles nobody flies too
+                for line in landings.begin(lost_agents, set(status.alive["agent"]), time.monotonic()):
+                    log.warning("%s", line, extra=ALWAYS)
+            for line in landings.step(time.monotonic()):
+                log.warning("%s", line, extra=ALWAYS)
             view = SwarmView(now=now, wall=clock.wall(), statuses=monitor.latest(), reports=monitor.reports(),
                              lost=frozenset(status.lost["agent"]), leader_alive=0 in status.alive["leader"],
                              crashed=crashed, deaths=tuple(deaths), stop=stop.signal_name if stop.is_set() else None)
@@ -253,7 +256,7 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
         sup.signal_role("agent")
         if not sup.wait_role("agent", land_wait):
             log.error("agents still running %.0f s after the landing order", land_wait)
-        finish_landings(landings)
+        finish_landings(landings, lost_agents, set(topology.status().alive["agent"]))
         extra = _extra(sc, sup, duration, run_dir, topology, monitor, lost_agents,
                        _clock_report(coordinator, time.monotonic() - real_start))
         extra["orphan_landings"] = landings.report()

@@ -95,8 +95,11 @@ def orphan_landings(sc: Scenario) -> OrphanLandings:
     return OrphanLandings(sc.endpoints, sc.control.land_timeout_s + ORPHAN_LANDING_MARGIN_S, why_not)
 
 
-def finish_landings(landings: OrphanLandings, poll_s: float = 0.05) -> None:
-    """After the flight: the landings still under way, to their end (each has its own timeout)."""
+def finish_landings(landings: OrphanLandings, lost: set[str], alive: set[int], poll_s: float = 0.05) -> None:
+    """After the flight: the vehicles of agents left dead (`lost` child names, but for agents `alive` again) are
+    landed, and every landing under way is followed to its end (each has its own timeout)."""
+    for line in landings.begin(lost, alive, time.monotonic()):
+        log.warning("%s", line, extra=ALWAYS)
     while landings.active:
         for line in landings.step(time.monotonic()):
             log.warning("%s", line, extra=ALWAYS)

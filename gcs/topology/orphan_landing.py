@@ -1,6 +1,6 @@
-"""The vehicle of an agent lost in flight and not restarted is landed by the launcher: it holds on its own
-(offboard loss), but nobody would ever bring it down. Over the vehicle's onboard MAVLink link, as a ground station
-would: NAV_LAND (COMMAND_LONG) until it is acknowledged, then its HEARTBEAT is watched until it reports disarmed,
+"""The vehicle of an agent lost in flight and not restarted holds on its own (offboard loss), which leaves it to be
+rejoined by hand (`gcs agent ... --id N`); when the swarm lands, the launcher lands it too if nobody did, or it
+would never come down. Over the vehicle's onboard MAVLink link, as a ground station would: NAV_LAND (COMMAND_LONG) until it is acknowledged, then its HEARTBEAT is watched until it reports disarmed,
 or `timeout_s` passes. `OrphanLanding.step(now)` does one period's worth (no blocking, no clock of its own)."""
 from __future__ import annotations
 
@@ -102,14 +102,17 @@ class OrphanLandings:
         self.active: list[OrphanLanding] = []
         self.outcomes: list[LandingOutcome] = []
 
-    def begin(self, lost: set[str], now: float) -> list[str]:
-        """Start landing the vehicles of newly lost agent processes; a sentence per vehicle that cannot be."""
+    def begin(self, lost: set[str], alive: set[int], now: float) -> list[str]:
+        """Start landing the vehicles of agent processes left dead, but for agents `alive` again (rejoined by hand);
+        a sentence per vehicle."""
         said = []
         for name in sorted(lost - self._seen):
             self._seen.add(name)
             if not name.startswith("agent"):
                 continue
             for aid in id_list(name.split("-", 1)[1]):
+                if aid in alive:
+                    continue
                 if self.why_not is not None:
                     said.append(f"vehicle {aid} (its agent lost) is not landed by the launcher: {self.why_not}; "
                                 "land it from a ground station")
