@@ -71,3 +71,20 @@ def test_a_vehicle_that_never_answers_is_reported_not_down():
     out = _fly(v, landing, 5.0)
     assert out is not None and not out.landed and "never acknowledged NAV_LAND" in out.sentence
     assert v.vehicle.fsm.armed and v.vehicle.fsm.mode is not Px4Mode.LAND
+
+
+def test_the_vehicles_of_processes_left_dead_are_landed_but_not_those_rejoined():
+    from gcs.topology.orphan_landing import OrphanLandings
+    v = _airborne()
+    wires = []
+
+    def link(ep):
+        wires.append(ep.system_id)
+        return Wire(v)
+
+    landings = OrphanLandings(lambda aid: v.vehicle.endpoints if aid == 2 else None, 20.0, transport=link)
+    said = landings.begin({"agent-2", "agents-5-6", "leader"}, alive={5, 6}, now=v.t)
+    assert said == ["landing vehicle 2, whose agent is lost, over its onboard link"] and wires == [2]
+    assert landings.begin({"agent-2"}, alive=set(), now=v.t) == []  # once
+    refused = OrphanLandings(lambda aid: v.vehicle.endpoints, 20.0, why_not="its links are signed (mavlink.signing)")
+    assert "not landed by the launcher: its links are signed" in refused.begin({"agent-2"}, set(), v.t)[0]
