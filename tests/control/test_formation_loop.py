@@ -20,19 +20,20 @@ def test_square4_closed_loop_converges():
     p_hat, v_hat = st.body.p.copy(), np.zeros((4, 3))
     traj = s.leader.trajectory
     per_ctrl = ip.attitude_every * 5  # 100 Hz control over 1 kHz physics
-    errs = []
-    for k in range(12000):
+    errs = []  # at every control tick (every 10 ms)
+    for k in range(8000):
         t = k * ip.physics_dt
         if k % per_ctrl == 0:
             p0, v0, _ = traj.sample(t)
+            errs.append(np.linalg.norm(st.body.p - f - p0, axis=1))
             p_hat, v_hat, _, sp = formation_tick(st.body.p, st.body.v, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr],
                                                  w, s.topology.b, p0, v0, np.ones(4, bool), fp, a_hat=ZERO,
                                                  nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
         st = inner_step(st, sp.eta_d, sp.thrust * veh.model.max_thrust_n, ip)
-        errs.append(np.linalg.norm(st.body.p - f - traj.sample(t + ip.physics_dt)[0], axis=1))
     e = np.array(errs)
-    assert np.all(e[3000:] < 0.1), e[3000:].max(axis=0)  # within 0.1 m after 3 s, paper says 4 s
-    assert np.all(e[6000:] < 0.05)
+    assert len(e) == 800
+    assert np.all(e[300:] < 0.1), e[300:].max(axis=0)  # within 0.1 m after 3 s, paper says 4 s
+    assert np.all(e[600:] < 0.05) and e[:50].max() > 0.5  # it started far from its slot
     assert np.all(st.body.p[:, 2] > 2.5)
 
 

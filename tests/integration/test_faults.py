@@ -1,5 +1,6 @@
 """Faults injected into a real `gcs up` square4 flight, 8 s after the synchronised start: a killed agent (restarted,
-or left dead with the graph repaired around it), a run directory that fills up, and a killed launcher."""
+or left dead with the graph repaired around it and its vehicle landed by the launcher), a killed leader, an agent
+frozen for 2 s, a run directory that fills up, and a killed launcher."""
 from __future__ import annotations
 
 import json
@@ -46,6 +47,10 @@ def _kill_agent(cfg: Path, agent: int) -> None:
     assert pids, "agent process not found"
     for pid in pids:
         os.kill(pid, signal.SIGKILL)
+
+
+def _pids_of(cfg: Path, words: str) -> list[int]:
+    return [p for p in processes_mentioning(str(cfg)) if words in _cmdline(p)]
 
 
 def _cmdline(pid: int) -> str:
@@ -96,6 +101,51 @@ def test_a_killed_agent_is_restarted_rejoins_and_the_verdict_says_so(tmp_path):
     assert log.count("formation control engaged") == 2  # it rejoined and flew again
     assert all(a["final_phase"] == "done" for a in summary["agents"]), summary["agents"]  # all landed, disarmed
     assert wait_for(lambda: processes_mentioning(str(cfg)) == [], 5)
+
+
+def test_a_killed_leader_is_restarted_the_swarm_flies_on_and_the_verdict_says_so(tmp_path):
+    cfg, run = scenario_copy(tmp_path), tmp_path / "run"
+    p, out = _start(cfg, run)
+    try:
+        _after_start(out, FAULT_AT_S)
+        [leader] = _pids_of(cfg, "-m gcs leader")
+        os.kill(leader, signal.SIGKILL)
+        killed_wall = time.time()
+        assert p.wait(120) == 1, out.read_text()[-4000:]
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    text = out.read_text()
+    assert "leader killed by SIGKILL after" in text and "restarting it (restart 1 of 3 within 60 s)" in text
+    summary = json.loads((run / "summary.json").read_text())
+    assert not summary["passed"] and "leader killed by SIGKILL" in summary["stopped"] and "PASSED" not in text
+    t0 = summary["t0_wall"]
+    t, err = _errors(cfg, run, 1, t0)  # the pinned agent hears the restarted leader: p0(t) of the same start
+    assert _back_within(t, err, killed_wall - t0) <= 5.0
+    assert all(a["final_phase"] == "done" for a in summary["agents"]), summary["agents"]
+
+
+def test_a_frozen_agent_names_its_own_pause_and_re_engages(tmp_path):
+    cfg, run = scenario_copy(tmp_path), tmp_path / "run"
+    p, out = _start(cfg, run)
+    try:
+        _after_start(out, FAULT_AT_S)
+        [agent] = [q for q in _pids_of(cfg, " agent ") if "--id 1 " in _cmdline(q) + " "]
+        os.kill(agent, signal.SIGSTOP)
+        time.sleep(2.0)
+        os.kill(agent, signal.SIGCONT)
+        resumed_wall = time.time()
+        p.wait(120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    log = (run / "logs" / "agent-1.log").read_text()
+    assert "this agent's loop did not run for" in log  # its own pause, by its own clock, not "the machine is busy"
+    assert "re-engaged" in log
+    summary = json.loads((run / "summary.json").read_text())
+    t, err = _errors(cfg, run, 1, summary["t0_wall"])
+    assert _back_within(t, err, resumed_wall - summary["t0_wall"]) <= 5.0
+    assert all(a["final_phase"] == "done" for a in summary["agents"]), summary["agents"]
 
 
 def test_without_restarts_the_graph_is_repaired_around_the_dead_agent(tmp_path):

@@ -85,8 +85,7 @@ def test_mavlink_limits_apply_only_to_flown_swarms(tmp_path):
 
     def big(r):
         r["agents"] = [{"id": i, "offset_m": [float(i), 0.0, 0.0]} for i in range(1, 301)]
-        r["topology"] = {"W": [[1.0 if j == i - 1 else 0.0 for j in range(300)] for i in range(300)],
-                         "B": [1.0] + [0.0] * 299}
+        r["topology"] = {"edges": [[i, i - 1, 1.0] for i in range(2, 301)], "pins": [1]}  # a chain from agent 1
     s = load_scenario(write(tmp_path, big))  # fine for gcs sim
     assert s.n == 300
     with pytest.raises(ScenarioError, match=r"system ids go up to 254.*ranges .* overlap"):
