@@ -17,7 +17,9 @@ same swarms on the shared simulated clock, with the real-time factor and the gap
 This VM's neighbours move every figure by 10-20 % from one run to the next, in stretches. `--repeat K` flies
 each size K times and prints the median and range; `--vs DIR` alternates every run with the same run of
 another checkout of Swarmlink (e.g. `git worktree add /tmp/base HEAD~3`), so both see the same stretches, and
-prints the ratio of the medians and in how many pairs this tree's CPU per agent was the lower.
+prints the ratio of the medians and in how many pairs this tree's CPU per agent was the lower. Before and after
+the flights it times a fixed reference workload (`bench/reference.py`) and prints the CPU figures scaled to the
+machine of docs/benchmarks.md, so that runs on other machines compare.
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ import time
 from pathlib import Path
 
 from procs import cpu_by_role, pids_of  # bench/procs.py
+from reference import HOME_MS, reference_ms, scaled  # bench/reference.py
 
 from gcs.scenario import ScenarioError, load_scenario
 
@@ -190,10 +193,14 @@ def row(n: int, s: dict, mode: str, label: str = "") -> str:
 CPU_TARGET_N, CPU_TARGET = 16, 5.0  # issue 11: CPU per agent, vehicle share included, at N = 16
 
 
+REF_MS = [0.0]  # this run's reference workload (bench/reference.py), measured before the flights
+
+
 def spread(n: int, runs: list[dict]) -> str:
     """The median and range of K runs of one size, and how many met the targets."""
     c = [cpu(s) for s in runs]
-    said = [f"CPU per agent median {statistics.median(c):.2f} % ({min(c):.2f}-{max(c):.2f}), vehicle share "
+    said = [f"CPU per agent median {statistics.median(c):.2f} % ({min(c):.2f}-{max(c):.2f}; "
+            f"{scaled(statistics.median(c), REF_MS[0]):.2f} % scaled to the reference machine), vehicle share "
             f"{statistics.median(s['cpu_per_vehicle'] for s in runs):.2f}, agent {statistics.median(s['cpu_per_agent'] for s in runs):.2f}",
             f"passed {sum(bool(s.get('passed')) for s in runs)} of {len(runs)}"]
     if n == CPU_TARGET_N:
@@ -235,6 +242,9 @@ def main() -> None:
             except ScenarioError as exc:
                 ap.error(f"--set: {exc}")
     sides = [("this ", ROOT)] + ([("vs   ", args.vs.resolve())] if args.vs is not None else [])
+    REF_MS[0] = reference_ms()
+    print(f"this machine's speed: the reference workload (bench/reference.py) took {REF_MS[0]:.0f} ms of CPU "
+          f"({HOME_MS:.0f} ms on the machine of docs/benchmarks.md): CPU figures scale by {HOME_MS / REF_MS[0]:.2f}")
     print(f"bidirectional ring, every 4th agent pinned, gcs up for {args.duration:g} s per run, "
           f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.2f}); vehicles per process: the launcher's "
           f"choice, agents per process: up to {args.agents_per_process}; CPU in % of one core"
@@ -276,6 +286,9 @@ def main() -> None:
         if by_n:
             print(f"largest N passing in {mode}{' in every run' if args.repeat > 1 else ''}"
                   f"{' (this tree)' if args.vs is not None else ''}: {max(ok) if ok else 'none'}")
+    after = reference_ms()
+    print(f"the reference workload after the flights: {after:.0f} ms ({100 * (after / REF_MS[0] - 1):+.0f} % over "
+          "the run: the machine's own drift)")
 
 
 if __name__ == "__main__":
