@@ -54,11 +54,11 @@ def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=N
     raw = yaml.safe_load((ROOT / source).read_text())
     n = len(raw["agents"])
     raw.setdefault("mavlink", {})
-    raw["mavlink"]["vehicle_base_port"] = free_port_block(n)
-    raw["mavlink"]["gcs_base_port"] = free_port_block(n)
-    raw["mavlink"]["gcs_link_base_port"] = free_port_block(n)
-    raw["mavlink"]["gcs_link_remote_port"] = free_port_block(1)
-    raw["mavlink"]["relay_base_port"] = free_port_block(n)
+    base = free_port_block(4 * n + 1)  # one block for all of them: blocks chosen apart could overlap each other
+    m = raw["mavlink"]
+    m["vehicle_base_port"], m["gcs_base_port"], m["gcs_link_base_port"], m["relay_base_port"] = (
+        base, base + n, base + 2 * n, base + 3 * n)
+    m["gcs_link_remote_port"] = base + 4 * n
     raw.setdefault("zenoh", {})["launcher_port"] = free_port_block(1, socket.SOCK_STREAM)
     raw["swarm_id"] = f"test{os.getpid()}x{time.monotonic_ns() % 10**6}"
     if mutate:
