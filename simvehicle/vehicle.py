@@ -290,7 +290,7 @@ class SimVehicle:
         return VehicleSnapshot(self.body_view())
 
     def body_view(self) -> BodyView:
-        """This wake's body, command and modes, for telemetry (and the flight log)."""
+        """This wake's body, command and modes, as telemetry reads them (`VehicleSnapshot`)."""
         return BodyView(body=self.body, contact=self.contact, command=self.command, model=self.model, fsm=self.fsm,
                         noise=self.spec.noise, rng=self.rng, home=self.home, spawn=self.spawn, wall0=self.wall0,
                         elapsed_s=self._now - self.boot_s, load_permille=self.load_permille,
