@@ -1,5 +1,6 @@
 """What the inner loop tracks in each mode: the offboard setpoint, or the vehicle's own small position
-controller for HOLD, LAND, TAKEOFF and MISSION (the project's position TSMC, eq. 15, through eq. 19). Pure."""
+controller for HOLD, LAND, TAKEOFF, MISSION, RTL and ORBIT (the project's position TSMC, eq. 15, through eq. 19); the
+offboard trajectory and rate setpoints have their own outer loop (`offboard.OffboardTracker`). Pure."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -11,7 +12,7 @@ from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
 from gcs.control.tsmc import TsmcGains
 from gcs.mavlink.px4 import Px4Mode
 
-from .state import FlightState
+from .state import AttitudeSetpoint, FlightState
 
 
 @dataclass(frozen=True)
@@ -53,13 +54,13 @@ def mode_command(fsm: FlightState, body: RigidBodyState, params: AutopilotParams
         return idle(yaw)
     if fsm.mode == Px4Mode.OFFBOARD:
         sp = fsm.setpoint
-        if sp is None:
+        if not isinstance(sp, AttitudeSetpoint):  # none yet; trajectories and rates: `offboard.OffboardTracker`
             return idle(yaw)
         return InnerCommand(sp.eta_enu_rad, sp.thrust * params.model.max_thrust_n)
     target = fsm.mode_target_m
-    if fsm.mode == Px4Mode.LAND:
+    if fsm.landing:  # LAND, or a Return's last phase
         # Hold xy, descend at MPC_LAND_SPEED: zero height error, velocity reference only.
         p_ref = np.array([target[0], target[1], body.p[2]])
         v_ref = np.array([0.0, 0.0, -fsm.behaviour.land_speed_mps])
         return position_command(body, p_ref, v_ref, fsm.mode_yaw_rad, params)
-    return position_command(body, target, fsm.mode_velocity_mps, fsm.mode_yaw_rad, params)  # HOLD, TAKEOFF, MISSION
+    return position_command(body, target, fsm.mode_velocity_mps, fsm.mode_yaw_rad, params)  # the other auto modes

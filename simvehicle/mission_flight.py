@@ -16,6 +16,7 @@ import numpy as np
 from gcs.control.frames import geodetic_to_enu_offset
 from gcs.mavlink.px4 import mavlink2
 
+from .guidance import Guidance, advance_reference
 from .mission import RELATIVE_FRAMES, SPEED_UNCHANGED, MissionStore
 from .telemetry import UINT16_MAX, MissionStatus
 
@@ -31,13 +32,6 @@ class Leg:
     radius_m: float  # NaN or 0: NAV_ACC_RAD
     speed_mps: float  # NaN: MPC_XY_CRUISE
     yaw_enu_rad: float  # NaN: keep the heading
-
-
-@dataclass(frozen=True)
-class Guidance:
-    p_ref: np.ndarray
-    v_ref: np.ndarray
-    yaw_rad: float | None
 
 
 @dataclass(frozen=True)
@@ -140,23 +134,8 @@ class MissionRunner:
         return Guidance(self._ref.copy(), v_ref, self._yaw)
 
     def _advance(self, dt: float, horiz_mps: float, up_mps: float, down_mps: float) -> np.ndarray:
-        """Move the reference toward the goal at the largest speed inside the horizontal and vertical limits."""
-        d = self._goal - self._ref
-        dist = float(np.linalg.norm(d))
-        if dist < 1e-9:
-            self._ref = self._goal.copy()
-            return np.zeros(3)
-        u = d / dist
-        limits = [horiz_mps / math.hypot(u[0], u[1]) if math.hypot(u[0], u[1]) > 1e-9 else math.inf]
-        if abs(u[2]) > 1e-9:
-            limits.append((up_mps if u[2] > 0 else down_mps) / abs(u[2]))
-        speed = min(limits)
-        step = speed * dt
-        if step >= dist:
-            self._ref = self._goal.copy()
-            return np.zeros(3)
-        self._ref = self._ref + u * step
-        return u * speed
+        self._ref, v = advance_reference(self._ref, self._goal, dt, horiz_mps, up_mps, down_mps)
+        return v
 
     def _finish(self) -> None:
         self.complete = True

@@ -15,8 +15,10 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from gcs.mavlink.px4 import Px4Mode
+from gcs.control.velocity_cascade import CascadeGains, CascadeLimits
 
 from .param_table import BY_NAME, INDEX, INT32, PARAMS, ParamDef
+from .navigator import ReturnParams
 from .state import Behaviour
 
 HASH_CHECK = "_HASH_CHECK"  # PX4's pseudo-parameter: the CRC32 of the whole list, for a GCS cache
@@ -66,6 +68,7 @@ def decode(d: ParamDef, wire_value: float, wire_type: int) -> float:
 
 
 RC_IN_MODE_NONE = 4
+AIRFRAME_XY_VEL_P_ACC = 2.4  # PX4 default 1.8: with this vehicle's attitude loop a 5 m step overshoots 8 % at 1.8
 
 
 def _never_if_not_positive(s: float) -> float:
@@ -94,6 +97,16 @@ def behaviour_of(v: Mapping[str, float], land_detect_s: float) -> Behaviour:
         altitude_radius_m=v["NAV_MC_ALT_RAD"],
         mission_retry_s=v["MAV_MIS_RETRY_T"],
         land_detect_s=land_detect_s,
+        cascade_gains=CascadeGains(
+            xy_pos_p=v["MPC_XY_P"], z_pos_p=v["MPC_Z_P"], xy_vel_p=v["MPC_XY_VEL_P_ACC"], z_vel_p=v["MPC_Z_VEL_P_ACC"],
+            xy_vel_i=v["MPC_XY_VEL_I_ACC"], z_vel_i=v["MPC_Z_VEL_I_ACC"], xy_vel_d=v["MPC_XY_VEL_D_ACC"],
+            z_vel_d=v["MPC_Z_VEL_D_ACC"]),
+        cascade_limits=CascadeLimits(
+            xy_vel_max_mps=v["MPC_XY_VEL_MAX"], z_vel_up_mps=v["MPC_Z_VEL_MAX_UP"], z_vel_down_mps=v["MPC_Z_VEL_MAX_DN"],
+            xy_acc_max_mps2=v["MPC_ACC_HOR_MAX"]),
+        return_params=ReturnParams(
+            return_alt_m=v["RTL_RETURN_ALT"], descend_alt_m=v["RTL_DESCEND_ALT"], land_delay_s=v["RTL_LAND_DELAY"],
+            cone_half_angle_deg=float(v["RTL_CONE_ANG"])),
     )
 
 
@@ -121,6 +134,8 @@ class BootValues:
             "COM_DL_LOSS_T": max(1, round(b.gcs_loss_timeout_s)), "MPC_LAND_SPEED": b.land_speed_mps,
             # no RC in the simulation: booted as a PX4 flown without one is set up (4: no manual control)
             "COM_RC_IN_MODE": RC_IN_MODE_NONE,
+            # the airframe's tuning of PX4's position cascade for this vehicle's attitude loop (bench/bench_offboard.py)
+            "MPC_XY_VEL_P_ACC": AIRFRAME_XY_VEL_P_ACC,
         }
 
 

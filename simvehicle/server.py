@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from gcs.mavlink.codec import MavCodec, SequenceLoss
 from gcs.mavlink.endpoint import Transport
 from gcs.mavlink.flight_log import CommandRecord
 from gcs.mavlink.px4 import (
-    ARM_FORCE_MAGIC,
     COMMAND_INT_ONLY_SENTINEL,
     Px4Mode,
     VehicleEndpoints,
@@ -26,11 +27,14 @@ from gcs.mavlink.px4 import (
 )
 from gcs.mavlink.signing import KEY_LEN, ReplayGuard, Signing
 
+from .commander import Commander, command_int_params, finite_int
 from .ftp import FtpServer
 from .log_transfer import LOG_MESSAGES, LogTransfer
 from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink
 from .params import ParamStore
+from .mission_flight import Geo
+from .offboard import parse_body_rates, parse_global_int, parse_local_ned
 from .state import FlightState, SetpointRejected, parse_attitude_target
 from .streams import ENCODERS, LINK_MODES, StreamScheduler
 from .telemetry import POSITION_STREAMS, Identity, Snapshot
@@ -38,11 +42,10 @@ from .telemetry import POSITION_STREAMS, Identity, Snapshot
 log = logging.getLogger(__name__)
 
 REJECT_LOG_PERIOD_S = 5.0
+# SET_ATTITUDE_TARGET is a body-rate setpoint when the attitude is ignored and the roll and pitch rates are not
+BODY_RATES_INSTEAD = (mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                      | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE)
 STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
-
-
-def _finite_int(x: float, default: int = -1) -> int:
-    return int(round(x)) if math.isfinite(x) else default
 
 
 @dataclass
@@ -59,6 +62,9 @@ class VehicleContext:
     replay: ReplayGuard
     journal: list[CommandRecord] = field(default_factory=list)  # commands handled this wake (the flight log's)
     flight_logs: Callable[[], list[Path]] = lambda: []  # its ULogs, oldest first, served by the log protocol
+    attitude: Callable[[], np.ndarray] = lambda: np.zeros(3)  # ENU/FLU ZYX now (body-frame setpoints rotate by it)
+    geo: Geo = Geo(0.0, 0.0, 0.0, 0.0)  # the world origin and home altitude (global setpoints)
+    local_origin_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world ENU of its local NED origin
 
 
 class MavlinkServer:
@@ -94,6 +100,8 @@ class MavlinkServer:
         self._handlers: dict[str, Callable[[float, mavlink2.MAVLink_message], None]] = {
             "HEARTBEAT": self._on_heartbeat,
             "SET_ATTITUDE_TARGET": self._on_set_attitude_target,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_set_position_target,
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
             "SET_MODE": self._on_set_mode,
@@ -110,11 +118,7 @@ class MavlinkServer:
                 "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK", "MISSION_SET_CURRENT")},
         }
         self._commands: dict[int, Callable[[float, tuple[float, ...]], tuple[int, list[int]]]] = {
-            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm,
-            mavlink2.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
-            mavlink2.MAV_CMD_NAV_LAND: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.LAND), []),
-            mavlink2.MAV_CMD_NAV_TAKEOFF: lambda now, _p: (self.fsm.request_mode(now, Px4Mode.TAKEOFF), []),
-            mavlink2.MAV_CMD_MISSION_START: self._cmd_mission_start,
+            **Commander(vehicle.fsm, vehicle.missions, vehicle.geo).table,
             mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
             mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
             mavlink2.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
@@ -181,17 +185,42 @@ class MavlinkServer:
         if msg.type == mavlink2.MAV_TYPE_GCS:  # §1.4: any sysid counts as a GCS
             self.fsm.on_gcs_heartbeat(now)
 
-    def _on_set_attitude_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+    def _takes_setpoint(self, msg: mavlink2.MAVLink_message) -> bool:
+        kind = msg.get_type()
         if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=True):
-            self.ignored["SET_ATTITUDE_TARGET(other)"] += 1
-            return
+            self.ignored[f"{kind}(other)"] += 1
+            return False
         if not self.fsm.behaviour.accept_setpoints:  # MAV_FWDEXTSP = 0
-            self.ignored["SET_ATTITUDE_TARGET(MAV_FWDEXTSP=0)"] += 1
+            self.ignored[f"{kind}(MAV_FWDEXTSP=0)"] += 1
+            return False
+        return True
+
+    def _on_set_attitude_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._takes_setpoint(msg):
             return
         try:
-            self.fsm.on_setpoint(parse_attitude_target(msg.type_mask, msg.q, msg.thrust, now))
+            if msg.type_mask & BODY_RATES_INSTEAD == mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+                sp = parse_body_rates(msg.type_mask, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                                      msg.thrust, now)
+            else:
+                sp = parse_attitude_target(msg.type_mask, msg.q, msg.thrust, now)
         except SetpointRejected as exc:
             self._reject("bad_setpoint", f"SET_ATTITUDE_TARGET: {exc}")
+        else:
+            self.fsm.on_setpoint(sp)
+
+    def _on_set_position_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
+        if not self._takes_setpoint(msg):
+            return
+        try:
+            if msg.get_msgId() == mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
+                sp = parse_local_ned(msg, self.vehicle.attitude(), self.vehicle.local_origin_m, now)
+            else:
+                sp = parse_global_int(msg, self.vehicle.geo, now)
+        except SetpointRejected as exc:
+            self._reject("bad_setpoint", str(exc))
+        else:
+            self.fsm.on_setpoint(sp)
 
     def _on_command_long(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
@@ -199,8 +228,7 @@ class MavlinkServer:
         self._command(now, msg, params, denied)
 
     def _on_command_int(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._command(now, msg, params, False)
+        self._command(now, msg, command_int_params(msg, self.vehicle.geo.home_alt_m), False)
 
     def _command(self, now: float, msg: mavlink2.MAVLink_message, params: tuple[float, ...], denied: bool) -> None:
         cmd = msg.command
@@ -228,29 +256,18 @@ class MavlinkServer:
         for msg_id in followups:
             self._send_now(msg_id)
 
-    def _cmd_arm(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        arm = _finite_int(p[0])
-        if arm not in (0, 1):
-            return mavlink2.MAV_RESULT_DENIED, []
-        return self.fsm.request_arm(now, bool(arm), force=_finite_int(p[1]) == ARM_FORCE_MAGIC), []
-
-    def _cmd_set_mode(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        if not _finite_int(p[0], 0) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return mavlink2.MAV_RESULT_DENIED, []  # only PX4 custom modes (param2 main, param3 sub)
-        return self.fsm.request_mode(now, Px4Mode.from_set_mode(_finite_int(p[1]), _finite_int(p[2], 0))), []
-
     def _cmd_set_message_interval(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        ok = self.streams.set_interval(now, _finite_int(p[0]), p[1])
+        ok = self.streams.set_interval(now, finite_int(p[0]), p[1])
         return (mavlink2.MAV_RESULT_ACCEPTED if ok else mavlink2.MAV_RESULT_FAILED), []
 
     def _cmd_get_message_interval(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        msg_id = _finite_int(p[0])
+        msg_id = finite_int(p[0])
         self.send(self.mav.message_interval_encode(message_id=msg_id & 0xFFFF,
                                                        interval_us=self.streams.interval_us(msg_id)))
         return mavlink2.MAV_RESULT_ACCEPTED, []
 
     def _cmd_request_message(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        msg_id = _finite_int(p[0])
+        msg_id = finite_int(p[0])
         if msg_id not in ENCODERS:
             return mavlink2.MAV_RESULT_DENIED, []
         return mavlink2.MAV_RESULT_ACCEPTED, [msg_id]
@@ -304,21 +321,6 @@ class MavlinkServer:
             return
         for reply in self.mission.handle(now, msg, self.mav):
             self.send(reply)
-
-    def _cmd_mission_start(self, now: float, p: tuple[float, ...]) -> tuple[int, list[int]]:
-        """MAV_CMD_MISSION_START: from item param1 (if valid), arm if needed, then MISSION (PX4 Commander)."""
-        missions = self.vehicle.missions
-        if not missions.items:
-            return mavlink2.MAV_RESULT_DENIED, []
-        first = p[0]
-        if math.isfinite(first) and first >= 0:
-            if not missions.set_current(int(first)):
-                return mavlink2.MAV_RESULT_DENIED, []
-        if self.fsm.request_mode(now, Px4Mode.MISSION) != mavlink2.MAV_RESULT_ACCEPTED:
-            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, []
-        if self.fsm.request_arm(now, True) != mavlink2.MAV_RESULT_ACCEPTED:
-            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, []
-        return mavlink2.MAV_RESULT_ACCEPTED, [mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT]
 
     def use_signing_key(self, key: bytes | None) -> None:
         """Sign on this link and refuse unsigned or wrongly signed frames (None: signing off)."""

@@ -175,8 +175,8 @@ class VehicleSnapshot:
 
     @lazy
     def target_type_mask(self) -> int:
-        sp = self._v.fsm.setpoint
-        return sp.type_mask if sp is not None else ATTITUDE_THRUST_TYPE_MASK
+        sp = self._v.fsm.setpoint  # an attitude setpoint's own mask; else what the vehicle holds: attitude, thrust
+        return getattr(sp, "type_mask", ATTITUDE_THRUST_TYPE_MASK)
 
     @lazy
     def target_p_ned_m(self) -> np.ndarray:

@@ -8,20 +8,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Union
 
 import numpy as np
 
 from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_normalised, quat_to_euler
+from gcs.control.velocity_cascade import CascadeGains, CascadeLimits, TrajectorySetpoint
 from gcs.errors import SwarmlinkError
 from gcs.mavlink.px4 import THRUST_BODY_SET, Px4Mode, mavlink2
 from gcs.scenario.model import VehicleSpec
 
+from .guidance import Guidance
 from .mission_flight import MissionRunner
+from .navigator import GoTo, Orbit, ReturnToLaunch, ReturnParams, Speeds
 
-SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION)
+SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION, Px4Mode.RTL)
 # modes PX4 does not arm in (its Land mode "prevents arming"); a disarm in one of them leaves the vehicle in HOLD, as
 # PX4's user mode intention does on disarm, so that it can be armed again at once
-NO_ARMING_MODES = (Px4Mode.LAND, Px4Mode.RTL)
+NO_ARMING_MODES = (Px4Mode.LAND, Px4Mode.RTL, Px4Mode.ORBIT)
 QUAT_NORM_TOL = 1e-3
 
 _ROLL_PITCH_RATE_IGNORE = (
@@ -52,6 +56,10 @@ class Behaviour:
     altitude_radius_m: float = 0.8  # NAV_MC_ALT_RAD
     mission_retry_s: float = 0.25  # MAV_MIS_RETRY_T
     land_detect_s: float = 0.3  # continuous ground contact before "landed"
+    cascade_gains: CascadeGains = CascadeGains()  # MPC_XY_P .. MPC_Z_VEL_D_ACC: offboard trajectory setpoints
+    cascade_limits: CascadeLimits = CascadeLimits()  # MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN, MPC_ACC_HOR_MAX
+    return_params: ReturnParams = ReturnParams(return_alt_m=60.0, descend_alt_m=30.0, land_delay_s=0.0,
+                                               cone_half_angle_deg=45.0)  # RTL_RETURN_ALT, _DESCEND_ALT, ...
 
     def __post_init__(self) -> None:
         for name in ("offboard_loss_timeout_s", "disarm_preflight_s", "gcs_loss_timeout_s", "land_speed_mps",
@@ -80,7 +88,7 @@ class Behaviour:
 
 
 class SetpointRejected(SwarmlinkError, ValueError):
-    """A SET_ATTITUDE_TARGET that must not be applied; the message says why."""
+    """An offboard setpoint that must not be applied; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -94,11 +102,32 @@ class AttitudeSetpoint:
     eta_enu_rad: np.ndarray  # the same attitude as ZYX Euler, body FLU in ENU
 
 
+@dataclass(frozen=True, kw_only=True)
+class TrajectoryCommand:
+    """An accepted SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT: what PX4 publishes as `trajectory_setpoint`."""
+
+    setpoint: TrajectorySetpoint
+    time_s: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class RateSetpoint:
+    """An accepted SET_ATTITUDE_TARGET with the attitude ignored: body rates (FLU, rad/s; NaN yaw = none)."""
+
+    rates_flu_rps: np.ndarray
+    thrust: float
+    time_s: float
+
+
+OffboardSetpoint = Union[AttitudeSetpoint, TrajectoryCommand, RateSetpoint]
+
+
 def parse_attitude_target(type_mask: int, q: object, thrust: float, now: float) -> AttitudeSetpoint:
     """Validate one SET_ATTITUDE_TARGET per PX4 (§3.1, §3.5.1); raise SetpointRejected if unusable."""
     if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
         rates = (type_mask & _ROLL_PITCH_RATE_IGNORE) == 0
-        raise SetpointRejected("body-rate setpoints are not supported" if rates else "no attitude and no rates")
+        raise SetpointRejected("the attitude is ignored: body rates (offboard.parse_body_rates)" if rates
+                               else "no attitude and no rates")
     if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
         raise SetpointRejected("THROTTLE_IGNORE without thrust_body")  # PX4 PR #27627
     if type_mask & THRUST_BODY_SET:
@@ -123,7 +152,7 @@ class FlightState:
     failsafe: bool = False
     landed: bool = True
     took_off: bool = False
-    setpoint: AttitudeSetpoint | None = None
+    setpoint: OffboardSetpoint | None = None
     mode_target_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, where HOLD/LAND/TAKEOFF aim
     mode_velocity_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, the target's velocity
     mode_yaw_rad: float = 0.0
@@ -131,6 +160,11 @@ class FlightState:
     gcs_lost: bool = False
     outbox: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text) for STATUSTEXT
     mission: MissionRunner | None = None  # MISSION mode flies it (the vehicle's stored mission)
+    home_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ENU, where Return goes (its boot position)
+    rtl_flight: ReturnToLaunch | None = None  # the Return being flown (RTL mode)
+    goto: GoTo | None = None  # a HOLD that flies somewhere (DO_REPOSITION)
+    orbit: Orbit | None = None  # ORBIT mode flies it (DO_ORBIT)
+    speed_override_mps: float | None = None  # DO_CHANGE_SPEED: the cruise speed until reset
     _p: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _yaw: float = 0.0
     _contact_since: float | None = None
@@ -142,11 +176,16 @@ class FlightState:
         self._contact_since = self.boot_s - self.behaviour.land_detect_s
         self._landed_at = self.boot_s
 
+    @property
+    def position(self) -> np.ndarray:
+        """ENU, m, as of the last `update`."""
+        return self._p.copy()
+
     def offboard_fresh(self, now: float) -> bool:
         sp = self.setpoint
         return sp is not None and now - sp.time_s <= self.behaviour.offboard_loss_timeout_s
 
-    def on_setpoint(self, sp: AttitudeSetpoint) -> None:
+    def on_setpoint(self, sp: OffboardSetpoint) -> None:
         """Proof of life in any mode; applied only in OFFBOARD (§3.5.1)."""
         self.setpoint = sp
 
@@ -199,6 +238,25 @@ class FlightState:
         self.failsafe = False
         return mavlink2.MAV_RESULT_ACCEPTED
 
+    def request_goto(self, now: float, goto: GoTo, change_mode: bool) -> int:
+        """DO_REPOSITION: a HOLD (PX4's Loiter) that flies to the point; only in HOLD unless `change_mode`, only
+        armed (from the air, or armed on the ground: it takes off toward the point)."""
+        if change_mode and (self.mode != Px4Mode.HOLD or self.failsafe):
+            self.request_mode(now, Px4Mode.HOLD)
+        if self.mode == Px4Mode.HOLD and self.armed:
+            goto.start(self._p)
+            self.goto, self.mode_entered_landed = goto, False
+        return mavlink2.MAV_RESULT_ACCEPTED
+
+    def request_orbit(self, now: float, orbit: Orbit) -> int:
+        """DO_ORBIT: the ORBIT mode around the circle, armed and in the air."""
+        if not self.armed or self.landed:
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, "Orbit: not available on the ground")
+            return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+        self.orbit, self.failsafe = orbit, False
+        self._enter(Px4Mode.ORBIT)
+        return mavlink2.MAV_RESULT_ACCEPTED
+
     def update(self, now: float, contact: bool, p_enu_m: np.ndarray, yaw_rad: float) -> None:
         """Landed detection, offboard loss, takeoff completion, touchdown and auto-disarm, GCS loss."""
         self._p, self._yaw = np.array(p_enu_m, dtype=float), float(yaw_rad)
@@ -231,28 +289,51 @@ class FlightState:
         elif self.mode == Px4Mode.TAKEOFF and self._p[2] >= self.mode_target_m[2] - 0.1:
             self._enter(Px4Mode.HOLD)
         elif self.mode == Px4Mode.MISSION and self.mission is not None:
-            g = self.mission.guide(now, self._p, b.cruise_speed_mps, b.climb_speed_mps, b.descent_speed_mps,
-                                   b.takeoff_speed_mps, b.acceptance_radius_m, b.altitude_radius_m)
-            self.mode_target_m, self.mode_velocity_mps = g.p_ref, g.v_ref
-            if g.yaw_rad is not None:
-                self.mode_yaw_rad = g.yaw_rad
-        if self.mode == Px4Mode.LAND and self.landed and (self.took_off or now - self._armed_at > b.land_detect_s):
+            s = self.speeds
+            self._follow(self.mission.guide(now, self._p, s.cruise_mps, s.climb_mps, s.descent_mps,
+                                            b.takeoff_speed_mps, b.acceptance_radius_m, b.altitude_radius_m))
+        elif self.mode == Px4Mode.RTL and self.rtl_flight is not None:
+            self._follow(self.rtl_flight.guide(now, self.speeds))
+        elif self.mode == Px4Mode.HOLD and self.goto is not None:
+            self._follow(self.goto.guide(now, self.speeds))
+        elif self.mode == Px4Mode.ORBIT and self.orbit is not None:
+            self._follow(self.orbit.guide(now, self.speeds))
+        if self.landing and self.landed and (self.took_off or now - self._armed_at > b.land_detect_s):
             self._disarm("Landing detected, disarmed")
         elif self.landed and self.took_off and now - max(self._landed_at, self._armed_at) >= b.disarm_after_land_s:
             self._disarm("Disarmed after landing")
         elif self.landed and not self.took_off and now - self._armed_at >= b.disarm_preflight_s:
             self._disarm("Disarmed: no takeoff after arming")
 
+    def _follow(self, g: Guidance) -> None:
+        self.mode_target_m, self.mode_velocity_mps = g.p_ref, g.v_ref
+        if g.yaw_rad is not None:
+            self.mode_yaw_rad = g.yaw_rad
+
+    @property
+    def speeds(self) -> Speeds:
+        b = self.behaviour
+        cruise = b.cruise_speed_mps if self.speed_override_mps is None else self.speed_override_mps
+        return Speeds(cruise_mps=cruise, climb_mps=b.climb_speed_mps, descent_mps=b.descent_speed_mps)
+
+    @property
+    def landing(self) -> bool:
+        """Descending to land: LAND, or the last phase of a Return."""
+        return self.mode == Px4Mode.LAND or (self.mode == Px4Mode.RTL and self.rtl_flight is not None
+                                             and self.rtl_flight.landing)
+
     @property
     def ground_idle(self) -> bool:
-        """Armed on the ground in HOLD or LAND entered there: motors idle, like PX4 (no takeoff)."""
-        return self.mode in (Px4Mode.HOLD, Px4Mode.LAND) and self.mode_entered_landed and self.landed
+        """Armed on the ground in HOLD, LAND or RTL entered there: motors idle, like PX4 (no takeoff)."""
+        return self.mode in (Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.RTL) and self.mode_entered_landed and self.landed
 
     @property
     def base_mode(self) -> int:
         """§1.1: CUSTOM_MODE_ENABLED, SAFETY_ARMED, and the flags PX4 adds per mode."""
         bits = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if self.mode != Px4Mode.OFFBOARD:
+        if self.mode == Px4Mode.ORBIT:
+            bits |= mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+        elif self.mode != Px4Mode.OFFBOARD:
             bits |= mavlink2.MAV_MODE_FLAG_AUTO_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             bits |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
@@ -273,7 +354,7 @@ class FlightState:
     def landed_state(self) -> int:
         if self.landed:
             return mavlink2.MAV_LANDED_STATE_ON_GROUND
-        if self.armed and self.mode == Px4Mode.LAND:
+        if self.armed and self.landing:
             return mavlink2.MAV_LANDED_STATE_LANDING
         if self.armed and self.mode == Px4Mode.TAKEOFF:
             return mavlink2.MAV_LANDED_STATE_TAKEOFF
@@ -287,8 +368,15 @@ class FlightState:
         self.mode_velocity_mps = np.zeros(3)
         self.mode_yaw_rad = self._yaw
         self.mode_entered_landed = self.landed
+        self.goto = None
         if mode == Px4Mode.MISSION and self.mission is not None and self.armed:
             self.mission.start(self._p, self.landed, self.behaviour.takeoff_alt_m)
+        self.rtl_flight = None
+        if mode == Px4Mode.RTL and self.armed and not self.landed:
+            self.rtl_flight = ReturnToLaunch(home=self.home_m, params=self.behaviour.return_params)
+            self.rtl_flight.start(self._p)
+        if mode == Px4Mode.ORBIT and self.orbit is not None:
+            self.orbit.start(self._p, self._yaw)
 
     def _disarm(self, why: str) -> None:
         self.armed, self.failsafe = False, False

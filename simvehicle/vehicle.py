@@ -33,7 +33,8 @@ from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
 from .server import MavlinkServer, VehicleContext
 from .snapshot import BodyView, VehicleSnapshot
-from .state import AttitudeSetpoint, Behaviour, FlightState
+from .offboard import OffboardTracker
+from .state import AttitudeSetpoint, Behaviour, FlightState, RateSetpoint, TrajectoryCommand
 from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)
@@ -145,16 +146,19 @@ class SimVehicle:
             max_tilt_deg=float(np.degrees(scenario.control.limits.max_tilt_rad)),
             max_rate_deg_s=tuple(float(np.degrees(r)) for r in filt.max_rate_rad_s), behaviour=Behaviour.from_spec(spec)))
         self.missions = MissionStore()
-        self.fsm = FlightState(self.px4_params.behaviour, boot_s=now,
-                               mission=MissionRunner(self.missions, Geo(h.lat_deg, h.lon_deg, h.alt_m, identity.home_alt_m)))
+        geo = Geo(h.lat_deg, h.lon_deg, h.alt_m, identity.home_alt_m)
+        self.fsm = FlightState(self.px4_params.behaviour, boot_s=now, mission=MissionRunner(self.missions, geo),
+                               home_m=self.spawn.copy())
         self.fsm.update(now, True, self.spawn, 0.0)
         self.command: InnerCommand = idle(0.0)
         self._command_at = -np.inf
         self._command_setpoint: AttitudeSetpoint | None = None  # in OFFBOARD, armed: the setpoint of the command
         self._offboard = False  # the last command was OFFBOARD's
+        self.offboard = OffboardTracker()  # the outer loop of trajectory and body-rate setpoints
         self.replay = ReplayGuard(timestamp=signing_timestamp(self.wall0))
         self.context = VehicleContext(identity, self.fsm, self.px4_params, self.missions, self.snapshot, self.replay,
-                                      flight_logs=lambda: vehicle_logs(flight_log_dir, agent.id))
+                                      flight_logs=lambda: vehicle_logs(flight_log_dir, agent.id),
+                                      attitude=lambda: self.body.eta, geo=geo, local_origin_m=self.spawn.copy())
         self.server = MavlinkServer(self.endpoints, self.context, now, transports(self.endpoints),
                                     on_signing_key=self._use_signing_key)
         self.servers = [self.server]
@@ -261,12 +265,20 @@ class SimVehicle:
         fsm = self.fsm
         if fsm.mode == Px4Mode.OFFBOARD:
             sp = fsm.setpoint
+            if fsm.armed and isinstance(sp, (TrajectoryCommand, RateSetpoint)):
+                self._offboard, self._command_setpoint = True, None
+                if now - self._command_at >= 1.0 / self.loop.autopilot_hz:  # an outer loop, at the autopilot's rate
+                    self.command = self.offboard.command(sp, self.body, now, self.autopilot, fsm.behaviour)
+                    self._command_at = now
+                return
+            self.offboard.stop()
             if fsm.armed and sp is not None and sp is self._command_setpoint:
                 return  # armed, the command is this setpoint's: rebuilt only for a new one
             self._command_setpoint = sp if fsm.armed else None  # disarmed: idle at the current heading, every wake
             self._offboard = True
         else:
             left_offboard, self._offboard, self._command_setpoint = self._offboard, False, None
+            self.offboard.stop()
             if (not left_offboard and fsm.armed and not fsm.ground_idle
                     and now - self._command_at < 1.0 / self.loop.autopilot_hz):
                 return  # the autopilot's position controller runs at its own rate (from the wake OFFBOARD ends)

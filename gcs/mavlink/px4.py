@@ -39,6 +39,7 @@ PX4_CAPABILITIES = (
 
 
 PX4_MAIN_MODE_AUTO = 4  # the main mode whose sub mode selects HOLD, LAND, ...
+PX4_MAIN_MODE_POSCTL = 3  # its sub mode selects Position (0) or Orbit (1)
 MESSAGE_INTERVAL_DISABLE_US = -1.0  # MAV_CMD_SET_MESSAGE_INTERVAL param2 that switches a stream off
 ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces (PX4 Commander)
 COMMAND_INT_ONLY_SENTINEL = 2**31 - 1  # COMMAND_LONG param5 = param6 = INT32_MAX: PX4 denies it
@@ -60,6 +61,7 @@ class Px4Mode(Enum):
     MANUAL = (1, 0)
     ALTCTL = (2, 0)
     POSCTL = (3, 0)
+    ORBIT = (3, 1)  # POSCTL.ORBIT (DO_ORBIT)
     TAKEOFF = (4, 2)
     HOLD = (4, 3)  # AUTO.LOITER
     MISSION = (4, 4)
@@ -83,7 +85,7 @@ class Px4Mode(Enum):
         """DO_SET_MODE param2 / param3 -> mode (sub only matters for AUTO)."""
         for mode in cls:
             m_main, m_sub = mode.value
-            if m_main == main and (m_sub == sub or main != PX4_MAIN_MODE_AUTO):
+            if m_main == main and (m_sub == sub or main not in (PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_POSCTL)):
                 return mode
         return None
 

@@ -1,0 +1,188 @@
+"""The navigator's flights besides the mission, as PX4 flies them for a multicopter: Return (RTL: climb, return,
+descend, loiter, land; `src/modules/navigator/rtl_direct.cpp`), Go to / reposition (a HOLD that flies to a
+point, DO_REPOSITION) and Orbit (DO_ORBIT, PX4's FlightTaskOrbit). Pure: each step takes `now` and the position
+and returns the `Guidance` that the vehicle's position controller tracks, as the mission does.
+
+Return goes to the vehicle's own home (where it booted: its spawn point), never to a shared point, so that a
+swarm returning at once fans out to the places it started from.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .guidance import Guidance, advance_reference
+
+ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0  # FlightTaskOrbit's bounds
+ORBIT_DEFAULT_SPEED_MPS = 1.0
+ORBIT_APPROACH_MPS = 1.0  # how fast the reference moves out (or in) to the circle
+
+
+@dataclass(frozen=True, kw_only=True)
+class Speeds:
+    """The navigator's speeds now (MPC_XY_CRUISE or the last DO_CHANGE_SPEED, MPC_Z_V_AUTO_UP/DN)."""
+
+    cruise_mps: float
+    climb_mps: float
+    descent_mps: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReturnParams:
+    return_alt_m: float  # RTL_RETURN_ALT, above home
+    descend_alt_m: float  # RTL_DESCEND_ALT, above home
+    land_delay_s: float  # RTL_LAND_DELAY: 0 land at once, < 0 loiter there for ever
+    cone_half_angle_deg: float  # RTL_CONE_ANG: 0 always climb to RTL_RETURN_ALT
+
+
+class ReturnPhase(Enum):
+    CLIMB = "climb"
+    RETURN = "return"
+    DESCEND = "descend"
+    LOITER = "loiter"
+    LAND = "land"
+
+
+def return_altitude(p: np.ndarray, home: np.ndarray, rp: ReturnParams) -> float:
+    """The altitude (ENU z) Return climbs to: RTL_RETURN_ALT above home, lowered inside the cone of RTL_CONE_ANG
+    around home (never below RTL_DESCEND_ALT), and never below where the vehicle already is."""
+    alt = rp.return_alt_m
+    if 0 < rp.cone_half_angle_deg < 90:
+        dist = math.hypot(p[0] - home[0], p[1] - home[1])
+        alt = min(alt, max(rp.descend_alt_m, dist / math.tan(math.radians(rp.cone_half_angle_deg))))
+    return max(float(p[2]), float(home[2]) + alt)
+
+
+@dataclass
+class ReturnToLaunch:
+    """One Return, started where the vehicle is (`start`), stepped by `guide`; `landing` once it lands."""
+
+    home: np.ndarray
+    params: ReturnParams
+    phase: ReturnPhase = ReturnPhase.CLIMB
+    _ref: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _goal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _t: float | None = None
+    _loiter_since: float | None = None
+
+    def __post_init__(self) -> None:
+        self.home = np.asarray(self.home, dtype=float)
+
+    @property
+    def landing(self) -> bool:
+        return self.phase == ReturnPhase.LAND
+
+    def start(self, p: np.ndarray) -> None:
+        self._ref, self._t, self._loiter_since = np.array(p, dtype=float), None, None
+        self._set(ReturnPhase.CLIMB)
+
+    def _set(self, phase: ReturnPhase) -> None:
+        self.phase = phase
+        h, ref = self.home, self._ref
+        if phase == ReturnPhase.CLIMB:
+            self._goal = np.array([ref[0], ref[1], return_altitude(ref, h, self.params)])
+        elif phase == ReturnPhase.RETURN:
+            self._goal = np.array([h[0], h[1], ref[2]])
+        elif phase == ReturnPhase.DESCEND:
+            self._goal = np.array([h[0], h[1], min(ref[2], h[2] + self.params.descend_alt_m)])
+        else:
+            self._goal = ref.copy()
+
+    def guide(self, now: float, speeds: Speeds) -> Guidance:
+        dt = 0.0 if self._t is None else max(0.0, now - self._t)
+        self._t = now
+        self._ref, v = advance_reference(self._ref, self._goal, dt, speeds.cruise_mps, speeds.climb_mps,
+                                         speeds.descent_mps)
+        arrived = bool(np.all(self._ref == self._goal))
+        if arrived and self.phase in (ReturnPhase.CLIMB, ReturnPhase.RETURN, ReturnPhase.DESCEND):
+            self._set({ReturnPhase.CLIMB: ReturnPhase.RETURN, ReturnPhase.RETURN: ReturnPhase.DESCEND,
+                       ReturnPhase.DESCEND: ReturnPhase.LOITER}[self.phase])
+        if self.phase == ReturnPhase.LOITER:
+            if self._loiter_since is None:
+                self._loiter_since = now
+            delay = self.params.land_delay_s
+            if delay >= 0 and now - self._loiter_since >= delay:
+                self._set(ReturnPhase.LAND)
+        return Guidance(self._ref.copy(), v, None)
+
+
+@dataclass
+class GoTo:
+    """DO_REPOSITION: a HOLD whose reference flies to `goal` at `speed_mps` (<= 0: the cruise speed)."""
+
+    goal: np.ndarray
+    speed_mps: float
+    yaw_rad: float | None
+    _ref: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _t: float | None = None
+
+    def start(self, p: np.ndarray) -> None:
+        self._ref, self._t = np.array(p, dtype=float), None
+
+    def guide(self, now: float, speeds: Speeds) -> Guidance:
+        dt = 0.0 if self._t is None else max(0.0, now - self._t)
+        self._t = now
+        horiz = self.speed_mps if self.speed_mps > 0 else speeds.cruise_mps
+        self._ref, v = advance_reference(self._ref, self.goal, dt, horiz, speeds.climb_mps, speeds.descent_mps)
+        return Guidance(self._ref.copy(), v, self.yaw_rad)
+
+
+class OrbitYaw(Enum):
+    """DO_ORBIT param3 (ORBIT_YAW_BEHAVIOUR)."""
+
+    FRONT_TO_CENTER = 0
+    HOLD_INITIAL = 1
+    UNCONTROLLED = 2
+    FRONT_TANGENT = 3
+    RC_CONTROLLED = 4
+
+
+@dataclass
+class Orbit:
+    """DO_ORBIT: circle `center` (ENU; its z the altitude) at |radius_m| (> 0 clockwise seen from above), at
+    `speed_mps` along the circle; the reference first moves out (or in) to the circle."""
+
+    center: np.ndarray
+    radius_m: float
+    speed_mps: float
+    yaw: OrbitYaw = OrbitYaw.FRONT_TO_CENTER
+    _angle: float = 0.0
+    _r: float = 0.0
+    _z: float = 0.0
+    _yaw0: float = 0.0
+    _t: float | None = None
+
+    def start(self, p: np.ndarray, yaw_rad: float) -> None:
+        dx, dy = p[0] - self.center[0], p[1] - self.center[1]
+        self._angle, self._r, self._z = math.atan2(dy, dx), math.hypot(dx, dy), float(p[2])
+        self._yaw0, self._t = yaw_rad, None
+
+    def guide(self, now: float, speeds: Speeds) -> Guidance:
+        dt = 0.0 if self._t is None else max(0.0, now - self._t)
+        self._t = now
+        radius = abs(self.radius_m)
+        dr = radius - self._r
+        step_r = min(abs(dr), ORBIT_APPROACH_MPS * dt)
+        self._r += math.copysign(step_r, dr)
+        v_r = math.copysign(ORBIT_APPROACH_MPS, dr) if abs(dr) > step_r else 0.0
+        dz = float(self.center[2]) - self._z
+        rate_z = speeds.climb_mps if dz > 0 else speeds.descent_mps
+        step_z = min(abs(dz), rate_z * dt)
+        self._z += math.copysign(step_z, dz)
+        v_z = math.copysign(rate_z, dz) if abs(dz) > step_z else 0.0
+        direction = -1.0 if self.radius_m > 0 else 1.0  # clockwise from above = the ENU angle decreasing
+        omega = direction * self.speed_mps / max(self._r, ORBIT_RADIUS_MIN_M)
+        self._angle += omega * dt
+        c, s = math.cos(self._angle), math.sin(self._angle)
+        p_ref = np.array([self.center[0] + self._r * c, self.center[1] + self._r * s, self._z])
+        v_ref = np.array([v_r * c - omega * self._r * s, v_r * s + omega * self._r * c, v_z])
+        if self.yaw == OrbitYaw.FRONT_TO_CENTER:
+            yaw: float | None = math.atan2(-s, -c)
+        elif self.yaw == OrbitYaw.FRONT_TANGENT:
+            yaw = math.atan2(v_ref[1], v_ref[0]) if abs(omega) > 0 else None
+        else:
+            yaw = self._yaw0
+        return Guidance(p_ref, v_ref, yaw)
