@@ -12,7 +12,8 @@ from gcs.control.quadrotor import QuadrotorParams, RigidBodyState
 from gcs.control.tsmc import TsmcGains
 from gcs.mavlink.px4 import Px4Mode
 
-from .state import AttitudeSetpoint, FlightState
+from .setpoints import AttitudeSetpoint
+from .state import FlightState
 
 
 @dataclass(frozen=True)

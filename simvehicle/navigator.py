@@ -19,6 +19,7 @@ from .guidance import Guidance, advance_reference
 ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0  # FlightTaskOrbit's bounds
 ORBIT_DEFAULT_SPEED_MPS = 1.0
 ORBIT_APPROACH_MPS = 1.0  # how fast the reference moves out (or in) to the circle
+RETURN_ARRIVAL_M = (0.5, 0.3)  # a Return's phase ends with the vehicle this close (horizontal, vertical) to its goal
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,12 +92,14 @@ class ReturnToLaunch:
         else:
             self._goal = ref.copy()
 
-    def guide(self, now: float, speeds: Speeds) -> Guidance:
+    def guide(self, now: float, p: np.ndarray, speeds: Speeds) -> Guidance:
         dt = 0.0 if self._t is None else max(0.0, now - self._t)
         self._t = now
         self._ref, v = advance_reference(self._ref, self._goal, dt, speeds.cruise_mps, speeds.climb_mps,
                                          speeds.descent_mps)
-        arrived = bool(np.all(self._ref == self._goal))
+        err = np.asarray(p, dtype=float) - self._goal
+        arrived = bool(np.all(self._ref == self._goal)) and math.hypot(err[0], err[1]) <= RETURN_ARRIVAL_M[0] \
+            and abs(err[2]) <= RETURN_ARRIVAL_M[1]
         if arrived and self.phase in (ReturnPhase.CLIMB, ReturnPhase.RETURN, ReturnPhase.DESCEND):
             self._set({ReturnPhase.CLIMB: ReturnPhase.RETURN, ReturnPhase.RETURN: ReturnPhase.DESCEND,
                        ReturnPhase.DESCEND: ReturnPhase.LOITER}[self.phase])

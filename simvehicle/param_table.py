@@ -127,9 +127,9 @@ PARAMS: tuple[ParamDef, ...] = tuple(sorted((ParamDef(*row) for row in (
     ("BAT_LOW_THR", _F, 0.15, "norm", 0.12, 0.5, "stored"),
     ("BAT_CRIT_THR", _F, 0.07, "norm", 0.05, 0.25, "stored"),
     ("BAT_EMERGEN_THR", _F, 0.05, "norm", 0.03, 0.1, "stored"),
-    ("GF_ACTION", _I, 2, "", 0, 5, "stored", (), "no geofence in the vehicle (the agent has its own)"),
-    ("GF_MAX_HOR_DIST", _F, 0.0, "m", 0.0, 10000.0, "stored"),
-    ("GF_MAX_VER_DIST", _F, 0.0, "m", 0.0, 10000.0, "stored"),
+    ("GF_ACTION", _I, 2, "", 0, 5, "behaviour", (0, 1, 2, 3, 5), "on a breach: none, warn, Hold, Return, Land"),
+    ("GF_MAX_HOR_DIST", _F, 0.0, "m", 0.0, 10000.0, "behaviour", (), "from home; 0: off"),
+    ("GF_MAX_VER_DIST", _F, 0.0, "m", 0.0, 10000.0, "behaviour", (), "above home; 0: off"),
     # always exposed by PX4 for QGroundControl (mavlink_parameters.cpp); calibrated ids of simulated sensors
     ("CAL_ACC0_ID", _I, 1310988, "", _LO, _HI, "stored"),
     ("CAL_GYRO0_ID", _I, 1310988, "", _LO, _HI, "stored"),

@@ -104,6 +104,9 @@ def behaviour_of(v: Mapping[str, float], land_detect_s: float) -> Behaviour:
         cascade_limits=CascadeLimits(
             xy_vel_max_mps=v["MPC_XY_VEL_MAX"], z_vel_up_mps=v["MPC_Z_VEL_MAX_UP"], z_vel_down_mps=v["MPC_Z_VEL_MAX_DN"],
             xy_acc_max_mps2=v["MPC_ACC_HOR_MAX"]),
+        fence_action=int(v["GF_ACTION"]),
+        fence_max_horizontal_m=v["GF_MAX_HOR_DIST"],
+        fence_max_vertical_m=v["GF_MAX_VER_DIST"],
         return_params=ReturnParams(
             return_alt_m=v["RTL_RETURN_ALT"], descend_alt_m=v["RTL_DESCEND_ALT"], land_delay_s=v["RTL_LAND_DELAY"],
             cone_half_angle_deg=float(v["RTL_CONE_ANG"])),

@@ -34,8 +34,8 @@ from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink
 from .params import ParamStore
 from .mission_flight import Geo
-from .offboard import parse_body_rates, parse_global_int, parse_local_ned
-from .state import FlightState, SetpointRejected, parse_attitude_target
+from .setpoints import SetpointRejected, parse_attitude_target, parse_body_rates, parse_global_int, parse_local_ned
+from .state import FlightState
 from .streams import ENCODERS, LINK_MODES, StreamScheduler
 from .telemetry import POSITION_STREAMS, Identity, Snapshot
 

@@ -8,29 +8,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Union
 
 import numpy as np
 
-from gcs.control.frames import quat_ned_frd_to_enu_flu, quat_normalised, quat_to_euler
-from gcs.control.velocity_cascade import CascadeGains, CascadeLimits, TrajectorySetpoint
-from gcs.errors import SwarmlinkError
-from gcs.mavlink.px4 import THRUST_BODY_SET, Px4Mode, mavlink2
+from gcs.control.velocity_cascade import CascadeGains, CascadeLimits
+from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.scenario.model import VehicleSpec
 
+from .geofence import FENCE_ACTIONS, FenceWatch
 from .guidance import Guidance
 from .mission_flight import MissionRunner
 from .navigator import GoTo, Orbit, ReturnToLaunch, ReturnParams, Speeds
+from .setpoints import OffboardSetpoint
 
 SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION, Px4Mode.RTL)
 # modes PX4 does not arm in (its Land mode "prevents arming"); a disarm in one of them leaves the vehicle in HOLD, as
 # PX4's user mode intention does on disarm, so that it can be armed again at once
 NO_ARMING_MODES = (Px4Mode.LAND, Px4Mode.RTL, Px4Mode.ORBIT)
-QUAT_NORM_TOL = 1e-3
 
-_ROLL_PITCH_RATE_IGNORE = (
-    mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-)
 
 
 @dataclass(frozen=True)
@@ -58,6 +53,9 @@ class Behaviour:
     land_detect_s: float = 0.3  # continuous ground contact before "landed"
     cascade_gains: CascadeGains = CascadeGains()  # MPC_XY_P .. MPC_Z_VEL_D_ACC: offboard trajectory setpoints
     cascade_limits: CascadeLimits = CascadeLimits()  # MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN, MPC_ACC_HOR_MAX
+    fence_action: int = 2  # GF_ACTION: 0 none, 1 warning, 2 Hold, 3 Return, 5 Land
+    fence_max_horizontal_m: float = 0.0  # GF_MAX_HOR_DIST (0: off)
+    fence_max_vertical_m: float = 0.0  # GF_MAX_VER_DIST (0: off)
     return_params: ReturnParams = ReturnParams(return_alt_m=60.0, descend_alt_m=30.0, land_delay_s=0.0,
                                                cone_half_angle_deg=45.0)  # RTL_RETURN_ALT, _DESCEND_ALT, ...
 
@@ -87,60 +85,6 @@ class Behaviour:
         )
 
 
-class SetpointRejected(SwarmlinkError, ValueError):
-    """An offboard setpoint that must not be applied; the message says why."""
-
-
-@dataclass(frozen=True)
-class AttitudeSetpoint:
-    """An accepted offboard attitude setpoint (§3.1): q body FRD -> NED (w, x, y, z), thrust 0..1."""
-
-    q_ned_frd: np.ndarray
-    thrust: float
-    type_mask: int
-    time_s: float
-    eta_enu_rad: np.ndarray  # the same attitude as ZYX Euler, body FLU in ENU
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrajectoryCommand:
-    """An accepted SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT: what PX4 publishes as `trajectory_setpoint`."""
-
-    setpoint: TrajectorySetpoint
-    time_s: float
-
-
-@dataclass(frozen=True, kw_only=True)
-class RateSetpoint:
-    """An accepted SET_ATTITUDE_TARGET with the attitude ignored: body rates (FLU, rad/s; NaN yaw = none)."""
-
-    rates_flu_rps: np.ndarray
-    thrust: float
-    time_s: float
-
-
-OffboardSetpoint = Union[AttitudeSetpoint, TrajectoryCommand, RateSetpoint]
-
-
-def parse_attitude_target(type_mask: int, q: object, thrust: float, now: float) -> AttitudeSetpoint:
-    """Validate one SET_ATTITUDE_TARGET per PX4 (§3.1, §3.5.1); raise SetpointRejected if unusable."""
-    if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-        rates = (type_mask & _ROLL_PITCH_RATE_IGNORE) == 0
-        raise SetpointRejected("the attitude is ignored: body rates (offboard.parse_body_rates)" if rates
-                               else "no attitude and no rates")
-    if type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
-        raise SetpointRejected("THROTTLE_IGNORE without thrust_body")  # PX4 PR #27627
-    if type_mask & THRUST_BODY_SET:
-        raise SetpointRejected("thrust_body is not supported (pymavlink's common.xml lacks it)")
-    qn = quat_normalised(q, QUAT_NORM_TOL)
-    if qn is None:
-        raise SetpointRejected(f"quaternion not finite and unit within {QUAT_NORM_TOL}: {list(q)}")  # type: ignore[call-overload]
-    if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
-        raise SetpointRejected(f"thrust {thrust} outside [0, 1]")
-    eta = quat_to_euler(quat_ned_frd_to_enu_flu(qn))
-    return AttitudeSetpoint(q_ned_frd=qn, thrust=float(thrust), type_mask=int(type_mask), time_s=now, eta_enu_rad=eta)
-
-
 @dataclass
 class FlightState:
     """Arming, mode, landed detection and failsafes of one vehicle. Mutable; never reads a clock."""
@@ -165,6 +109,7 @@ class FlightState:
     goto: GoTo | None = None  # a HOLD that flies somewhere (DO_REPOSITION)
     orbit: Orbit | None = None  # ORBIT mode flies it (DO_ORBIT)
     speed_override_mps: float | None = None  # DO_CHANGE_SPEED: the cruise speed until reset
+    fence: FenceWatch = field(default_factory=FenceWatch)  # the geofence (uploaded zones, GF_MAX_*), GF_ACTION
     _p: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _yaw: float = 0.0
     _contact_since: float | None = None
@@ -282,6 +227,8 @@ class FlightState:
                 self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"GCS connection lost, failsafe: {b.gcs_loss_action.name}")
         if not self.armed:
             return
+        if b.fence_action and not self.landed and self.mission is not None:
+            self._check_fence()
         if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
             self._enter(b.offboard_loss_action)
             self.failsafe = True
@@ -292,18 +239,49 @@ class FlightState:
             s = self.speeds
             self._follow(self.mission.guide(now, self._p, s.cruise_mps, s.climb_mps, s.descent_mps,
                                             b.takeoff_speed_mps, b.acceptance_radius_m, b.altitude_radius_m))
+            if self.mission.wants_return:  # a NAV_RETURN_TO_LAUNCH item: PX4 switches to Return
+                self.mission.wants_return = False
+                self._enter(Px4Mode.RTL)
         elif self.mode == Px4Mode.RTL and self.rtl_flight is not None:
-            self._follow(self.rtl_flight.guide(now, self.speeds))
+            self._follow(self.rtl_flight.guide(now, self._p, self.speeds))
         elif self.mode == Px4Mode.HOLD and self.goto is not None:
             self._follow(self.goto.guide(now, self.speeds))
         elif self.mode == Px4Mode.ORBIT and self.orbit is not None:
             self._follow(self.orbit.guide(now, self.speeds))
         if self.landing and self.landed and (self.took_off or now - self._armed_at > b.land_detect_s):
+            if self.mode == Px4Mode.MISSION and self.mission is not None:
+                self.mission.touched_down()
             self._disarm("Landing detected, disarmed")
         elif self.landed and self.took_off and now - max(self._landed_at, self._armed_at) >= b.disarm_after_land_s:
             self._disarm("Disarmed after landing")
         elif self.landed and not self.took_off and now - self._armed_at >= b.disarm_preflight_s:
             self._disarm("Disarmed: no takeoff after arming")
+
+    def _return_destination(self) -> np.ndarray:
+        """PX4's RTL_TYPE 0: the closest safe point, home or one of the vehicle's rally points (landed on at home's
+        ground height)."""
+        best = self.home_m
+        if self.mission is not None:
+            for item in self.mission.store.rally:
+                q = self.mission.geo.point(item, self._p)
+                q[2] = self.home_m[2]
+                if np.hypot(*(q - self._p)[:2]) < np.hypot(*(best - self._p)[:2]):
+                    best = q
+        return best
+
+    def _check_fence(self) -> None:
+        b, store = self.behaviour, self.mission.store
+        why = self.fence.check(self._p, items=store.fence, version=store.fence_version, geo=self.mission.geo,
+                               home_m=self.home_m, max_horizontal_m=b.fence_max_horizontal_m,
+                               max_vertical_m=b.fence_max_vertical_m)
+        if why is None:
+            return
+        action = FENCE_ACTIONS.get(b.fence_action)
+        self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Geofence violated: {why}")
+        if action is not None and self.mode != action:
+            self._enter(action)
+            self.failsafe = True
+            self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Geofence failsafe: {action.name}")
 
     def _follow(self, g: Guidance) -> None:
         self.mode_target_m, self.mode_velocity_mps = g.p_ref, g.v_ref
@@ -318,9 +296,12 @@ class FlightState:
 
     @property
     def landing(self) -> bool:
-        """Descending to land: LAND, or the last phase of a Return."""
-        return self.mode == Px4Mode.LAND or (self.mode == Px4Mode.RTL and self.rtl_flight is not None
-                                             and self.rtl_flight.landing)
+        """Descending to land: LAND, the last phase of a Return, a mission's NAV_LAND."""
+        if self.mode == Px4Mode.RTL:
+            return self.rtl_flight is not None and self.rtl_flight.landing
+        if self.mode == Px4Mode.MISSION:
+            return self.mission is not None and self.mission.landing
+        return self.mode == Px4Mode.LAND
 
     @property
     def ground_idle(self) -> bool:
@@ -373,7 +354,7 @@ class FlightState:
             self.mission.start(self._p, self.landed, self.behaviour.takeoff_alt_m)
         self.rtl_flight = None
         if mode == Px4Mode.RTL and self.armed and not self.landed:
-            self.rtl_flight = ReturnToLaunch(home=self.home_m, params=self.behaviour.return_params)
+            self.rtl_flight = ReturnToLaunch(home=self._return_destination(), params=self.behaviour.return_params)
             self.rtl_flight.start(self._p)
         if mode == Px4Mode.ORBIT and self.orbit is not None:
             self.orbit.start(self._p, self._yaw)

@@ -34,7 +34,8 @@ from .params import BootValues, ParamStore
 from .server import MavlinkServer, VehicleContext
 from .snapshot import BodyView, VehicleSnapshot
 from .offboard import OffboardTracker
-from .state import AttitudeSetpoint, Behaviour, FlightState, RateSetpoint, TrajectoryCommand
+from .setpoints import AttitudeSetpoint, RateSetpoint, TrajectoryCommand
+from .state import Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
 log = logging.getLogger(__name__)

@@ -14,7 +14,7 @@ from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
 from gcs.scenario.ids import id_list
 from simvehicle.host import VehicleHost, run
-from simvehicle.state import parse_attitude_target
+from simvehicle.setpoints import parse_attitude_target
 from simvehicle.vehicle import SimVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"

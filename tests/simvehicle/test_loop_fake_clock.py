@@ -11,7 +11,7 @@ from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
-from simvehicle.state import parse_attitude_target
+from simvehicle.setpoints import parse_attitude_target
 from simvehicle.host import run
 from simvehicle.vehicle import LoopConfig, SimVehicle
 

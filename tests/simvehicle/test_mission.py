@@ -10,6 +10,7 @@ from gcs.control.frames import enu_offset_to_geodetic
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 
 from .inproc import InProcessVehicle
+from .mission_client import download, upload
 
 M = mavlink2
 REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -33,38 +34,6 @@ def _waypoints(v: InProcessVehicle, offsets) -> list:
     return items
 
 
-def _upload(v: InProcessVehicle, items: list, mission_type: int = M.MAV_MISSION_TYPE_MISSION):
-    """MAVSDK's MavlinkMissionTransferClient upload: COUNT, then each requested item, until the ACK."""
-    v.send(v.mav.mission_count_encode(target_system=1, target_component=1, count=len(items), mission_type=mission_type))
-    for _ in range(len(items) + 1):
-        got = None
-        for _ in range(200):
-            v.step()
-            while v.inbox and got is None:
-                msg = v.inbox.popleft()
-                if msg.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"):
-                    got = msg
-            if got is not None:
-                break
-        assert got is not None, "no MISSION_REQUEST_INT or MISSION_ACK"
-        if got.get_type() == "MISSION_ACK":
-            return got
-        assert (got.target_system, got.target_component) == (245, 190)
-        v.send(v.mav.mission_item_int_encode(target_system=1, target_component=1, **items[got.seq]))
-    raise AssertionError("upload did not end")
-
-
-def _download(v: InProcessVehicle) -> list:
-    v.send(v.mav.mission_request_list_encode(1, 1, M.MAV_MISSION_TYPE_MISSION))
-    count = v.wait_for("MISSION_COUNT").count
-    out = []
-    for seq in range(count):
-        v.send(v.mav.mission_request_int_encode(1, 1, seq, M.MAV_MISSION_TYPE_MISSION))
-        out.append(v.wait_for("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s))
-    v.send(v.mav.mission_ack_encode(1, 1, M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
-    return out
-
-
 def _command(v: InProcessVehicle, cmd: int, *p: float) -> int:
     params = list(p) + [math.nan] * (7 - len(p))
     v.send(v.mav.command_long_encode(1, 1, cmd, 0, *params))
@@ -76,8 +45,8 @@ SQUARE = [(0.0, 0.0, 3.0), (5.0, 0.0, 3.0), (5.0, 5.0, 4.0), (0.0, 5.0, 4.0), (0
 
 def test_five_waypoints_round_trip_then_fly_in_mission_mode(v: InProcessVehicle) -> None:
     items = _waypoints(v, SQUARE)
-    assert _upload(v, items).type == M.MAV_MISSION_ACCEPTED
-    back = _download(v)
+    assert upload(v, items).type == M.MAV_MISSION_ACCEPTED
+    back = download(v)
     assert [(m.seq, m.frame, m.command, m.x, m.y, m.z) for m in back] == [
         (i["seq"], REL, M.MAV_CMD_NAV_WAYPOINT, i["x"], i["y"], i["z"]) for i in items]
     assert back[0].current == 1 and not any(m.current for m in back[1:])
@@ -101,7 +70,7 @@ def test_five_waypoints_round_trip_then_fly_in_mission_mode(v: InProcessVehicle)
 
 def test_mission_start_arms_and_flies_from_the_given_item(v: InProcessVehicle) -> None:
     assert _command(v, M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_DENIED  # no mission yet
-    assert _upload(v, _waypoints(v, SQUARE[:2])).type == M.MAV_MISSION_ACCEPTED
+    assert upload(v, _waypoints(v, SQUARE[:2])).type == M.MAV_MISSION_ACCEPTED
     assert _command(v, M.MAV_CMD_MISSION_START, 1, 1) == M.MAV_RESULT_ACCEPTED
     assert v.vehicle.fsm.armed and v.vehicle.fsm.mode == Px4Mode.MISSION
     reached = [m.seq for m in v.run(12.0) if m.get_type() == "MISSION_ITEM_REACHED"]
@@ -109,8 +78,8 @@ def test_mission_start_arms_and_flies_from_the_given_item(v: InProcessVehicle) -
 
 
 @pytest.mark.parametrize("change, result", [
-    (dict(command=M.MAV_CMD_NAV_LAND), M.MAV_MISSION_UNSUPPORTED),
-    (dict(command=M.MAV_CMD_NAV_LOITER_UNLIM), M.MAV_MISSION_UNSUPPORTED),
+    (dict(command=M.MAV_CMD_NAV_VTOL_TAKEOFF), M.MAV_MISSION_UNSUPPORTED),
+    (dict(command=M.MAV_CMD_NAV_FOLLOW), M.MAV_MISSION_UNSUPPORTED),
     (dict(frame=M.MAV_FRAME_LOCAL_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
     (dict(param1=math.nan), M.MAV_MISSION_INVALID_PARAM1),
     (dict(z=math.inf), M.MAV_MISSION_INVALID_PARAM7),
@@ -118,7 +87,7 @@ def test_mission_start_arms_and_flies_from_the_given_item(v: InProcessVehicle) -
 def test_what_the_vehicle_cannot_fly_is_refused_with_a_clear_ack(v: InProcessVehicle, change, result) -> None:
     items = _waypoints(v, SQUARE[:3])
     items[1].update(change)
-    assert _upload(v, items).type == result
+    assert upload(v, items).type == result
     assert v.vehicle.missions.items == ()  # nothing stored
     text = [m.text for m in v.run(0.05) if m.get_type() == "STATUSTEXT"]
     assert any("Mission refused" in t for t in text)
@@ -129,13 +98,13 @@ def test_speed_items_clear_fence_and_set_current(v: InProcessVehicle) -> None:
     speed = dict(seq=1, frame=M.MAV_FRAME_MISSION, command=M.MAV_CMD_DO_CHANGE_SPEED, current=0, autocontinue=1,
                  param1=1.0, param2=2.0, param3=-1.0, param4=0.0, x=0, y=0, z=math.nan, mission_type=0)
     items = [items[0], speed, dict(items[1], seq=2)]
-    assert _upload(v, items).type == M.MAV_MISSION_ACCEPTED
-    assert len(_download(v)) == 3
+    assert upload(v, items).type == M.MAV_MISSION_ACCEPTED
+    assert len(download(v)) == 3
     v.send(v.mav.mission_set_current_encode(1, 1, 2))
     v.run(0.02)
     assert v.vehicle.missions.current == 2
     fence = _waypoints(v, SQUARE[:1])
-    assert _upload(v, [dict(fence[0], mission_type=1)], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_UNSUPPORTED
+    assert upload(v, [dict(fence[0], mission_type=1)], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_UNSUPPORTED
     v.send(v.mav.mission_clear_all_encode(1, 1, M.MAV_MISSION_TYPE_ALL))
     assert v.wait_for("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
     assert v.vehicle.missions.items == ()

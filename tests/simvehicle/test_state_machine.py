@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, mavlink2
-from simvehicle.state import Behaviour, FlightState, SetpointRejected, parse_attitude_target
+from simvehicle.setpoints import SetpointRejected, parse_attitude_target
+from simvehicle.state import Behaviour, FlightState
 from simvehicle.streams import StreamScheduler
 
 ACC, TMP, DEN = mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_TEMPORARILY_REJECTED, mavlink2.MAV_RESULT_DENIED
