@@ -21,12 +21,10 @@ SENSOR_BITS = (
     | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
     | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 )
-FLIGHT_SW_VERSION = SIMULATED_PX4_VERSION  # reported as PX4 v1.14.0, official
+FLIGHT_SW_VERSION = SIMULATED_PX4_VERSION  # reported as PX4 v1.15.0, official
 BATTERY_CELLS, BATTERY_CELL_MV = SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV
 
-# What this vehicle advertises: PX4's set without geofence and rally points, which it does not implement.
-CAPABILITIES = PX4_CAPABILITIES & ~(mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                                    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+CAPABILITIES = PX4_CAPABILITIES  # what this vehicle advertises: PX4's set (geofence and rally points included)
 UINT16_MAX = 0xFFFF
 
 

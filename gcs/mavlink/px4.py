@@ -45,7 +45,7 @@ ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces (PX4 Commande
 COMMAND_INT_ONLY_SENTINEL = 2**31 - 1  # COMMAND_LONG param5 = param6 = INT32_MAX: PX4 denies it
 
 
-SIMULATED_PX4_VERSION = (1, 14, 0)  # the PX4 release whose behaviour Swarmlink's simulated vehicle follows
+SIMULATED_PX4_VERSION = (1, 15, 0)  # the PX4 release whose behaviour Swarmlink's simulated vehicle follows
 SIMULATED_BATTERY_CELLS, SIMULATED_CELL_MV = 4, 4050  # its battery: constant (no battery model)
 
 

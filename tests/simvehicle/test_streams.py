@@ -72,10 +72,10 @@ def test_gps_fix_time_and_hud_fields(v: InProcessVehicle) -> None:
     caps = av.capabilities
     assert caps & M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE and caps & M.MAV_PROTOCOL_CAPABILITY_FTP
     from gcs.runtime import os_release, source_revision
-    assert av.flight_sw_version == (1 << 24) | (14 << 16) | 255  # PX4 v1.14.0, a release
+    assert av.flight_sw_version == (1 << 24) | (15 << 16) | 255  # PX4 v1.15.0, a release
     assert bytes(av.flight_custom_version) == (bytes.fromhex(source_revision()[:16]) if source_revision() else bytes(8))
     assert av.os_sw_version >> 24 == os_release()[0] and av.os_sw_version & 0xFF == 255
-    assert caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT and not caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    assert caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT and caps & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
 
 
 def test_set_message_interval_changes_any_default_stream(v: InProcessVehicle) -> None:
