@@ -89,7 +89,7 @@ def test_pyulog_reads_the_true_state_with_px4s_names(tmp_path):
     assert log.msg_info_dict["sys_name"] == "PX4"
     from gcs.runtime import source_revision
     assert log.msg_info_dict["ver_sw"] == (source_revision() or "0" * 40) and log.msg_info_dict["ver_sw_release"] \
-        == (1 << 24) | (14 << 16) | 255
+        == (1 << 24) | (15 << 16) | 255
     assert log.initial_parameters["MAV_SYS_ID"] == 2
     assert texts and [m.message for m in log.logged_messages] == texts  # every STATUSTEXT, in order
 
