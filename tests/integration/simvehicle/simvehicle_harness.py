@@ -157,10 +157,13 @@ class VehicleProcess:
                 self.proc.wait()
 
 
-def start_vehicle(*overrides: str, agent_id: int = 1) -> VehicleProcess:
+def start_vehicle(*overrides: str, agent_id: int = 1, run_dir: Path | None = None) -> VehicleProcess:
+    """`run_dir`: where the vehicle writes its flight log (and serves it over the log protocol)."""
     vbase, gbase = free_port_bases()
     args = [sys.executable, "-m", "simvehicle", "--config", str(CONFIG), "--id", str(agent_id),
             "--set", f"mavlink.vehicle_base_port={vbase}", "--set", f"mavlink.gcs_base_port={gbase}"]
+    if run_dir is not None:
+        args += ["--run-dir", str(run_dir)]
     if not any(o.startswith("mavlink.gcs_link") for o in overrides):
         args += ["--set", "mavlink.gcs_link=false"]  # the GCS port has tests of its own, on ports of their own
     for o in overrides:
