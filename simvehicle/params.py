@@ -137,7 +137,7 @@ class BootValues:
             "COM_DL_LOSS_T": max(1, round(b.gcs_loss_timeout_s)), "MPC_LAND_SPEED": b.land_speed_mps,
             # no RC in the simulation: booted as a PX4 flown without one is set up (4: no manual control)
             "COM_RC_IN_MODE": RC_IN_MODE_NONE,
-            # the airframe's tuning of PX4's position cascade for this vehicle's attitude loop (bench/bench_offboard.py)
+            # the airframe's tuning of PX4's cascade for this vehicle's attitude loop (test_offboard_setpoints.py)
             "MPC_XY_VEL_P_ACC": AIRFRAME_XY_VEL_P_ACC,
         }
 
