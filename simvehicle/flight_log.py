@@ -62,9 +62,11 @@ class VehicleFlightLog:
             w.text(now, severity, text)
         w.body(now, p_enu=body.p - spawn, v_enu=body.v, eta=body.eta, omega_flu=body.omega)
         w.setpoint(now, eta_d=command.eta_sp_rad, thrust=command.thrust_normalised(model))
-        w.status(now, armed=fsm.armed, took_off=fsm.took_off, mode=fsm.mode, failsafe=fsm.failsafe,
-                 gcs_lost=fsm.gcs_lost)
-        self._status_key, self._values = status_key(fsm), context.params.values
+        key = status_key(fsm)
+        if key != self._status_key or w.status_due(now):  # vehicle_status: on a change and at its floor rate
+            w.status(now, armed=fsm.armed, took_off=fsm.took_off, mode=fsm.mode, failsafe=fsm.failsafe,
+                     gcs_lost=fsm.gcs_lost)
+        self._status_key, self._values = key, context.params.values
         w.battery(now, voltage_v=BATTERY_CELLS * BATTERY_CELL_MV / 1000.0, cells=BATTERY_CELLS, remaining=1.0)
         w.parameters(context.params.values)
         w.flush_due(now)

@@ -227,7 +227,8 @@ class FlightState:
                 self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"GCS connection lost, failsafe: {b.gcs_loss_action.name}")
         if not self.armed:
             return
-        if b.fence_action and not self.landed and self.mission is not None:
+        if b.fence_action and not self.landed and self.mission is not None and (
+                self.mission.store.fence or b.fence_max_horizontal_m > 0 or b.fence_max_vertical_m > 0):
             self._check_fence()
         if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(now):
             self._enter(b.offboard_loss_action)

@@ -16,7 +16,7 @@ from typing import BinaryIO, Sequence
 
 import numpy as np
 
-from gcs.control.frames import enu_to_ned, euler_enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd
+from gcs.control.frames import enu_to_ned, euler_enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd, wrap_angle
 
 from . import ulog
 from .px4 import SIMULATED_PX4_VERSION, Px4Mode, mavlink2, release_number
@@ -94,14 +94,22 @@ class CommandRecord:
     result: int
 
 
+def next_due(due: float, now: float, interval_s: float) -> float:
+    """When a topic logged every `interval_s`, taken at `now` (it was due at `due`), is due next: on its grid
+    (due + interval), so that topics whose intervals divide each other's fall on the same wakes; a writer that
+    fell a whole interval behind starts a new grid at `now`."""
+    nxt = due + interval_s
+    return nxt if nxt > now else now + interval_s
+
+
 def due_indices(t: np.ndarray, interval_s: float) -> np.ndarray:
     """The samples of times `t` (increasing) a topic logged every `interval_s` takes: the first, then each one
-    at least `interval_s` after the last taken (as `FlightLogWriter` takes them one by one)."""
+    due by `next_due` (as `FlightLogWriter` takes them one by one)."""
     out, due = [], -math.inf
     for k, now in enumerate(t.tolist()):
         if now >= due - DUE_TOLERANCE_S:
             out.append(k)
-            due = now + interval_s
+            due = next_due(due, now, interval_s)
     return np.array(out, dtype=int)
 
 
@@ -127,7 +135,7 @@ class FlightLogWriter:
         self._file: BinaryIO | None = file
         self._buffer = bytearray()
         self._due = {t.topic.name: -math.inf for t in FLIGHT_LOG_TOPICS if t.interval_s > 0}  # the rate-limited
-        self._flushed_at = boot_s
+        self._flushed_at: float | None = None  # the last flush; None until the first samples
         self._status: tuple | None = None
         self._status_due = -math.inf
         self._params = {name: value for name, value, _ in ident.parameters}
@@ -163,8 +171,8 @@ class FlightLogWriter:
         return self._file is not None
 
     def _update_next_due(self) -> None:
-        self.next_due = min(min(self._due.values()), self._status_due, self._flushed_at + FLUSH_EVERY_S) \
-            - DUE_TOLERANCE_S
+        flush_at = math.inf if self._flushed_at is None else self._flushed_at + FLUSH_EVERY_S
+        self.next_due = min(min(self._due.values()), self._status_due, flush_at) - DUE_TOLERANCE_S
 
     def _us(self, t_s: float) -> int:
         return max(0, int(round((t_s - self._boot_s) * 1e6)))
@@ -172,7 +180,8 @@ class FlightLogWriter:
     def _due_now(self, lt: LoggedTopic, now: float) -> bool:
         if now < self._due[lt.topic.name] - DUE_TOLERANCE_S:
             return False
-        self._due[lt.topic.name] = now + lt.interval_s
+        name = lt.topic.name
+        self._due[name] = next_due(self._due[name], now, lt.interval_s)
         return True
 
     def _add(self, lt: LoggedTopic, values: tuple) -> None:
@@ -190,21 +199,27 @@ class FlightLogWriter:
             return
         t = self._us(now)
         if self._due_now(VEHICLE_LOCAL_POSITION, now):
-            p, v = enu_to_ned(p_enu).tolist(), enu_to_ned(v_enu).tolist()
+            (x, y, z), (vx, vy, vz) = p_enu.tolist(), v_enu.tolist()  # ENU -> NED below: (y, x, -z)
             lat, lon, alt = self.ident.origin
+            heading = wrap_angle(0.5 * math.pi - float(eta[2]))  # as euler_enu_to_ned
             self._add(VEHICLE_LOCAL_POSITION, (
-                t, t, 0, lat, lon, *p, *v, v[2], 0.0, 0.0, 0.0, float(euler_enu_to_ned(eta)[2]), alt, -p[2],
+                t, t, 0, lat, lon, y, x, -z, vy, vx, -vz, -vz, 0.0, 0.0, 0.0, heading, alt, z,
                 0.0, 0.0, 0.0, 0.0, True, True, True, True, True, True, True))
         if self._due_now(VEHICLE_ATTITUDE, now):
             self._add(VEHICLE_ATTITUDE, (t, t, quat_enu_flu_to_ned_frd(euler_to_quat(eta)).tolist(), NO_RESET, 0))
         if self._due_now(VEHICLE_ANGULAR_VELOCITY, now):
-            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, flu_to_frd(omega_flu).tolist(), ZERO3))
+            p, q, r = omega_flu.tolist()
+            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, (p, -q, -r), ZERO3))  # FLU -> FRD, as flu_to_frd
 
     def setpoint(self, now: float, *, eta_d: np.ndarray, thrust: float) -> None:
         """The attitude setpoint the vehicle holds (ZYX, ENU/FLU) and its normalised thrust."""
         if self._file is not None and self._due_now(VEHICLE_ATTITUDE_SETPOINT, now):
             q_d = quat_enu_flu_to_ned_frd(euler_to_quat(eta_d)).tolist()
             self._add(VEHICLE_ATTITUDE_SETPOINT, (self._us(now), 0.0, q_d, (0.0, 0.0, -float(thrust))))
+
+    def status_due(self, now: float) -> bool:
+        """Whether vehicle_status is due by its floor rate even without a change."""
+        return now >= self._status_due - DUE_TOLERANCE_S
 
     def status(self, now: float, *, armed: bool, took_off: bool, mode: Px4Mode, failsafe: bool,
                gcs_lost: bool) -> None:
@@ -225,8 +240,11 @@ class FlightLogWriter:
                   ARMING_STATE_ARMED if armed else ARMING_STATE_DISARMED, NAV_STATE.get(mode, 0),
                   VEHICLE_TYPE_ROTARY_WING, mavlink2.MAV_TYPE_QUADROTOR, ident.system_id, ident.component_id,
                   bool(failsafe), bool(gcs_lost))
-        if status != self._status or now >= self._status_due - DUE_TOLERANCE_S:
-            self._status, self._status_due = status, now + STATUS_FLOOR_S
+        floor = now >= self._status_due - DUE_TOLERANCE_S
+        if status != self._status or floor:
+            self._status = status
+            if floor:  # the floor keeps its grid; a change in between is logged when it happens
+                self._status_due = next_due(self._status_due, now, STATUS_FLOOR_S)
             self._add(VEHICLE_STATUS, (t, *status))
 
     def battery(self, now: float, *, voltage_v: float, cells: int, remaining: float) -> None:
@@ -301,8 +319,11 @@ class FlightLogWriter:
     def flush_due(self, now: float) -> None:
         """Write what is buffered, behind a sync marker, if FLUSH_EVERY_S has passed since the last write; and
         say when the writer is next due (`next_due`: a caller may skip the wakes before it)."""
-        if now - self._flushed_at >= FLUSH_EVERY_S:
-            self._flushed_at = now
+        if self._flushed_at is None:
+            self._flushed_at = now  # the flushes' grid starts with the first samples', so they share wakes
+        elif now - self._flushed_at >= FLUSH_EVERY_S - DUE_TOLERANCE_S:
+            due = self._flushed_at + FLUSH_EVERY_S  # on the grid, unless a whole period late
+            self._flushed_at = due if now - due < FLUSH_EVERY_S else now
             self.flush()
         self._update_next_due()
 
