@@ -2,8 +2,9 @@
 takeoff, land, mission start, Return, Go to, Orbit, change speed): COMMAND_LONG / COMMAND_INT parameters in,
 a MAV_RESULT and the messages to send at once out. Pure but for the vehicle state it is handed.
 
-Parameters arrive as PX4's `vehicle_command` holds them: from COMMAND_INT, param5/6 = x/y * 1e-7 (degrees; INT32_MAX
--> NaN) and a relative altitude made absolute (`command_int_params`).
+Parameters arrive as PX4's `vehicle_command` holds them: from COMMAND_INT, param5/6 = x/y * 1e-7 (degrees; both
+INT32_MAX -> NaN) and param7 = z as sent, whatever the frame says (PX4's `handle_message_command_int`; MAVSDK sends
+AMSL altitudes in the default frame), see `command_int_params`.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from .state import FlightState
 M = mavlink2
 Result = tuple[int, list[int]]
 INT32_MAX = 2**31 - 1
-RELATIVE_ALT_FRAMES = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+NAN_AS_INT = 0x7FF80000  # a float NaN's high word sent as an int: PX4 denies a COMMAND_INT whose x and y are it
 SPEED_DEFAULT = -2.0  # DO_CHANGE_SPEED param2: back to the default (MPC_XY_CRUISE); -1: unchanged
 CHANGE_SPEED_GROUND_TYPES = (0, 1)  # airspeed, ground speed: the same for a multicopter
 
@@ -32,12 +33,16 @@ def finite_int(x: float, default: int = -1) -> int:
     return int(round(x)) if math.isfinite(x) else default
 
 
-def command_int_params(msg: "M.MAVLink_message", home_alt_m: float) -> tuple[float, ...]:
-    """COMMAND_INT's fields as PX4's `vehicle_command` holds them (x, y in degrees; a relative z made AMSL)."""
-    x = math.nan if msg.x == INT32_MAX else msg.x / 1e7
-    y = math.nan if msg.y == INT32_MAX else msg.y / 1e7
-    z = msg.z + home_alt_m if msg.frame in RELATIVE_ALT_FRAMES else msg.z
-    return (msg.param1, msg.param2, msg.param3, msg.param4, x, y, z)
+def command_int_params(msg: "M.MAVLink_message") -> tuple[float, ...] | None:
+    """COMMAND_INT's fields as PX4's `vehicle_command` holds them (x, y in degrees, z as sent); None for what PX4
+    denies (x and y a NaN's bit pattern)."""
+    if msg.x == NAN_AS_INT and msg.y == NAN_AS_INT:
+        return None
+    if msg.x == INT32_MAX and msg.y == INT32_MAX:
+        x = y = math.nan
+    else:
+        x, y = msg.x / 1e7, msg.y / 1e7
+    return (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
 
 
 class Commander:
@@ -55,6 +60,7 @@ class Commander:
             M.MAV_CMD_DO_REPOSITION: self.reposition,
             M.MAV_CMD_DO_ORBIT: self.orbit,
             M.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+            M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self.reboot,
         }
 
     def arm(self, now: float, p: tuple[float, ...]) -> Result:
@@ -123,6 +129,14 @@ class Commander:
             yaw = OrbitYaw.FRONT_TO_CENTER
         center = self._point(p[4], p[5], p[6])
         return self.fsm.request_orbit(now, Orbit(center=center, radius_m=radius, speed_mps=speed, yaw=yaw)), []
+
+    def reboot(self, now: float, p: tuple[float, ...]) -> Result:
+        """PREFLIGHT_REBOOT_SHUTDOWN: denied while armed, as PX4 denies it; disarmed, this vehicle cannot reboot
+        (restart its process instead): UNSUPPORTED."""
+        if self.fsm.armed:
+            self.fsm.outbox.append((M.MAV_SEVERITY_CRITICAL, "Reboot denied: disarm first"))
+            return M.MAV_RESULT_DENIED, []
+        return M.MAV_RESULT_UNSUPPORTED, []
 
     def change_speed(self, now: float, p: tuple[float, ...]) -> Result:
         """DO_CHANGE_SPEED: param1 speed type (airspeed or ground speed), param2 speed (-1 unchanged, -2 default):

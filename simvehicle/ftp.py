@@ -1,6 +1,7 @@
 """MAVLink FTP (FILE_TRANSFER_PROTOCOL) as PX4 answers a ground station (`src/modules/mavlink/mavlink_ftp.cpp`,
 `mavlink_ftp_param.cpp`): the virtual parameter file `@PARAM/param.pck` (list, open, read, burst read, CRC32),
-and a NAK for everything else, so MAVProxy and QGroundControl fall back to the parameter protocol at once.
+the vehicle's flight logs where PX4 keeps them on its SD card (`fs/microsd/log/`, read-only), and a NAK for
+everything else, so MAVProxy and QGroundControl fall back to the parameter protocol at once.
 Sans-IO: a request payload in, reply payloads out.
 
 Payload: 12-byte header `<HBBBBBBI` (seq, session, opcode, size, req_opcode, burst_complete, padding, offset),
@@ -14,6 +15,7 @@ from __future__ import annotations
 import struct
 import zlib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 from urllib.parse import parse_qs
 
@@ -31,6 +33,7 @@ SESSION_IDLE_S = 10.0  # PX4 closes an idle session after this
 BURST_MAX_BYTES = 35_000  # PX4 marks burst_complete after about this much (the client asks for more)
 PARAM_FILE = "@PARAM/param.pck"
 PARAM_DIR = "@PARAM"
+LOG_DIR = "fs/microsd/log"  # PX4's log directory on the SD card
 PCK_MAGIC, PCK_MAGIC_DEFAULTS = 0x671B, 0x671C
 PCK_INT32, PCK_FLOAT = 3, 4
 PCK_HAS_DEFAULT = 1 << 4
@@ -112,8 +115,9 @@ class _Open:
 class FtpServer:
     """The vehicle's MAVLink FTP server; `param_list()` gives the current parameters when the file is opened."""
 
-    def __init__(self, param_list: Callable[[], Typed]) -> None:
+    def __init__(self, param_list: Callable[[], Typed], flight_logs: Callable[[], list[Path]] = lambda: []) -> None:
         self._params = param_list
+        self._logs = flight_logs
         self._open: dict[int, _Open] = {}
         self.naks = 0
 
@@ -159,6 +163,9 @@ class FtpServer:
         """The content of a path, or None. `@PARAM/param.pck[?withdefaults=1&start=N&count=N]` is the only file."""
         text = raw_path.split(b"\0", 1)[0].decode(errors="replace").lstrip("/")
         path, _, query = text.partition("?")
+        if path.startswith(LOG_DIR + "/"):
+            log = next((p for p in self._logs() if p.name == path[len(LOG_DIR) + 1:]), None)
+            return None if log is None else log.read_bytes()
         if path != PARAM_FILE:
             return None
         q = parse_qs(query)
@@ -174,10 +181,15 @@ class FtpServer:
 
     def _list(self, op: Op) -> bytes:
         path = op.data.split(b"\0", 1)[0].decode(errors="replace").strip("/")
+        parents = {"fs": "microsd", "fs/microsd": "log"}  # the way down to the log directory
         if path == "":
-            entries = [f"D{PARAM_DIR}"]
+            entries = [f"D{PARAM_DIR}", "Dfs"]
+        elif path in parents:
+            entries = [f"D{parents[path]}"]
         elif path == PARAM_DIR:
             entries = [f"F{PARAM_FILE.split('/')[-1]}\t{len(self._file(PARAM_FILE.encode()) or b'')}"]
+        elif path == LOG_DIR:
+            entries = [f"F{p.name}\t{p.stat().st_size}" for p in self._logs()]
         else:
             return op.nak(M.MAV_FTP_ERR_FILENOTFOUND)
         body = bytearray()

@@ -11,8 +11,9 @@ QGroundControl "can't tolerate not finding" them (`src/modules/mavlink/mavlink_p
   behaviour  a PARAM_SET changes what the vehicle does (`params.ParamStore.behaviour`)
   fact       read-only: describes this vehicle (identity, airframe, the gains it flies); a set is refused
   stored     kept and echoed like PX4 stores it; nothing in the simulation reads it
-`min`/`max` are enforced (PX4 treats them as ground-station metadata only; see docs/tools.md). `choices`, when
-given, are the enum values this vehicle implements; others are refused.
+`min`/`max` are metadata, as in PX4: a value outside them is stored (and refused only where its meaning is
+impossible here, `params.behaviour_of`). `choices`, when given, are the enum values this vehicle implements; others
+are refused.
 """
 from __future__ import annotations
 

@@ -48,7 +48,9 @@ def encode(d: ParamDef, value: float) -> float:
 
 
 def decode(d: ParamDef, wire_value: float, wire_type: int) -> float:
-    """A PARAM_SET value, checked against the table's type, finiteness, range and implemented choices."""
+    """A PARAM_SET value, checked against the table's type, finiteness and implemented choices. The range is
+    metadata, as in PX4, which stores a value outside it: so does this vehicle, unless what the value means is
+    impossible here (`behaviour_of` refuses it: a speed <= 0, an unbounded gain)."""
     if wire_type != d.type:
         want = "INT32" if d.type == INT32 else "REAL32"
         raise ParamRefused(f"{d.name} is {want}, got param_type {wire_type}")
@@ -58,8 +60,6 @@ def decode(d: ParamDef, wire_value: float, wire_type: int) -> float:
         if not math.isfinite(wire_value):
             raise ParamRefused(f"{d.name} must be finite, got {wire_value}")
         value = _f32(wire_value)
-    if not d.min <= value <= d.max:
-        raise ParamRefused(f"{d.name}={value:g} outside [{d.min:g}, {d.max:g}]")
     if d.choices and int(value) not in d.choices:
         raise ParamRefused(f"{d.name}={value:g}: this vehicle implements {list(d.choices)}")
     if d.type == INT32 and not _travels(int(value)):

@@ -123,6 +123,25 @@ def highres_imu(mav: "M.MAVLink", s: Snapshot, _: Identity) -> "M.MAVLink_messag
         fields_updated=HIGHRES_FIELDS_ALL, id=0)
 
 
+def scaled_imu(mav: "M.MAVLink", s: Snapshot, _: Identity) -> "M.MAVLink_message":
+    """The IMU in SCALED_IMU's units: mg, mrad/s, mgauss, cdegC (PX4's `ScaledIMU` stream)."""
+    a, w = s.specific_force_frd_mps2 / 9.80665e-3, s.rates_frd_rad_s * 1e3
+    mag = (rotation_matrix(s.euler_ned_rad).T @ MAG_NED_GAUSS) * 1e3
+    ax, ay, az = (int(round(x)) for x in a)
+    gx, gy, gz = (int(round(x)) for x in w)
+    mx, my, mz = (int(round(x)) for x in mag)
+    return mav.scaled_imu_encode(time_boot_ms=s.time_boot_ms, xacc=ax, yacc=ay, zacc=az, xgyro=gx, ygyro=gy,
+                                 zgyro=gz, xmag=mx, ymag=my, zmag=mz, temperature=round(TEMPERATURE_C * 100))
+
+
+def flight_information(mav: "M.MAVLink", s: Snapshot, ident: Identity) -> "M.MAVLink_message":
+    """PX4's `FlightInformation` stream: arming and takeoff times (UTC us, 0 when not armed / not flown) and a
+    flight id (this vehicle: its system id and the arming count)."""
+    return mav.flight_information_encode(time_boot_ms=s.time_boot_ms, arming_time_utc=s.arming_time_utc_us,
+                                         takeoff_time_utc=s.takeoff_time_utc_us,
+                                         flight_uuid=(ident.endpoints.system_id << 32) | s.flight_number)
+
+
 def scaled_pressure(mav: "M.MAVLink", s: Snapshot, _: Identity) -> "M.MAVLink_message":
     return mav.scaled_pressure_encode(time_boot_ms=s.time_boot_ms, press_abs=_pressure_hpa(s.alt_amsl_m),
                                       press_diff=0.0, temperature=round(TEMPERATURE_C * 100),
@@ -175,6 +194,8 @@ SENSOR_ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
     M.MAVLINK_MSG_ID_ODOMETRY: odometry,
     M.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
+    M.MAVLINK_MSG_ID_SCALED_IMU: scaled_imu,
+    M.MAVLINK_MSG_ID_FLIGHT_INFORMATION: flight_information,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
     M.MAVLINK_MSG_ID_VIBRATION: vibration,

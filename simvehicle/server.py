@@ -90,7 +90,7 @@ class MavlinkServer:
         self.param_link = ParamLink(vehicle.params)
         self.logs = LogTransfer(vehicle.flight_logs)
         self.mission = MissionTransfer(vehicle.missions, link_id, endpoints.system_id, endpoints.component_id)
-        self.ftp = FtpServer(vehicle.params.typed)
+        self.ftp = FtpServer(vehicle.params.typed, vehicle.flight_logs)
         # SETUP_SIGNING provisions one key for every link of the vehicle, as PX4 does
         self._on_signing_key = on_signing_key or self.use_signing_key
         self.rejected: Counter[str] = Counter()
@@ -228,7 +228,9 @@ class MavlinkServer:
         self._command(now, msg, params, denied)
 
     def _on_command_int(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        self._command(now, msg, command_int_params(msg, self.vehicle.geo.home_alt_m), False)
+        params = command_int_params(msg)
+        self._command(now, msg, params or (msg.param1, msg.param2, msg.param3, msg.param4, math.nan, math.nan, msg.z),
+                      params is None)
 
     def _command(self, now: float, msg: mavlink2.MAVLink_message, params: tuple[float, ...], denied: bool) -> None:
         cmd = msg.command

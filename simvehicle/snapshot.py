@@ -117,6 +117,23 @@ class VehicleSnapshot:
     def time_unix_usec(self) -> int:
         return int((self._v.wall0 + self._elapsed) * 1e6)
 
+    def _utc_us(self, t: float | None) -> int:
+        """A time of the vehicle's clock (s) as UTC microseconds; 0 for none."""
+        return 0 if t is None else int((self._v.wall0 + t - self._v.fsm.boot_s) * 1e6)
+
+    @lazy
+    def arming_time_utc_us(self) -> int:
+        return self._utc_us(self._v.fsm.armed_at)
+
+    @lazy
+    def takeoff_time_utc_us(self) -> int:
+        fsm = self._v.fsm
+        return self._utc_us(fsm.takeoff_at if fsm.armed else None)
+
+    @lazy
+    def flight_number(self) -> int:
+        return self._v.fsm.flights
+
     # --- state in wire frames ------------------------------------------------------------------
     @lazy
     def p_ned_m(self) -> np.ndarray:

@@ -115,11 +115,17 @@ class FlightState:
     _contact_since: float | None = None
     _landed_at: float = 0.0
     _armed_at: float = 0.0
+    takeoff_at: float | None = None  # when it last left the ground armed (FLIGHT_INFORMATION)
+    flights: int = 0  # arming count since boot (FLIGHT_INFORMATION.flight_uuid)
     _gcs_seen_at: float | None = None
 
     def __post_init__(self) -> None:
         self._contact_since = self.boot_s - self.behaviour.land_detect_s
         self._landed_at = self.boot_s
+
+    @property
+    def armed_at(self) -> float | None:
+        return self._armed_at if self.armed else None
 
     @property
     def position(self) -> np.ndarray:
@@ -157,6 +163,7 @@ class FlightState:
                 self._say(mavlink2.MAV_SEVERITY_CRITICAL, f"Arming denied: {self.mode.name.capitalize()} mode")
                 return mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
             self.armed, self.took_off, self.failsafe, self._armed_at = True, False, False, now
+            self.takeoff_at, self.flights = None, self.flights + 1
             self._enter(self.mode)
             self._say(mavlink2.MAV_SEVERITY_INFO, "Armed by external command")
             return mavlink2.MAV_RESULT_ACCEPTED
@@ -215,7 +222,7 @@ class FlightState:
         if landed and not self.landed:
             self._landed_at = now
         elif self.landed and not landed and self.armed:
-            self.took_off = True
+            self.took_off, self.takeoff_at = True, now
         self.landed = landed
         if self._gcs_seen_at is not None and not self.gcs_lost and now - self._gcs_seen_at > b.gcs_loss_timeout_s:
             self.gcs_lost = True

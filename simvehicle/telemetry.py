@@ -68,6 +68,9 @@ class Snapshot(Protocol):
     specific_force_frd_mps2: np.ndarray  # what an IMU measures
     mission: MissionStatus
     drop_rate_comm: int  # c%: frames lost on the way in, from the senders' sequence numbers
+    arming_time_utc_us: int  # 0 while disarmed
+    takeoff_time_utc_us: int  # 0 until it takes off armed
+    flight_number: int  # armings since boot
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,8 @@ def _server() -> FtpServer:
 @pytest.mark.parametrize("opcode, data, error", [
     (M.MAV_FTP_OPCODE_OPENFILERO, b"/fs/microsd/etc/extras.txt", M.MAV_FTP_ERR_FILENOTFOUND),
     (M.MAV_FTP_OPCODE_OPENFILERO, b"@PARAM/other.pck", M.MAV_FTP_ERR_FILENOTFOUND),
-    (M.MAV_FTP_OPCODE_LISTDIRECTORY, b"/fs/microsd", M.MAV_FTP_ERR_FILENOTFOUND),
+    (M.MAV_FTP_OPCODE_LISTDIRECTORY, b"/fs/microsd/etc", M.MAV_FTP_ERR_FILENOTFOUND),
+    (M.MAV_FTP_OPCODE_OPENFILERO, b"/fs/microsd/log/vehicle_9.ulg", M.MAV_FTP_ERR_FILENOTFOUND),
     (M.MAV_FTP_OPCODE_CREATEFILE, b"/x.txt", M.MAV_FTP_ERR_FILEPROTECTED),
     (M.MAV_FTP_OPCODE_WRITEFILE, b"abc", M.MAV_FTP_ERR_FILEPROTECTED),
     (M.MAV_FTP_OPCODE_REMOVEFILE, b"/x.txt", M.MAV_FTP_ERR_FILEPROTECTED),
@@ -95,6 +96,20 @@ def test_open_read_burst_list_crc_and_session_echo() -> None:
     assert Op.parse(listing).data == f"Fparam.pck\t{size}\0".encode()
     assert Op.parse(s.handle(0.5, _req(M.MAV_FTP_OPCODE_TERMINATESESSION, session=137))[0]).opcode == M.MAV_FTP_OPCODE_ACK
     assert crc32_px4(b"123456789") == 0x2DFD2D88  # CRC-32 with init 0 and no final XOR
+
+
+def test_the_flight_logs_are_listed_and_read_where_px4_keeps_them(tmp_path) -> None:
+    log = tmp_path / "vehicle_1.ulg"
+    log.write_bytes(bytes(range(256)) * 3)
+    s = FtpServer(lambda: [], lambda: [log])
+    listing = {p: Op.parse(s.handle(0.0, _req(M.MAV_FTP_OPCODE_LISTDIRECTORY, p))[0]).data
+               for p in (b"/", b"/fs", b"/fs/microsd", b"/fs/microsd/log")}
+    assert listing == {b"/": b"D@PARAM\0Dfs\0", b"/fs": b"Dmicrosd\0", b"/fs/microsd": b"Dlog\0",
+                       b"/fs/microsd/log": b"Fvehicle_1.ulg\t768\0"}
+    [ack] = s.handle(0.1, _req(M.MAV_FTP_OPCODE_OPENFILERO, b"/fs/microsd/log/vehicle_1.ulg", session=2))
+    assert struct.unpack("<I", Op.parse(ack).data)[0] == 768
+    burst = [Op.parse(p) for p in s.handle(0.2, _req(M.MAV_FTP_OPCODE_BURSTREADFILE, session=2))]
+    assert b"".join(b.data for b in burst if b.opcode == M.MAV_FTP_OPCODE_ACK) == log.read_bytes()
 
 
 def test_an_idle_session_closes_and_a_short_payload_is_rejected() -> None:

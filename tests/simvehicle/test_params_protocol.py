@@ -71,7 +71,7 @@ def test_a_cached_hash_stops_the_list(v: InProcessVehicle) -> None:
 
 
 @pytest.mark.parametrize("value, ptype", [(math.inf, M.MAV_PARAM_TYPE_REAL32), (math.nan, M.MAV_PARAM_TYPE_REAL32),
-                                          (100.0, M.MAV_PARAM_TYPE_REAL32), (-1.0, M.MAV_PARAM_TYPE_REAL32),
+                                          (-1.0, M.MAV_PARAM_TYPE_REAL32), (0.0, M.MAV_PARAM_TYPE_REAL32),
                                           (_wire_int(1), M.MAV_PARAM_TYPE_INT32)])
 def test_a_refused_set_is_answered_with_the_current_value_and_counted(v: InProcessVehicle, value, ptype) -> None:
     v.send(v.mav.param_set_encode(3, 1, b"COM_OF_LOSS_T", value, ptype))
@@ -86,6 +86,12 @@ def test_a_refused_set_is_answered_with_the_current_value_and_counted(v: InProce
     assert fsm.request_arm(v.t, True) == 0 and fsm.request_mode(v.t, Px4Mode.OFFBOARD) == 0
     v.run(1.2)
     assert fsm.mode == Px4Mode.HOLD and fsm.failsafe
+
+
+def test_a_value_outside_the_range_metadata_is_stored_as_px4_stores_it(v: InProcessVehicle) -> None:
+    v.send(v.mav.param_set_encode(3, 1, b"MPC_XY_CRUISE", 25.0, M.MAV_PARAM_TYPE_REAL32))  # PX4's range: 3..20
+    assert v.wait_for("PARAM_VALUE", lambda m: m.param_id == "MPC_XY_CRUISE").param_value == 25.0
+    assert v.vehicle.fsm.behaviour.cruise_speed_mps == 25.0 and v.vehicle.server.rejected["bad_param"] == 0
 
 
 def test_unknown_names_get_param_error(v: InProcessVehicle) -> None:

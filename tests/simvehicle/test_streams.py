@@ -122,3 +122,18 @@ def test_the_agent_switches_off_every_default_stream_it_does_not_read(v: InProce
     wanted = {"HEARTBEAT", "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "TIMESYNC", "SYS_STATUS",
               M.mavlink_map[STATE_STREAM[frame]].msgname}
     assert left == wanted, left ^ wanted
+
+
+def test_flight_information_and_scaled_imu_stream_on_request(v: InProcessVehicle) -> None:
+    for msg_id in (M.MAVLINK_MSG_ID_FLIGHT_INFORMATION, M.MAVLINK_MSG_ID_SCALED_IMU):  # as MAVSDK asks for them
+        v.send(v.mav.command_long_encode(4, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 200_000, 0, 0, 0, 0, 0))
+        assert v.wait_for("COMMAND_ACK").result == M.MAV_RESULT_ACCEPTED
+    imu = v.wait_for("SCALED_IMU")
+    assert imu.zacc == pytest.approx(-1000, abs=2) and abs(imu.xacc) < 2  # at rest: -1 g along FRD z, in mg
+    assert v.wait_for("FLIGHT_INFORMATION").arming_time_utc == 0  # disarmed
+    v.send(v.mav.command_long_encode(4, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    v.wait_for("COMMAND_ACK")
+    info = v.wait_for("FLIGHT_INFORMATION")
+    assert info.arming_time_utc > 1.7e15 and info.takeoff_time_utc == 0 and info.flight_uuid == (4 << 32) | 1
+    v.send(v.mav.command_long_encode(4, 1, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert v.wait_for("COMMAND_ACK").result == M.MAV_RESULT_DENIED  # PX4 does not reboot armed
