@@ -24,6 +24,9 @@ from .vehicle_view import VehicleView
 log = logging.getLogger(__name__)
 MODE_CHANGE_HEARTBEATS = 2
 STALE_REPORT_S = 1.0  # after engaging, a heartbeat may still tell the mode from before the switch
+# Back from an outage, the stream before OFFBOARD again is this short (or `prestream_s`, if shorter): PX4 takes
+# OFFBOARD as soon as its last setpoint is younger than COM_OF_LOSS_T, and the vehicle holds meanwhile
+RESUME_PRESTREAM_S = 0.3
 REFUSALS = {mavlink2.MAV_RESULT_DENIED: "DENIED", mavlink2.MAV_RESULT_FAILED: "FAILED",
             mavlink2.MAV_RESULT_UNSUPPORTED: "UNSUPPORTED"}  # final answers: asking again changes nothing
 
@@ -178,7 +181,7 @@ class OffboardSequencer:
         if self.phase in WAITING:
             return []
         if self.phase is Phase.PRESTREAM:
-            if elapsed >= self.prestream_s:
+            if elapsed >= (min(self.prestream_s, RESUME_PRESTREAM_S) if self.resuming else self.prestream_s):
                 # A vehicle already flying under another controller is taken over without re-arming.
                 self._enter(Phase.ENGAGING if view.armed else Phase.ARMING, now)
             return []

@@ -86,10 +86,12 @@ def test_an_offboard_loss_failsafe_is_an_outage_and_the_agent_resumes():
     assert seq.phase is Phase.OUTAGE and not seq.streaming and len(seq.outages) == 1
     seq.update(2.1, v, link_ok=True)
     assert seq.phase is Phase.PRESTREAM and seq.streaming  # back: setpoints first, then OFFBOARD
-    seq.update(3.2, v)
-    (cmd,) = seq.update(3.3, v)
+    seq.update(2.3, v)
+    assert seq.phase is Phase.PRESTREAM  # a resume streams RESUME_PRESTREAM_S (0.3 s), not prestream_s (1 s)
+    seq.update(2.45, v)
+    (cmd,) = seq.update(2.5, v)
     assert cmd.command == mavlink2.MAV_CMD_DO_SET_MODE and cmd.params[1:3] == (6.0, 0.0)
-    v.acks[mavlink2.MAV_CMD_DO_SET_MODE] = (mavlink2.MAV_RESULT_ACCEPTED, 3.35)  # the ACK is enough
+    v.acks[mavlink2.MAV_CMD_DO_SET_MODE] = (mavlink2.MAV_RESULT_ACCEPTED, 2.55)  # the ACK is enough
     seq.update(3.4, v)
     assert seq.engaged and seq.outages[0].resumed == 3.4
     heartbeat(v, Px4Mode.HOLD, mavlink2.MAV_STATE_CRITICAL)  # a stale report from before the switch
