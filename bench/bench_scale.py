@@ -107,6 +107,8 @@ def one_run(n: int, duration: float, folder: Path, lockstep: bool, want_profile:
             "--set", f"sim.agents_per_process={min(n, per_process)}", *sets(overrides)]
     if lockstep:
         argv.append("--lockstep")
+    elif (tree / "gcs" / "sim" / "cost_model.py").exists():
+        argv.append("--force")  # measure what the cost model would refuse, too
     t_start = time.monotonic()
     env = {**os.environ, "PYTHONPATH": str(tree)}  # `python -m gcs` of that tree, not the installed one
     p = subprocess.Popen(argv, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -27,6 +27,7 @@ from .runtime import StopFlag, die_with_parent, setup_logging, version_line
 from .scenario.flags import (OneLineParser, json_flag, link_flags, link_overrides, log_level_flag, resolve_scenario, scenario_flag,
                              seconds, set_flag, zenoh_flags)
 from .sim.command import sim, sim_args, sweep, sweep_args
+from .sim.cost_model import check_capacity
 from .supervisor import Parts
 from .topology.command import topology, topology_args
 from .scenario.ids import id_list
@@ -55,6 +56,8 @@ def _up_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lockstep", action="store_true",
                    help="run every process on one simulated clock that advances when all have finished their "
                         "step (slower than real time on a small machine, results independent of its load)")
+    p.add_argument("--force", action="store_true",
+                   help="fly in real time even where the cost model says this machine cannot keep up")
     p.add_argument("--vehicles", choices=("simulated", "external"), default=None,
                    help="simulated: start a simvehicle per agent; external: fly the vehicles at the agents' "
                         "mavlink.connection (PX4 SITL, real PX4) and start none (overrides sim.vehicles)")
@@ -80,6 +83,11 @@ def _up(args: argparse.Namespace, stop: StopFlag) -> int:
         overrides += lockstep_overrides(scenario)
         scenario = preflight(args.config, overrides, every_role=True)
     check_ports_free(scenario, parts)
+    mine = len(parts.agent_ids(scenario.ids)) if not parts.whole else len(scenario.ids)
+    estimate = check_capacity(scenario, mine, force=args.force, cores=os.cpu_count() or 1)
+    if estimate is not None:
+        log.info("real time: %d agents need about %.1f of %d cores here (reference workload %.0f ms)", mine,
+                 estimate.cores_needed, estimate.cores, estimate.reference_ms)
     web = parse_listen(args.web) if args.web is not None else None
     fox = parse_listen(args.foxglove) if args.foxglove is not None else None
     return run_up(Launch(scenario=scenario, config=args.config, overrides=overrides, duration_s=args.duration,

@@ -133,6 +133,32 @@ class GoTo:
         return Guidance(self._ref.copy(), v, self.yaw_rad)
 
 
+@dataclass
+class Brake:
+    """Entering HOLD while moving, as PX4's Loiter does: the reference decelerates along the way it was going at
+    `decel_mps2` (MPC_ACC_HOR) to the stopping point and holds there, so the vehicle does not swing back."""
+
+    velocity_mps: np.ndarray  # horizontal, at entry
+    decel_mps2: float
+    _p0: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _t0: float | None = None
+
+    def start(self, p: np.ndarray) -> None:
+        self._p0, self._t0 = np.array(p, dtype=float), None
+
+    def guide(self, now: float, speeds: Speeds) -> Guidance:
+        if self._t0 is None:
+            self._t0 = now
+        v0 = np.array([self.velocity_mps[0], self.velocity_mps[1], 0.0])
+        speed = float(np.linalg.norm(v0))
+        if speed < 1e-9:
+            return Guidance(self._p0.copy(), np.zeros(3), None)
+        u, t_stop = v0 / speed, speed / self.decel_mps2
+        t = min(now - self._t0, t_stop)
+        travelled = speed * t - 0.5 * self.decel_mps2 * t * t
+        return Guidance(self._p0 + u * travelled, u * (speed - self.decel_mps2 * t), None)
+
+
 class OrbitYaw(Enum):
     """DO_ORBIT param3 (ORBIT_YAW_BEHAVIOUR)."""
 

@@ -93,7 +93,7 @@ PARAMS: tuple[ParamDef, ...] = tuple(sorted((ParamDef(*row) for row in (
     ("MPC_Z_V_AUTO_UP", _F, 3.0, "m/s", 0.5, 8.0, "behaviour", (), "a mission's climb rate"),
     ("MPC_Z_V_AUTO_DN", _F, 1.5, "m/s", 0.5, 4.0, "behaviour", (), "a mission's descent rate"),
     ("MPC_TILTMAX_AIR", _F, 45.0, "deg", 20.0, 89.0, "fact", (), "control.max_tilt_deg, the autopilot's limit"),
-    ("MPC_ACC_HOR", _F, 3.0, "m/s^2", 2.0, 15.0, "stored"),
+    ("MPC_ACC_HOR", _F, 3.0, "m/s^2", 2.0, 15.0, "behaviour", (), "how hard HOLD brakes when entered moving"),
     ("MPC_ACC_HOR_MAX", _F, 5.0, "m/s^2", 2.0, 15.0, "behaviour", (), "offboard: horizontal acceleration limit"),
     # PX4's position cascade flies offboard trajectory setpoints; HOLD, LAND and the mission fly the TSMC
     ("MPC_XY_P", _F, 0.95, "1/s", 0.0, 2.0, "behaviour", (), "offboard cascade (HOLD etc.: vehicle.hold_gains)"),

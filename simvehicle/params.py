@@ -104,6 +104,7 @@ def behaviour_of(v: Mapping[str, float], land_detect_s: float) -> Behaviour:
         cascade_limits=CascadeLimits(
             xy_vel_max_mps=v["MPC_XY_VEL_MAX"], z_vel_up_mps=v["MPC_Z_VEL_MAX_UP"], z_vel_down_mps=v["MPC_Z_VEL_MAX_DN"],
             xy_acc_max_mps2=v["MPC_ACC_HOR_MAX"]),
+        brake_mps2=v["MPC_ACC_HOR"],
         fence_action=int(v["GF_ACTION"]),
         fence_max_horizontal_m=v["GF_MAX_HOR_DIST"],
         fence_max_vertical_m=v["GF_MAX_VER_DIST"],

@@ -18,13 +18,14 @@ from gcs.scenario.model import VehicleSpec
 from .geofence import FENCE_ACTIONS, FenceWatch
 from .guidance import Guidance
 from .mission_flight import MissionRunner
-from .navigator import GoTo, Orbit, ReturnToLaunch, ReturnParams, Speeds
+from .navigator import Brake, GoTo, Orbit, ReturnToLaunch, ReturnParams, Speeds
 from .setpoints import OffboardSetpoint
 
 SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION, Px4Mode.RTL)
 # modes PX4 does not arm in (its Land mode "prevents arming"); a disarm in one of them leaves the vehicle in HOLD, as
 # PX4's user mode intention does on disarm, so that it can be armed again at once
 NO_ARMING_MODES = (Px4Mode.LAND, Px4Mode.RTL, Px4Mode.ORBIT)
+BRAKE_FROM_MPS = 0.5  # entering HOLD faster than this, the reference brakes to the stopping point (PX4's Loiter)
 
 
 
@@ -53,6 +54,7 @@ class Behaviour:
     land_detect_s: float = 0.3  # continuous ground contact before "landed"
     cascade_gains: CascadeGains = CascadeGains()  # MPC_XY_P .. MPC_Z_VEL_D_ACC: offboard trajectory setpoints
     cascade_limits: CascadeLimits = CascadeLimits()  # MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN, MPC_ACC_HOR_MAX
+    brake_mps2: float = 3.0  # MPC_ACC_HOR: how hard HOLD brakes when entered while moving
     fence_action: int = 2  # GF_ACTION: 0 none, 1 warning, 2 Hold, 3 Return, 5 Land
     fence_max_horizontal_m: float = 0.0  # GF_MAX_HOR_DIST (0: off)
     fence_max_vertical_m: float = 0.0  # GF_MAX_VER_DIST (0: off)
@@ -62,7 +64,7 @@ class Behaviour:
     def __post_init__(self) -> None:
         for name in ("offboard_loss_timeout_s", "disarm_preflight_s", "gcs_loss_timeout_s", "land_speed_mps",
                      "takeoff_alt_m", "takeoff_speed_mps", "cruise_speed_mps", "climb_speed_mps",
-                     "descent_speed_mps", "acceptance_radius_m", "altitude_radius_m", "mission_retry_s"):
+                     "descent_speed_mps", "acceptance_radius_m", "altitude_radius_m", "mission_retry_s", "brake_mps2"):
             value = getattr(self, name)
             if not (value > 0 and not math.isnan(value)):
                 raise ValueError(f"{name} must be > 0, got {value}")
@@ -112,6 +114,7 @@ class FlightState:
     fence: FenceWatch = field(default_factory=FenceWatch)  # the geofence (uploaded zones, GF_MAX_*), GF_ACTION
     _p: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _yaw: float = 0.0
+    _v: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _contact_since: float | None = None
     _landed_at: float = 0.0
     _armed_at: float = 0.0
@@ -209,9 +212,12 @@ class FlightState:
         self._enter(Px4Mode.ORBIT)
         return mavlink2.MAV_RESULT_ACCEPTED
 
-    def update(self, now: float, contact: bool, p_enu_m: np.ndarray, yaw_rad: float) -> None:
+    def update(self, now: float, contact: bool, p_enu_m: np.ndarray, yaw_rad: float,
+               v_enu_mps: np.ndarray | None = None) -> None:
         """Landed detection, offboard loss, takeoff completion, touchdown and auto-disarm, GCS loss."""
         self._p, self._yaw = np.array(p_enu_m, dtype=float), float(yaw_rad)
+        if v_enu_mps is not None:
+            self._v = v_enu_mps
         b = self.behaviour
         if contact:
             if self._contact_since is None:
@@ -279,7 +285,10 @@ class FlightState:
 
     def _check_fence(self) -> None:
         b, store = self.behaviour, self.mission.store
-        why = self.fence.check(self._p, items=store.fence, version=store.fence_version, geo=self.mission.geo,
+        # PX4's GF_PREDICT: the point the vehicle would stop at, braking now, so that HOLD stops it inside
+        h_speed = math.hypot(self._v[0], self._v[1])
+        ahead = self._p + np.array([self._v[0], self._v[1], 0.0]) * (h_speed / (2.0 * b.brake_mps2))
+        why = self.fence.check(ahead, items=store.fence, version=store.fence_version, geo=self.mission.geo,
                                home_m=self.home_m, max_horizontal_m=b.fence_max_horizontal_m,
                                max_vertical_m=b.fence_max_vertical_m)
         if why is None:
@@ -358,6 +367,9 @@ class FlightState:
         self.mode_yaw_rad = self._yaw
         self.mode_entered_landed = self.landed
         self.goto = None
+        if mode == Px4Mode.HOLD and self.armed and not self.landed and math.hypot(self._v[0], self._v[1]) > BRAKE_FROM_MPS:
+            self.goto = Brake(velocity_mps=np.array(self._v, dtype=float), decel_mps2=self.behaviour.brake_mps2)
+            self.goto.start(self._p)
         if mode == Px4Mode.MISSION and self.mission is not None and self.armed:
             self.mission.start(self._p, self.landed, self.behaviour.takeoff_alt_m)
         self.rtl_flight = None

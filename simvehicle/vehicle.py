@@ -239,7 +239,7 @@ class SimVehicle:
             if readable is None or server in readable:
                 server.poll(now)
         body = self.body
-        self.fsm.update(now, self.contact, body.p, float(body.eta[2]))
+        self.fsm.update(now, self.contact, body.p, float(body.eta[2]), body.v)
         self._update_command(now)
         self._update_load(now)
         texts = tuple(self.fsm.outbox)

@@ -132,7 +132,7 @@ def test_a_breach_of_the_uploaded_fence_holds_and_says_so(v: InProcessVehicle) -
     texts = [m.text for m in v.run(12.0) if m.get_type() == "STATUSTEXT"]
     assert any("Geofence violated: outside the inclusion zones" in t for t in texts)
     assert v.vehicle.fsm.mode == Px4Mode.HOLD and v.vehicle.fsm.failsafe  # GF_ACTION 2: Hold
-    assert 3.5 < math.hypot(*local(v)[:2]) < 5.5
+    assert 3.0 < math.hypot(*local(v)[:2]) < 4.5  # GF_PREDICT: it brakes to a stop inside the 4 m circle
 
 
 def test_gf_action_return_and_the_max_distance_fence(v: InProcessVehicle) -> None:

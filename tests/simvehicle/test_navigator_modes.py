@@ -164,3 +164,26 @@ def test_orbit_and_return_on_the_ground(v: InProcessVehicle) -> None:
     assert command(v, M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_TEMPORARILY_REJECTED  # RTL: no arming
     v.run(1.0)
     assert local(v)[2] == pytest.approx(0.0, abs=0.01)
+
+
+def test_hold_entered_while_moving_brakes_to_a_stop_without_swinging_back(v: InProcessVehicle) -> None:
+    take_off(v)
+    x, y = latlon(v, 40.0, 0.0)
+    v.send(v.mav.mission_count_encode(1, 1, 1, 0))
+    v.wait_for("MISSION_REQUEST_INT")
+    v.send(v.mav.mission_item_int_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 1, 1,
+                                         0.0, 1.0, 0.0, math.nan, x, y, 2.5, 0))
+    assert v.wait_for("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+    assert command(v, M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED  # at MPC_XY_CRUISE, 5 m/s
+    v.run(4.0)
+    assert v.vehicle.body.v[0] > 4.5
+    base, main, sub = Px4Mode.HOLD.set_mode_params(True)
+    assert command(v, M.MAV_CMD_DO_SET_MODE, base, main, sub) == M.MAV_RESULT_ACCEPTED  # QGC's Pause
+    east = []
+    for _ in range(round(4.0 / WAKE_S)):
+        v.step()
+        v.inbox.clear()
+        east.append(local(v)[0])
+    stop = 25.0 / (2 * 3.0)  # v^2 / (2 MPC_ACC_HOR)
+    assert np.all(np.diff(east) > -0.01)  # it never comes back
+    assert east[-1] - east[0] == pytest.approx(stop, abs=0.8) and abs(v.vehicle.body.v[0]) < 0.1
