@@ -84,7 +84,8 @@ def _up(args: argparse.Namespace, stop: StopFlag) -> int:
         scenario = preflight(args.config, overrides, every_role=True)
     check_ports_free(scenario, parts)
     mine = len(parts.agent_ids(scenario.ids)) if not parts.whole else len(scenario.ids)
-    estimate = check_capacity(scenario, mine, force=args.force, cores=os.cpu_count() or 1)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    estimate = check_capacity(scenario, mine, force=args.force, cores=cores)
     if estimate is not None:
         log.info("real time: %d agents need about %.1f of %d cores here (reference workload %.0f ms)", mine,
                  estimate.cores_needed, estimate.cores, estimate.reference_ms)

@@ -112,8 +112,10 @@ class Commander:
             return M.MAV_RESULT_DENIED, []
         yaw = float(wrap_angle(math.pi / 2 - p[3])) if math.isfinite(p[3]) else None
         speed = p[0] if math.isfinite(p[0]) else -1.0
-        change_mode = bool(finite_int(p[1], 0) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
-        return self.fsm.request_goto(now, GoTo(goal=goal, speed_mps=speed, yaw_rad=yaw), change_mode), []
+        flags = finite_int(p[1], 0)
+        if flags != M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:  # PX4's Commander: the mode-change bit alone
+            return M.MAV_RESULT_UNSUPPORTED, []
+        return self.fsm.request_goto(now, GoTo(goal=goal, speed_mps=speed, yaw_rad=yaw), True), []
 
     def orbit(self, now: float, p: tuple[float, ...]) -> Result:
         """DO_ORBIT: param1 radius (m, > 0 clockwise), param2 tangential speed (NaN: 1 m/s), param3 yaw
@@ -122,7 +124,8 @@ class Commander:
         if not (math.isfinite(radius) and ORBIT_RADIUS_MIN_M <= abs(radius) <= ORBIT_RADIUS_MAX_M):
             return M.MAV_RESULT_DENIED, []
         speed = abs(p[1]) if math.isfinite(p[1]) else ORBIT_DEFAULT_SPEED_MPS
-        speed = min(speed, self.fsm.behaviour.cascade_limits.xy_vel_max_mps)
+        b = self.fsm.behaviour  # FlightTaskOrbit: no faster than the centripetal acceleration allows
+        speed = min(speed, b.cascade_limits.xy_vel_max_mps, math.sqrt(b.brake_mps2 * abs(radius)))
         try:
             yaw = OrbitYaw(finite_int(p[2], 0))
         except ValueError:

@@ -112,6 +112,13 @@ class _Open:
     touched: float
 
 
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return -1
+
+
 class FtpServer:
     """The vehicle's MAVLink FTP server; `param_list()` gives the current parameters when the file is opened."""
 
@@ -165,7 +172,10 @@ class FtpServer:
         path, _, query = text.partition("?")
         if path.startswith(LOG_DIR + "/"):
             log = next((p for p in self._logs() if p.name == path[len(LOG_DIR) + 1:]), None)
-            return None if log is None else log.read_bytes()
+            try:
+                return None if log is None else log.read_bytes()
+            except OSError:  # gone (or unreadable) since it was listed
+                return None
         if path != PARAM_FILE:
             return None
         q = parse_qs(query)
@@ -189,7 +199,7 @@ class FtpServer:
         elif path == PARAM_DIR:
             entries = [f"F{PARAM_FILE.split('/')[-1]}\t{len(self._file(PARAM_FILE.encode()) or b'')}"]
         elif path == LOG_DIR:
-            entries = [f"F{p.name}\t{p.stat().st_size}" for p in self._logs()]
+            entries = [f"F{p.name}\t{_size(p)}" for p in self._logs() if _size(p) >= 0]
         else:
             return op.nak(M.MAV_FTP_ERR_FILENOTFOUND)
         body = bytearray()

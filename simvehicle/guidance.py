@@ -9,6 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 
 
+@dataclass(frozen=True, kw_only=True)
+class Speeds:
+    """The navigator's speeds now (MPC_XY_CRUISE or the last DO_CHANGE_SPEED, MPC_Z_V_AUTO_UP/DN)."""
+
+    cruise_mps: float
+    climb_mps: float
+    descent_mps: float
+
+
 @dataclass(frozen=True)
 class Guidance:
     p_ref: np.ndarray  # world ENU, m

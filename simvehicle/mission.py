@@ -32,6 +32,7 @@ RELATIVE_FRAMES = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,)
 SPEED_TYPES = (0, 1)  # DO_CHANGE_SPEED param1: airspeed, ground speed (the same for a multicopter)
 SPEED_UNCHANGED = -1.0
 FENCE, RALLY = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
+NO_COORDINATE = 2**31 - 1
 POSITION_COMMANDS = (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_LOITER_TIME,
                      M.MAV_CMD_NAV_LOITER_UNLIM)
 MISSION_COMMANDS = (*POSITION_COMMANDS, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_DELAY, M.MAV_CMD_DO_CHANGE_SPEED,
@@ -64,7 +65,8 @@ class MissionItem:
 def item_from_message(msg: "M.MAVLink_message") -> MissionItem:
     """MISSION_ITEM_INT as sent, or MISSION_ITEM (float degrees) converted to degE7."""
     is_int = msg.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM_INT
-    to_e7 = (lambda v: int(v)) if is_int else (lambda v: round(v * 1e7) if math.isfinite(v) else 0)
+    # a NaN latitude or longitude of a float MISSION_ITEM becomes INT32_MAX: outside the range check_item takes
+    to_e7 = (lambda v: int(v)) if is_int else (lambda v: round(v * 1e7) if math.isfinite(v) else NO_COORDINATE)
     return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                        autocontinue=msg.autocontinue, params=(msg.param1, msg.param2, msg.param3, msg.param4),
                        x=to_e7(msg.x), y=to_e7(msg.y), z=msg.z)
@@ -113,6 +115,23 @@ def _check_mission_item(item: MissionItem) -> tuple[int, str] | None:
     elif cmd not in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, *PAYLOAD_COMMANDS):
         name = M.enums["MAV_CMD"].get(cmd)
         return M.MAV_MISSION_UNSUPPORTED, f"command {name.name if name else cmd}: not flown by this vehicle"
+    return None
+
+
+def check_fence(items: tuple[MissionItem, ...]) -> tuple[int, str] | None:
+    """A whole fence list: each polygon is exactly its param1 vertices in a row, of one kind (PX4's geofence
+    takes no other)."""
+    k = 0
+    while k < len(items):
+        it = items[k]
+        if it.command in FENCE_POLYGONS:
+            count = int(it.params[0])
+            run = items[k:k + count]
+            if len(run) < count or any(v.command != it.command or int(v.params[0]) != count for v in run):
+                return M.MAV_MISSION_INVALID_SEQUENCE, f"polygon at item {it.seq}: not {count} vertices in a row"
+            k += count
+        else:
+            k += 1
     return None
 
 
@@ -266,6 +285,8 @@ class MissionTransfer:
         self._items.append(item)
         if len(self._items) < self._count:
             return [self._request(now, mav)]
+        if self._type == FENCE and (problem := check_fence(tuple(self._items))) is not None:
+            return self._fail(mav, src, problem[0], problem[1])
         self.store.replace(tuple(self._items), self._type)
         log.info("mission type %d: %d item(s) accepted", self._type, self._count)
         self._last_upload = (src, self._count)

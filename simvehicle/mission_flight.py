@@ -20,16 +20,17 @@ import numpy as np
 from gcs.control.frames import geodetic_to_enu_offset
 from gcs.mavlink.px4 import mavlink2
 
-from .guidance import Guidance, advance_reference
+from .guidance import Guidance, Speeds, advance_reference
 from .mission import POSITION_COMMANDS, RELATIVE_FRAMES, SPEED_UNCHANGED, MissionItem, MissionStore
 from .telemetry import UINT16_MAX, MissionStatus
 
 M = mavlink2
-IMPLICIT_TAKEOFF = -1  # the item index of the takeoff a mission started on the ground begins with
+IMPLICIT_TAKEOFF = -1
+MAX_SPEED_MPS = 20.0  # a mission's DO_CHANGE_SPEED is capped here (MPC_XY_VEL_MAX's largest value)  # the item index of the takeoff a mission started on the ground begins with
 NAV_COMMANDS = (*POSITION_COMMANDS, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_DELAY)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Geo:
     """The world ENU origin (the scenario's home) and the vehicle's home altitude (relative frames)."""
 
@@ -81,7 +82,7 @@ class MissionRunner:
 
     def start(self, p_enu: np.ndarray, on_ground: bool, takeoff_alt_m: float) -> None:
         """Enter MISSION at p_enu: from the store's current item, taking off first if on the ground."""
-        self._version, self._speed, self._jumps = self.store.version, math.nan, {}
+        self._version, self._speed, self._jumps, self._yaw = self.store.version, math.nan, {}, None
         self._ref, self._t, self.started = np.array(p_enu, float), None, True
         self.complete = self.landing = self.wants_return = False
         first = self.store.current
@@ -107,7 +108,7 @@ class MissionRunner:
             it = items[k]
             p1, p2, _p3, p4 = it.params
             if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
-                self._speed = self._speed if p2 == SPEED_UNCHANGED else p2
+                self._speed = self._speed if p2 == SPEED_UNCHANGED else min(p2, MAX_SPEED_MPS)
             elif it.command == M.MAV_CMD_DO_JUMP:
                 left = self._jumps.setdefault(it.seq, int(p2))
                 if left != 0:
@@ -141,13 +142,15 @@ class MissionRunner:
         if it.command == M.MAV_CMD_NAV_WAYPOINT and math.isfinite(p4):
             self._yaw = math.pi / 2 - math.radians(p4)  # NED heading -> ENU yaw
 
-    def guide(self, now: float, p_enu: np.ndarray, cruise_mps: float, climb_mps: float, descent_mps: float,
-              takeoff_mps: float, default_radius_m: float, alt_radius_m: float) -> Guidance:
+    def guide(self, now: float, p_enu: np.ndarray, speeds: Speeds, *, takeoff_mps: float, default_radius_m: float,
+              alt_radius_m: float) -> Guidance:
         """The reference to track at `now`; advances items and records reached ones."""
+        cruise_mps, climb_mps, descent_mps = speeds.cruise_mps, speeds.climb_mps, speeds.descent_mps
         if self.store.version != self._version:  # a new upload, a clear or a new current item while flying
             if self.ready:
                 self.start(p_enu, False, 0.0)
             else:
+                self._version = self.store.version
                 self._finish()
         dt = 0.0 if self._t is None else max(0.0, now - self._t)
         self._t = now
@@ -181,8 +184,10 @@ class MissionRunner:
             self._select(self._index + 1)
 
     def touched_down(self) -> None:
-        """The NAV_LAND landed (the vehicle disarms): the mission is complete."""
+        """The NAV_LAND landed (the vehicle disarms): the mission is complete, and starts from its first item
+        when flown again (PX4's mission reset after landing)."""
         self.landing, self.complete = False, True
+        self.store.current = 0
 
     def _finish(self) -> None:
         self.complete = True

@@ -14,21 +14,12 @@ from enum import Enum
 
 import numpy as np
 
-from .guidance import Guidance, advance_reference
+from .guidance import Guidance, Speeds, advance_reference
 
 ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0  # FlightTaskOrbit's bounds
 ORBIT_DEFAULT_SPEED_MPS = 1.0
 ORBIT_APPROACH_MPS = 1.0  # how fast the reference moves out (or in) to the circle
 RETURN_ARRIVAL_M = (0.5, 0.3)  # a Return's phase ends with the vehicle this close (horizontal, vertical) to its goal
-
-
-@dataclass(frozen=True, kw_only=True)
-class Speeds:
-    """The navigator's speeds now (MPC_XY_CRUISE or the last DO_CHANGE_SPEED, MPC_Z_V_AUTO_UP/DN)."""
-
-    cruise_mps: float
-    climb_mps: float
-    descent_mps: float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,7 +48,7 @@ def return_altitude(p: np.ndarray, home: np.ndarray, rp: ReturnParams) -> float:
     return max(float(p[2]), float(home[2]) + alt)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ReturnToLaunch:
     """One Return, started where the vehicle is (`start`), stepped by `guide`; `landing` once it lands."""
 
@@ -112,7 +103,7 @@ class ReturnToLaunch:
         return Guidance(self._ref.copy(), v, None)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class GoTo:
     """DO_REPOSITION: a HOLD whose reference flies to `goal` at `speed_mps` (<= 0: the cruise speed)."""
 
@@ -133,7 +124,7 @@ class GoTo:
         return Guidance(self._ref.copy(), v, self.yaw_rad)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Brake:
     """Entering HOLD while moving, as PX4's Loiter does: the reference decelerates along the way it was going at
     `decel_mps2` (MPC_ACC_HOR) to the stopping point and holds there, so the vehicle does not swing back."""
@@ -169,7 +160,7 @@ class OrbitYaw(Enum):
     RC_CONTROLLED = 4
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Orbit:
     """DO_ORBIT: circle `center` (ENU; its z the altitude) at |radius_m| (> 0 clockwise seen from above), at
     `speed_mps` along the circle; the reference first moves out (or in) to the circle."""

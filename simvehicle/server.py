@@ -63,7 +63,7 @@ class VehicleContext:
     journal: list[CommandRecord] = field(default_factory=list)  # commands handled this wake (the flight log's)
     flight_logs: Callable[[], list[Path]] = lambda: []  # its ULogs, oldest first, served by the log protocol
     attitude: Callable[[], np.ndarray] = lambda: np.zeros(3)  # ENU/FLU ZYX now (body-frame setpoints rotate by it)
-    geo: Geo = Geo(0.0, 0.0, 0.0, 0.0)  # the world origin and home altitude (global setpoints)
+    geo: Geo = Geo(lat0_deg=0.0, lon0_deg=0.0, alt0_m=0.0, home_alt_m=0.0)  # the world origin, home altitude
     local_origin_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world ENU of its local NED origin
 
 

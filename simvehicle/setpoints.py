@@ -112,6 +112,10 @@ def _finished(sp: TrajectorySetpoint, type_mask: int, name: str, now: float) -> 
         raise SetpointRejected(f"{name} force not supported")
     if not sp.controls_anything:
         raise SetpointRejected(f"{name} invalid")
+    given = [np.isfinite(v) for v in (sp.position_m, sp.velocity_mps, sp.acceleration_mps2)]
+    if not (given[0] | given[1] | given[2]).all() or any(g[0] != g[1] for g in given):
+        # PX4's PositionControl::_inputValid: every axis set at some level, x and y together
+        raise SetpointRejected(f"{name}: every axis needs a position, velocity or acceleration, x and y alike")
     for label, v in (("position", sp.position_m), ("velocity", sp.velocity_mps), ("acceleration", sp.acceleration_mps2)):
         if np.isinf(v).any():
             raise SetpointRejected(f"{name}: {label} not finite")

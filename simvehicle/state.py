@@ -16,9 +16,9 @@ from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.scenario.model import VehicleSpec
 
 from .geofence import FENCE_ACTIONS, FenceWatch
-from .guidance import Guidance
+from .guidance import Guidance, Speeds
 from .mission_flight import MissionRunner
-from .navigator import Brake, GoTo, Orbit, ReturnToLaunch, ReturnParams, Speeds
+from .navigator import Brake, GoTo, Orbit, ReturnToLaunch, ReturnParams
 from .setpoints import OffboardSetpoint
 
 SUPPORTED_MODES = (Px4Mode.OFFBOARD, Px4Mode.HOLD, Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.MISSION, Px4Mode.RTL)
@@ -251,8 +251,8 @@ class FlightState:
             self._enter(Px4Mode.HOLD)
         elif self.mode == Px4Mode.MISSION and self.mission is not None:
             s = self.speeds
-            self._follow(self.mission.guide(now, self._p, s.cruise_mps, s.climb_mps, s.descent_mps,
-                                            b.takeoff_speed_mps, b.acceptance_radius_m, b.altitude_radius_m))
+            self._follow(self.mission.guide(now, self._p, s, takeoff_mps=b.takeoff_speed_mps,
+                                            default_radius_m=b.acceptance_radius_m, alt_radius_m=b.altitude_radius_m))
             if self.mission.wants_return:  # a NAV_RETURN_TO_LAUNCH item: PX4 switches to Return
                 self.mission.wants_return = False
                 self._enter(Px4Mode.RTL)
@@ -277,6 +277,8 @@ class FlightState:
         best = self.home_m
         if self.mission is not None:
             for item in self.mission.store.rally:
+                if item.x == 0 and item.y == 0:
+                    continue  # no position: not a safe point
                 q = self.mission.geo.point(item, self._p)
                 q[2] = self.home_m[2]
                 if np.hypot(*(q - self._p)[:2]) < np.hypot(*(best - self._p)[:2]):

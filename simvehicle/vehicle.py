@@ -147,7 +147,7 @@ class SimVehicle:
             max_tilt_deg=float(np.degrees(scenario.control.limits.max_tilt_rad)),
             max_rate_deg_s=tuple(float(np.degrees(r)) for r in filt.max_rate_rad_s), behaviour=Behaviour.from_spec(spec)))
         self.missions = MissionStore()
-        geo = Geo(h.lat_deg, h.lon_deg, h.alt_m, identity.home_alt_m)
+        geo = Geo(lat0_deg=h.lat_deg, lon0_deg=h.lon_deg, alt0_m=h.alt_m, home_alt_m=identity.home_alt_m)
         self.fsm = FlightState(self.px4_params.behaviour, boot_s=now, mission=MissionRunner(self.missions, geo),
                                home_m=self.spawn.copy())
         self.fsm.update(now, True, self.spawn, 0.0)

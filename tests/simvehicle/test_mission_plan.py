@@ -173,3 +173,24 @@ def test_return_goes_to_the_closest_rally_point(v: InProcessVehicle) -> None:
     assert command(v, M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
     fly_until_disarmed(v, 60.0)
     np.testing.assert_allclose(local(v)[:2], [12.0, 0.0], atol=1.0)  # the rally point, 2 m away, not home (10 m)
+
+
+def test_a_fence_polygon_must_be_its_count_of_vertices_in_a_row(v: InProcessVehicle) -> None:
+    fence = plan_items(PLAN)[M.MAV_MISSION_TYPE_FENCE]  # a polygon of 4, then an exclusion circle
+    short = [dict(it, param1=5.0) if it["command"] == M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION else it
+             for it in fence]  # says 5: would take the circle as its 5th vertex
+    assert upload(v, short, M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_INVALID_SEQUENCE
+    assert v.vehicle.missions.fence == ()
+
+
+def test_a_float_item_without_a_latitude_is_refused_and_a_landed_mission_starts_over(v: InProcessVehicle) -> None:
+    v.send(v.mav.mission_count_encode(1, 1, 1, 0))
+    v.wait_for("MISSION_REQUEST_INT")
+    v.send(v.mav.mission_item_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, 1, 1,
+                                     0.0, 1.0, 0.0, math.nan, math.nan, 8.5456, 3.0, 0))
+    assert v.wait_for("MISSION_ACK").type == M.MAV_MISSION_INVALID_PARAM5_X
+    items = [item(v, 0, M.MAV_CMD_NAV_TAKEOFF, up=2.0), item(v, 1, M.MAV_CMD_NAV_LAND, east=1.0, up=0.0)]
+    assert upload(v, items).type == M.MAV_MISSION_ACCEPTED
+    assert command(v, M.MAV_CMD_MISSION_START, 0, 0) == M.MAV_RESULT_ACCEPTED
+    fly_until_disarmed(v, 30.0)
+    assert not v.vehicle.fsm.armed and v.vehicle.missions.current == 0  # PX4 resets a mission that landed

@@ -187,3 +187,12 @@ def test_hold_entered_while_moving_brakes_to_a_stop_without_swinging_back(v: InP
     stop = 25.0 / (2 * 3.0)  # v^2 / (2 MPC_ACC_HOR)
     assert np.all(np.diff(east) > -0.01)  # it never comes back
     assert east[-1] - east[0] == pytest.approx(stop, abs=0.8) and abs(v.vehicle.body.v[0]) < 0.1
+
+
+def test_orbit_speed_is_capped_by_the_centripetal_limit_and_reposition_needs_its_mode_bit(v: InProcessVehicle) -> None:
+    take_off(v)
+    x, y = latlon(v, 0.0, 0.0)
+    assert command_int(v, M.MAV_CMD_DO_REPOSITION, M.MAV_FRAME_GLOBAL_INT, -1.0, 0.0, 0.0, math.nan, x, y,
+                       v.vehicle.context.identity.home_alt_m + 3.0) == M.MAV_RESULT_UNSUPPORTED  # PX4's Commander
+    assert command(v, M.MAV_CMD_DO_ORBIT, 1.0, 12.0, 0.0) == M.MAV_RESULT_ACCEPTED  # radius 1 m at 12 m/s
+    assert v.vehicle.fsm.orbit.speed_mps == pytest.approx(math.sqrt(3.0 * 1.0))  # sqrt(MPC_ACC_HOR r)

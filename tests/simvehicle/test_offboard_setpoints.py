@@ -173,3 +173,10 @@ def test_a_setpoint_with_an_infinite_field_is_refused(v: InProcessVehicle) -> No
     v.send(local_ned(v, IGNORE_ALL_BUT_POSITION, pos=(math.inf, 0.0, -3.0)))
     v.run(0.02)
     assert v.vehicle.server.rejected["bad_setpoint"] == 1 and v.vehicle.fsm.setpoint is None
+
+
+def test_a_setpoint_leaving_an_axis_free_is_refused_as_px4_refuses_it(v: InProcessVehicle) -> None:
+    only_xy = IGNORE_ALL_BUT_POSITION | M.POSITION_TARGET_TYPEMASK_Z_IGNORE  # z neither held nor moved
+    v.send(local_ned(v, only_xy, pos=(1.0, 2.0, 0.0)))
+    v.run(0.02)
+    assert v.vehicle.server.rejected["bad_setpoint"] == 1 and "every axis" in v.vehicle.server._last_reject_reason
