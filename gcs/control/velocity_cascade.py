@@ -111,8 +111,9 @@ def velocity_setpoint(p: np.ndarray, sp: TrajectorySetpoint, gains: CascadeGains
 def acceleration_setpoint(v: np.ndarray, v_sp: np.ndarray, sp: TrajectorySetpoint, state: CascadeState,
                           gains: CascadeGains, limits: CascadeLimits, dt: float) -> tuple[np.ndarray, CascadeState]:
     """PX4 `_velocityControl`: a_sp = a_ff + K_p e_v + K_i int(e_v) - K_d v', e_v = v_sp - v (zero on axes
-    without a velocity setpoint); the horizontal part limited; the integral bounded and frozen on an axis
-    while the command saturates in the direction it would grow (anti-windup)."""
+    without a velocity setpoint); the horizontal part limited (here at MPC_ACC_HOR_MAX: PX4 limits it by the tilt
+    alone); the integral bounded and frozen on an axis while the command saturates in the direction it would grow
+    (anti-windup; PX4 feeds the saturation back instead)."""
     v = np.asarray(v, dtype=float)
     e_v = _zero_nan(v_sp - v)
     controlled = np.isfinite(v_sp)
