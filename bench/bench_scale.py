@@ -6,7 +6,8 @@ rate, the ticks skipped (a loop that falls more than 5 periods behind skips to n
 p99, settle and steady figures of the worst agent, and pass/fail against the scenario's criteria (at N = 32
 also against issue 11's targets, each met or missed); then the largest N that passes. With --lockstep the
 same swarms on the shared simulated clock, with the real-time factor and the gap to `gcs sim`. With
---profile, py-spy's top lines of one agent and one vehicle host in flight. Prints figures; asserts nothing.
+--profile, py-spy's top lines of one agent and one vehicle host in flight, and the fraction of their samples in each
+stage of a tick (`STAGES`). Prints figures; asserts nothing.
 
     python bench/bench_scale.py [--sizes 4,8,16,32,64] [--duration 10] [--lockstep] [--profile]
                                 [--repeat K] [--vs OTHER_CHECKOUT] [--set KEY=VALUE ...]
@@ -52,6 +53,30 @@ def scenario(n: int, folder: Path) -> Path:
     return path
 
 
+# The stages of a tick, by the frame that runs each (function, file), in the order they run: a sample holding the
+# GIL belongs to the stage whose frame is on its stack (Zenoh's callbacks run on their own threads).
+STAGES: tuple[tuple[str, str, str], ...] = (
+    ("input (MAVLink in, safety)", "begin", "gcs/agent/loop.py"),
+    ("prediction and the law's inputs", "prepare", "gcs/agent/loop.py"),
+    ("the law, all agents at once", "solve_many", "gcs/agent/batch.py"),
+    ("output (setpoint, estimate)", "complete", "gcs/agent/loop.py"),
+    ("records and status lines", "run", "gcs/agent/deferred.py"),
+    ("Zenoh callbacks (estimates in)", "", "gcs/bus/"),
+    ("vehicle physics", "step", "simvehicle/host.py"),
+    ("vehicle link service (telemetry, setpoints)", "serve", "simvehicle/vehicle.py"),
+)
+
+
+def stage_of(frames: list[str]) -> str:
+    """The stage of one sampled stack (frames `function (file:line)`, outermost first)."""
+    for name, function, path in STAGES:
+        for f in frames:
+            fn, _, where = f.partition(" (")
+            if (not function or fn == function) and path in where:
+                return name
+    return "other"
+
+
 def profile(pid: int, seconds: float, out: Path) -> list[str]:
     """py-spy's top functions of one process (own time, and cumulative for this project's code), or why not."""
     if shutil.which("py-spy") is None:
@@ -64,6 +89,7 @@ def profile(pid: int, seconds: float, out: Path) -> list[str]:
         return [f"(py-spy failed: {res.stderr.strip()[-200:]})"]
     own: dict[str, int] = {}
     cum: dict[str, int] = {}
+    stages: dict[str, int] = {}
     total = 0
     for line in raw.read_text().splitlines():
         stack, _, count = line.rpartition(" ")
@@ -71,11 +97,15 @@ def profile(pid: int, seconds: float, out: Path) -> list[str]:
             continue
         frames = stack.split(";")
         own[frames[-1]] = own.get(frames[-1], 0) + int(count)
+        stage = stage_of(frames)
+        stages[stage] = stages.get(stage, 0) + int(count)
         for f in {f.split(" (")[0] for f in frames if "(gcs/" in f or "(simvehicle/" in f}:
             cum[f] = cum.get(f, 0) + int(count)
         total += int(count)
     pct = lambda c: f"{100.0 * c / max(1, total):5.1f} %"  # noqa: E731
-    lines = [f"{total} samples holding the GIL; own time:"]
+    lines = [f"{total} samples holding the GIL; by stage of the tick:"]
+    lines += [f"  {pct(c)}  {name}" for name, c in sorted(stages.items(), key=lambda kv: -kv[1])]
+    lines += ["own time:"]
     lines += [f"  {pct(c)}  {name[:110]}" for name, c in sorted(own.items(), key=lambda kv: -kv[1])[:10]]
     lines += ["cumulative (this project's functions):"]
     lines += [f"  {pct(c)}  {name[:110]}" for name, c in sorted(cum.items(), key=lambda kv: -kv[1])[2:14]]
