@@ -55,15 +55,18 @@ def scenario(n: int, folder: Path) -> Path:
 
 # The stages of a tick, by the frame that runs each (function, file), in the order they run: a sample holding the
 # GIL belongs to the stage whose frame is on its stack (Zenoh's callbacks run on their own threads).
-STAGES: tuple[tuple[str, str, str], ...] = (
-    ("input (MAVLink in, safety)", "begin", "gcs/agent/loop.py"),
-    ("prediction and the law's inputs", "prepare", "gcs/agent/loop.py"),
+STAGES: tuple[tuple[str, str, str], ...] = (  # (stage, py-spy's qualified function name, file)
+    ("input (MAVLink in, safety)", "Agent.begin", "gcs/agent/loop.py"),
+    ("prediction and the law's inputs", "Agent.prepare", "gcs/agent/loop.py"),
     ("the law, all agents at once", "solve_many", "gcs/agent/batch.py"),
-    ("output (setpoint, estimate)", "complete", "gcs/agent/loop.py"),
-    ("records and status lines", "run", "gcs/agent/deferred.py"),
+    ("output (setpoint, estimate)", "Agent.complete", "gcs/agent/loop.py"),
+    ("records and status lines", "DeferredWork.run", "gcs/agent/deferred.py"),
+    ("link service between ticks", "Agent.serve", "gcs/agent/loop.py"),
     ("Zenoh callbacks (estimates in)", "", "gcs/bus/"),
-    ("vehicle physics", "step", "simvehicle/host.py"),
-    ("vehicle link service (telemetry, setpoints)", "serve", "simvehicle/vehicle.py"),
+    ("vehicle physics", "PhysicsBatch.step", "simvehicle/host.py"),
+    ("vehicle: MAVLink in", "MavlinkServer.poll", "simvehicle/server.py"),
+    ("vehicle: telemetry out", "MavlinkServer.send_due", "simvehicle/server.py"),
+    ("vehicle: modes and commands", "SimVehicle.serve", "simvehicle/vehicle.py"),
 )
 
 
