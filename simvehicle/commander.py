@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from gcs.control.frames import geodetic_to_enu_offset, wrap_angle
+from gcs.control.frames import wrap_angle
 from gcs.mavlink.px4 import ARM_FORCE_MAGIC, Px4Mode, mavlink2
 
 from .mission import MissionStore
@@ -92,14 +92,8 @@ class Commander:
         """A command's position in world ENU; NaN latitude/longitude or altitude: where the vehicle is."""
         here = self.fsm.position
         g = self.geo
-        if math.isfinite(lat) and math.isfinite(lon):
-            p = geodetic_to_enu_offset(lat, lon, alt if math.isfinite(alt) else g.alt0_m, g.lat0_deg, g.lon0_deg,
-                                       g.alt0_m)
-            p = np.array([p[0], p[1], p[2] if math.isfinite(alt) else here[2]])
-        else:
-            p = here.copy()
-            if math.isfinite(alt):
-                p[2] = alt - g.alt0_m
+        p = g.to_enu(lat, lon, g.alt0_m) if math.isfinite(lat) and math.isfinite(lon) else here.copy()
+        p[2] = g.up(alt) if math.isfinite(alt) else here[2]
         return p
 
     def reposition(self, now: float, p: tuple[float, ...]) -> Result:

@@ -39,14 +39,21 @@ class Geo:
     alt0_m: float
     home_alt_m: float
 
+    def to_enu(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
+        """A geodetic point in world ENU (about the scenario's home)."""
+        return np.asarray(geodetic_to_enu_offset(lat_deg, lon_deg, alt_amsl_m, self.lat0_deg, self.lon0_deg,
+                                                 self.alt0_m), dtype=float)
+
+    def up(self, alt_amsl_m: float) -> float:
+        """An altitude AMSL as world ENU z."""
+        return alt_amsl_m - self.alt0_m
+
     def point(self, item: MissionItem, here: np.ndarray) -> np.ndarray:
         """An item's position in world ENU; latitude and longitude 0 (PX4: not given) keep `here`'s x, y."""
         alt = self.home_alt_m + item.z if item.frame in RELATIVE_FRAMES else item.z
         if item.x == 0 and item.y == 0:
-            p = geodetic_to_enu_offset(self.lat0_deg, self.lon0_deg, alt, self.lat0_deg, self.lon0_deg, self.alt0_m)
-            return np.array([here[0], here[1], p[2]])
-        return np.asarray(geodetic_to_enu_offset(item.x / 1e7, item.y / 1e7, alt, self.lat0_deg, self.lon0_deg,
-                                                 self.alt0_m), dtype=float)
+            return np.array([here[0], here[1], self.up(alt)])
+        return self.to_enu(item.x / 1e7, item.y / 1e7, alt)
 
 
 @dataclass

@@ -150,6 +150,15 @@ class Brake:
         return Guidance(self._p0 + u * travelled, u * (speed - self.decel_mps2 * t), None)
 
 
+def _approach(value: float, target: float, up_rate: float, down_rate: float, dt: float) -> tuple[float, float]:
+    """(value moved toward target by dt at up_rate or down_rate, its rate of change): one axis of
+    `guidance.advance_reference`."""
+    gap = target - value
+    rate = up_rate if gap > 0 else down_rate
+    step = min(abs(gap), rate * dt)
+    return value + math.copysign(step, gap), (math.copysign(rate, gap) if abs(gap) > step else 0.0)
+
+
 class OrbitYaw(Enum):
     """DO_ORBIT param3 (ORBIT_YAW_BEHAVIOUR)."""
 
@@ -184,15 +193,8 @@ class Orbit:
         dt = 0.0 if self._t is None else max(0.0, now - self._t)
         self._t = now
         radius = abs(self.radius_m)
-        dr = radius - self._r
-        step_r = min(abs(dr), ORBIT_APPROACH_MPS * dt)
-        self._r += math.copysign(step_r, dr)
-        v_r = math.copysign(ORBIT_APPROACH_MPS, dr) if abs(dr) > step_r else 0.0
-        dz = float(self.center[2]) - self._z
-        rate_z = speeds.climb_mps if dz > 0 else speeds.descent_mps
-        step_z = min(abs(dz), rate_z * dt)
-        self._z += math.copysign(step_z, dz)
-        v_z = math.copysign(rate_z, dz) if abs(dz) > step_z else 0.0
+        self._r, v_r = _approach(self._r, radius, ORBIT_APPROACH_MPS, ORBIT_APPROACH_MPS, dt)
+        self._z, v_z = _approach(self._z, float(self.center[2]), speeds.climb_mps, speeds.descent_mps, dt)
         direction = -1.0 if self.radius_m > 0 else 1.0  # clockwise from above = the ENU angle decreasing
         omega = direction * self.speed_mps / max(self._r, ORBIT_RADIUS_MIN_M)
         self._angle += omega * dt

@@ -11,7 +11,6 @@ from typing import Union
 import numpy as np
 
 from gcs.control.frames import (
-    geodetic_to_enu_offset,
     ned_to_enu,
     quat_ned_frd_to_enu_flu,
     quat_normalised,
@@ -92,8 +91,12 @@ _VEL_IGNORE = (M.POSITION_TARGET_TYPEMASK_VX_IGNORE, M.POSITION_TARGET_TYPEMASK_
                M.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
 _ACC_IGNORE = (M.POSITION_TARGET_TYPEMASK_AX_IGNORE, M.POSITION_TARGET_TYPEMASK_AY_IGNORE,
                M.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
-_ANY = lambda bits: bits[0] | bits[1] | bits[2]  # noqa: E731
 GLOBAL_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+
+
+def _any_of(bits: tuple[int, int, int]) -> int:
+    """The mask of any of an x, y, z triple's ignore bits."""
+    return bits[0] | bits[1] | bits[2]
 
 
 def _masked(values: tuple[float, float, float], bits: tuple[int, int, int], type_mask: int) -> np.ndarray:
@@ -142,7 +145,7 @@ def parse_local_ned(msg: "M.MAVLink_message", eta_enu_rad: np.ndarray, origin_en
         r = rotation_matrix(eta_enu_rad)  # body FLU -> world ENU
 
         def body(values: tuple[float, float, float], bits: tuple[int, int, int]) -> np.ndarray:
-            if tm & _ANY(bits):
+            if tm & _any_of(bits):
                 return np.full(3, math.nan)
             frd = np.nan_to_num(_masked(values, bits, tm), nan=0.0)
             return r @ np.array([frd[0], -frd[1], -frd[2]])
@@ -160,12 +163,11 @@ def parse_global_int(msg: "M.MAVLink_message", geo: Geo, now: float) -> Trajecto
     vehicle has not); velocity and acceleration NED."""
     tm, name = int(msg.type_mask), "SET_POSITION_TARGET_GLOBAL_INT"
     position = np.full(3, math.nan)
-    if not tm & _ANY(_POS_IGNORE):
+    if not tm & _any_of(_POS_IGNORE):
         if msg.coordinate_frame not in GLOBAL_FRAMES:
             raise SetpointRejected(f"{name} invalid coordinate frame {msg.coordinate_frame}")
         alt = msg.alt + (geo.home_alt_m if msg.coordinate_frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT else 0.0)
-        position = geodetic_to_enu_offset(msg.lat_int / 1e7, msg.lon_int / 1e7, alt, geo.lat0_deg, geo.lon0_deg,
-                                          geo.alt0_m)
+        position = geo.to_enu(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
     yaw, yaw_rate = _yaw_fields(tm, msg.yaw, msg.yaw_rate)
     sp = TrajectorySetpoint(position_m=np.asarray(position, dtype=float),
                             velocity_mps=ned_to_enu(_masked((msg.vx, msg.vy, msg.vz), _VEL_IGNORE, tm)),

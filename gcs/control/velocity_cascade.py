@@ -17,7 +17,6 @@ import numpy as np
 from .position import ThrustLimits, limit_force
 from .quadrotor import E3, QuadrotorParams
 
-NAN3 = (math.nan, math.nan, math.nan)
 
 
 def _nan3() -> np.ndarray:

@@ -16,7 +16,7 @@ from typing import BinaryIO, Sequence
 
 import numpy as np
 
-from gcs.control.frames import enu_to_ned, euler_enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd, wrap_angle
+from gcs.control.frames import enu_to_ned, euler_enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd
 
 from . import ulog
 from .px4 import SIMULATED_PX4_VERSION, Px4Mode, mavlink2, release_number
@@ -135,7 +135,7 @@ class FlightLogWriter:
         self._file: BinaryIO | None = file
         self._buffer = bytearray()
         self._due = {t.topic.name: -math.inf for t in FLIGHT_LOG_TOPICS if t.interval_s > 0}  # the rate-limited
-        self._flushed_at: float | None = None  # the last flush; None until the first samples
+        self._flush_due = math.inf  # the next flush; on the samples' grid from the first of them
         self._status: tuple | None = None
         self._status_due = -math.inf
         self._params = {name: value for name, value, _ in ident.parameters}
@@ -171,8 +171,7 @@ class FlightLogWriter:
         return self._file is not None
 
     def _update_next_due(self) -> None:
-        flush_at = math.inf if self._flushed_at is None else self._flushed_at + FLUSH_EVERY_S
-        self.next_due = min(min(self._due.values()), self._status_due, flush_at) - DUE_TOLERANCE_S
+        self.next_due = min(min(self._due.values()), self._status_due, self._flush_due) - DUE_TOLERANCE_S
 
     def _us(self, t_s: float) -> int:
         return max(0, int(round((t_s - self._boot_s) * 1e6)))
@@ -199,17 +198,15 @@ class FlightLogWriter:
             return
         t = self._us(now)
         if self._due_now(VEHICLE_LOCAL_POSITION, now):
-            (x, y, z), (vx, vy, vz) = p_enu.tolist(), v_enu.tolist()  # ENU -> NED below: (y, x, -z)
+            p, v = enu_to_ned(p_enu).tolist(), enu_to_ned(v_enu).tolist()
             lat, lon, alt = self.ident.origin
-            heading = wrap_angle(0.5 * math.pi - float(eta[2]))  # as euler_enu_to_ned
             self._add(VEHICLE_LOCAL_POSITION, (
-                t, t, 0, lat, lon, y, x, -z, vy, vx, -vz, -vz, 0.0, 0.0, 0.0, heading, alt, z,
+                t, t, 0, lat, lon, *p, *v, v[2], 0.0, 0.0, 0.0, float(euler_enu_to_ned(eta)[2]), alt, -p[2],
                 0.0, 0.0, 0.0, 0.0, True, True, True, True, True, True, True))
         if self._due_now(VEHICLE_ATTITUDE, now):
             self._add(VEHICLE_ATTITUDE, (t, t, quat_enu_flu_to_ned_frd(euler_to_quat(eta)).tolist(), NO_RESET, 0))
         if self._due_now(VEHICLE_ANGULAR_VELOCITY, now):
-            p, q, r = omega_flu.tolist()
-            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, (p, -q, -r), ZERO3))  # FLU -> FRD, as flu_to_frd
+            self._add(VEHICLE_ANGULAR_VELOCITY, (t, t, flu_to_frd(omega_flu).tolist(), ZERO3))
 
     def setpoint(self, now: float, *, eta_d: np.ndarray, thrust: float) -> None:
         """The attitude setpoint the vehicle holds (ZYX, ENU/FLU) and its normalised thrust."""
@@ -240,7 +237,7 @@ class FlightLogWriter:
                   ARMING_STATE_ARMED if armed else ARMING_STATE_DISARMED, NAV_STATE.get(mode, 0),
                   VEHICLE_TYPE_ROTARY_WING, mavlink2.MAV_TYPE_QUADROTOR, ident.system_id, ident.component_id,
                   bool(failsafe), bool(gcs_lost))
-        floor = now >= self._status_due - DUE_TOLERANCE_S
+        floor = self.status_due(now)
         if status != self._status or floor:
             self._status = status
             if floor:  # the floor keeps its grid; a change in between is logged when it happens
@@ -319,11 +316,10 @@ class FlightLogWriter:
     def flush_due(self, now: float) -> None:
         """Write what is buffered, behind a sync marker, if FLUSH_EVERY_S has passed since the last write; and
         say when the writer is next due (`next_due`: a caller may skip the wakes before it)."""
-        if self._flushed_at is None:
-            self._flushed_at = now  # the flushes' grid starts with the first samples', so they share wakes
-        elif now - self._flushed_at >= FLUSH_EVERY_S - DUE_TOLERANCE_S:
-            due = self._flushed_at + FLUSH_EVERY_S  # on the grid, unless a whole period late
-            self._flushed_at = due if now - due < FLUSH_EVERY_S else now
+        if math.isinf(self._flush_due):
+            self._flush_due = now + FLUSH_EVERY_S  # the flushes' grid starts with the first samples', sharing wakes
+        elif now >= self._flush_due - DUE_TOLERANCE_S:
+            self._flush_due = next_due(self._flush_due, now, FLUSH_EVERY_S)
             self.flush()
         self._update_next_due()
 

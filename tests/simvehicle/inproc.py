@@ -1,6 +1,8 @@
 """A vehicle driven in-process (MemoryTransport, fake clock) and pymavlink clients talking to it byte for byte."""
 from __future__ import annotations
 
+import math
+import struct
 from collections import deque
 from pathlib import Path
 
@@ -62,6 +64,20 @@ class InProcessVehicle:
 
     def close(self) -> None:
         self.vehicle.close()
+
+
+def command(v: InProcessVehicle, cmd: int, *p: float) -> int:
+    """COMMAND_LONG to vehicle 1 (the parameters not given NaN, as MAVSDK leaves them); the ACK's result."""
+    v.send(v.mav.command_long_encode(1, 1, cmd, 0, *(list(p) + [math.nan] * (7 - len(p)))))
+    return v.wait_for("COMMAND_ACK", lambda m: m.command == cmd).result
+
+
+def set_param(v: InProcessVehicle, name: str, value: float, kind: int = mavlink2.MAV_PARAM_TYPE_REAL32) -> None:
+    """PARAM_SET on vehicle 1, waiting for its PARAM_VALUE; an INT32 goes bytewise, as PX4 carries it."""
+    if kind == mavlink2.MAV_PARAM_TYPE_INT32:
+        value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    v.send(v.mav.param_set_encode(1, 1, name.encode(), value, kind))
+    v.wait_for("PARAM_VALUE", lambda m: m.param_id == name)
 
 
 class _Writer:

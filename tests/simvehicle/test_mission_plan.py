@@ -4,7 +4,6 @@ touchdown at home; NAV_LAND, DO_JUMP and NAV_DELAY; the fence enforced by GF_ACT
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +12,7 @@ import pytest
 from gcs.control.frames import enu_offset_to_geodetic
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 
-from .inproc import WAKE_S, InProcessVehicle
+from .inproc import WAKE_S, InProcessVehicle, command, set_param
 from .mission_client import download, upload
 from .qgc_plan import plan_items
 
@@ -27,18 +26,6 @@ def v():
     ip = InProcessVehicle(agent=1)
     yield ip
     ip.close()
-
-
-def command(v: InProcessVehicle, cmd: int, *p: float) -> int:
-    v.send(v.mav.command_long_encode(1, 1, cmd, 0, *(list(p) + [math.nan] * (7 - len(p)))))
-    return v.wait_for("COMMAND_ACK", lambda m: m.command == cmd).result
-
-
-def set_param(v: InProcessVehicle, name: str, value: float, kind: int = M.MAV_PARAM_TYPE_REAL32) -> None:
-    if kind == M.MAV_PARAM_TYPE_INT32:  # PX4 carries integers bytewise in the float field
-        value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-    v.send(v.mav.param_set_encode(1, 1, name.encode(), value, kind))
-    v.wait_for("PARAM_VALUE", lambda m: m.param_id == name)
 
 
 def local(v: InProcessVehicle) -> np.ndarray:

@@ -11,7 +11,7 @@ from gcs.control.frames import enu_offset_to_geodetic
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from simvehicle.navigator import ReturnParams, return_altitude
 
-from .inproc import WAKE_S, InProcessVehicle
+from .inproc import WAKE_S, InProcessVehicle, command, set_param
 
 M = mavlink2
 
@@ -23,20 +23,10 @@ def v():
     ip.close()
 
 
-def command(v: InProcessVehicle, cmd: int, *p: float) -> int:
-    v.send(v.mav.command_long_encode(1, 1, cmd, 0, *(list(p) + [math.nan] * (7 - len(p)))))
-    return v.wait_for("COMMAND_ACK", lambda m: m.command == cmd).result
-
-
 def command_int(v: InProcessVehicle, cmd: int, frame: int, p1: float, p2: float, p3: float, p4: float, x: int, y: int,
                 z: float) -> int:
     v.send(v.mav.command_int_encode(1, 1, frame, cmd, 0, 0, p1, p2, p3, p4, x, y, z))
     return v.wait_for("COMMAND_ACK", lambda m: m.command == cmd).result
-
-
-def set_param(v: InProcessVehicle, name: str, value: float) -> None:
-    v.send(v.mav.param_set_encode(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
-    v.wait_for("PARAM_VALUE", lambda m: m.param_id == name)
 
 
 def local(v: InProcessVehicle) -> np.ndarray:

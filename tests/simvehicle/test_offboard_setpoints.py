@@ -11,7 +11,7 @@ import pytest
 from gcs.control.frames import enu_offset_to_geodetic
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 
-from .inproc import WAKE_S, InProcessVehicle
+from .inproc import WAKE_S, InProcessVehicle, command
 
 M = mavlink2
 IGNORE_ALL_BUT_POSITION = 0b0000_1101_1111_1000  # MAVSDK set_position_ned: velocity, acceleration, yaw rate ignored
@@ -45,11 +45,6 @@ def fly(v: InProcessVehicle, make, seconds: float, probe=None) -> list:
         if probe is not None:
             samples.append(probe(v))
     return samples
-
-
-def command(v: InProcessVehicle, cmd: int, *p: float) -> int:
-    v.send(v.mav.command_long_encode(1, 1, cmd, 0, *(list(p) + [math.nan] * (7 - len(p)))))
-    return v.wait_for("COMMAND_ACK", lambda m: m.command == cmd).result
 
 
 def start_offboard(v: InProcessVehicle, make) -> None:
