@@ -43,7 +43,7 @@ def _sim(cfg, tmp_path, *sets: str) -> dict:
     return {a["id"]: a for a in json.loads((sim_dir / "summary.json").read_text())["agents"]}
 
 
-@pytest.mark.parametrize("delay_ms", [30, 60])
+@pytest.mark.parametrize("delay_ms", [60])  # the harder of the two the project quotes; 30 ms: bench_links.py
 def test_delayed_links_fly_and_gcs_sim_predicts_them(tmp_path, launch, delay_ms):
     """Each way delayed: the formation holds (the targets of docs/benchmarks.md) and gcs sim agrees with the real flight
     (settle within 0.5 s, steady max within 2 cm)."""

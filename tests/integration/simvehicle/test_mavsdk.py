@@ -47,6 +47,8 @@ def test_mavsdk_flies_offboard_return_and_a_qgc_plan_then_downloads_the_log(tmp_
         wait(lambda: tel.health_all_ok(), 10.0, "health all ok")
         param.set_param_float("RTL_RETURN_ALT", 4.0)
         param.set_param_float("RTL_DESCEND_ALT", 3.0)
+        param.set_param_float("MPC_LAND_SPEED", 1.5)  # quicker landings (CI's time): PX4's default is 0.7
+        param.set_param_float("MPC_TKO_SPEED", 3.0)
         ned = lambda: tel.position_velocity_ned()  # noqa: E731
 
         # offboard: a position setpoint first (MAVSDK's start needs one), then a 5 m step, then a velocity
