@@ -154,19 +154,19 @@ def _children(launch: Launch, run_dir: Path) -> list:
         log.info("emulated link: %s", line)
     groups: list[tuple[int, ...]] = []
     if sc.sim.vehicles == "simulated":
-        groups = vehicle_groups(ids, sc.sim.vehicles_per_process)
+        groups = vehicle_groups(ids, sc.sim.vehicles_per_process, lockstep=sc.sim.lockstep)
     else:
         log.info("flying %d vehicles gcs up did not start (sim.vehicles: external): %s", len(ids),
                  ", ".join(f"{i} at {sc.agent(i).link.connection or 'PX4 SITL ports'}" for i in ids))
     crowded = None if sc.sim.lockstep else crowding(len(ids), sc.sim.agents_per_process, os.cpu_count() or 1)
     if crowded:
         log.warning("%s", crowded)
-    log.info("hosting: %s", hosting(len(ids), len(groups), len(host_groups(ids, sc.sim.agents_per_process)),
-                                    sc.sim.agents_per_process is None))
+    log.info("hosting: %s", _hosting_of(launch))
     zenoh = (("--zenoh-mode", launch.zenoh_mode) if launch.zenoh_mode else ()) + tuple(
         x for e in launch.zenoh_connect for x in ("--zenoh-connect", e))
     return swarm_commands(launch.config, launch.overrides, ids, run_dir, agent_links, groups,
-                          sc.sim.agents_per_process, all_ids=sc.ids, leader=parts.leader, zenoh=zenoh)
+                          sc.sim.agents_per_process, all_ids=sc.ids, leader=parts.leader, zenoh=zenoh,
+                          lockstep=sc.sim.lockstep)
 
 
 def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -> Outcome:
@@ -331,8 +331,11 @@ def _follow(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -> Ou
 
 def _hosting_of(launch: Launch) -> str:
     sc, ids = launch.scenario, launch.parts.agent_ids(launch.scenario.ids)
-    vehicles = len(vehicle_groups(ids, sc.sim.vehicles_per_process)) if sc.sim.vehicles == "simulated" else 0
-    return hosting(len(ids), vehicles, len(host_groups(ids, sc.sim.agents_per_process)), sc.sim.agents_per_process is None)
+    lockstep = sc.sim.lockstep
+    vehicles = len(vehicle_groups(ids, sc.sim.vehicles_per_process, lockstep=lockstep)) \
+        if sc.sim.vehicles == "simulated" else 0
+    return hosting(len(ids), vehicles, len(host_groups(ids, sc.sim.agents_per_process, lockstep=lockstep)),
+                   sc.sim.agents_per_process is None)
 
 
 def _start_web(launch: Launch, sup: Supervisor, out) -> None:

@@ -9,6 +9,10 @@ so that what a process publishes during its step reaches its readers before the 
   after saying on `clock/wait/<member>` when it wants to wake next;
 - once every member is waiting, the coordinator grants the earliest requested time T on `clock/grant`;
   the members that asked for T run their step at now() = T, the others keep waiting;
+- a grant also carries a horizon H: when a single member asked for T, H is the earliest time any other member
+  asked for (else H = T). Nothing can reach that member before H (every other member is waiting), so it runs its
+  own later wakes before H without asking (a vehicle host's half-period physics wake): fewer rounds, the same
+  order of events, the same records;
 - a member that leaves (its process ends) asks for infinity; one that dies is removed by the launcher.
 
 Times are whole microseconds on the wire, so that float sums of periods (0.1 + 0.2) meet on one instant.
@@ -32,8 +36,8 @@ log = logging.getLogger(__name__)
 
 NEVER_US = (1 << 62)  # a member that has left: it never needs to wake
 _WAIT = struct.Struct("<4sIq")  # magic, sequence, wake time (us)
-_GRANT = struct.Struct("<4sIq")  # magic, grant number, granted time (us)
-WAIT_MAGIC, GRANT_MAGIC = b"LSW1", b"LSG1"
+_GRANT = struct.Struct("<4sIqq")  # magic, grant number, granted time (us), horizon (us)
+WAIT_MAGIC, GRANT_MAGIC = b"LSW1", b"LSG2"
 STOP_POLL_S = 0.2  # how often a waiting member looks at its stop flag
 JOIN_S = 1e-6  # the first instant: every member has joined
 # Members that talk never step at the same instant (which of two would go first is a race): vehicle hosts on
@@ -94,18 +98,34 @@ class Wait:
 class Grant:
     k: int
     t_us: int
+    horizon_us: int  # the member released at t_us alone may also run its own wakes before this
 
     def encode(self) -> bytes:
-        return _GRANT.pack(GRANT_MAGIC, self.k & 0xFFFFFFFF, self.t_us)
+        return _GRANT.pack(GRANT_MAGIC, self.k & 0xFFFFFFFF, self.t_us, self.horizon_us)
 
     @classmethod
     def decode(cls, payload: bytes) -> "Grant":
         if len(payload) != _GRANT.size:
             raise ValueError(f"lockstep grant: expected {_GRANT.size} bytes, got {len(payload)}")
-        magic, k, t_us = _GRANT.unpack(payload)
-        if magic != GRANT_MAGIC or not 0 <= t_us < NEVER_US:
-            raise ValueError("lockstep grant: bad magic or time")
-        return cls(k, t_us)
+        magic, k, t_us, horizon_us = _GRANT.unpack(payload)
+        if magic != GRANT_MAGIC or not 0 <= t_us < NEVER_US or not t_us <= horizon_us <= NEVER_US:
+            raise ValueError("lockstep grant: bad magic, time or horizon")
+        return cls(k, t_us, horizon_us)
+
+
+def next_grant(waiting: dict[str, int | None]) -> tuple[int, int, tuple[str, ...]] | None:
+    """The coordinator's rule, given each member's requested wake (None: still running its step): None while any
+    member runs or once all have left; else (T, H, released): the earliest wake T, the members that asked for it,
+    and the horizon H (the earliest wake of any other member if one alone is released, else T)."""
+    if any(v is None for v in waiting.values()):
+        return None
+    t_us = min(waiting.values(), default=NEVER_US)  # type: ignore[type-var]
+    if t_us >= NEVER_US:
+        return None
+    released = tuple(m for m, v in waiting.items() if v == t_us)
+    others = [v for v in waiting.values() if v != t_us]
+    horizon = min(others, default=NEVER_US) if len(released) == 1 else t_us  # type: ignore[type-var]
+    return t_us, horizon, released
 
 
 class LockstepClock:
@@ -118,7 +138,11 @@ class LockstepClock:
         self.member, self.epoch_s, self.stopping = member, epoch_s, stopping
         self._now_us = 0
         self._granted_us = 0
+        self._horizon_us = 0  # the latest grant's horizon
+        self._want_us = 0  # the wake this member waits for: a grant before it does not wake the waiting thread
+        self._ahead_us = 0  # this member's own wakes before this need no round: nothing can reach it before
         self._seq = 0
+        self.rounds = 0  # waits published (wakes run ahead need none)
         self._cond = threading.Condition()
         self.dropped = 0
         self._last_grant_real = time.monotonic()
@@ -135,8 +159,9 @@ class LockstepClock:
         with self._cond:
             self._last_grant_real = time.monotonic()
             if g.t_us > self._granted_us:
-                self._granted_us = g.t_us
-                self._cond.notify_all()
+                self._granted_us, self._horizon_us = g.t_us, g.horizon_us
+                if g.t_us >= self._want_us:
+                    self._cond.notify_all()
 
     def now(self) -> float:
         return self._now_us * 1e-6
@@ -149,7 +174,13 @@ class LockstepClock:
         want = to_us(t)
         if want <= self._now_us:
             return
+        if want < self._ahead_us:  # released alone, and every other member waits for a later time
+            self._now_us = want
+            return
         self._seq += 1
+        self.rounds += 1
+        with self._cond:
+            self._want_us = want
         self._pub.put(Wait(self._seq, want).encode())
         with self._cond:
             while self._granted_us < want:
@@ -158,6 +189,8 @@ class LockstepClock:
                 if self.stopping() and time.monotonic() - self._last_grant_real > QUIET_S:
                     return
                 self._cond.wait(STOP_POLL_S)
+            # The coordinator grants the earliest wait and waits for ours before the next: this grant is ours.
+            self._ahead_us = self._horizon_us if self._granted_us == want else 0
         self._now_us = want
 
     def join(self) -> None:
@@ -210,17 +243,15 @@ class Coordinator:
                 self.dropped += 1  # not one of this swarm's processes
                 return
             self._waiting[member] = t_us
-            if any(v is None for v in self._waiting.values()):
-                return
-            nxt = min(self._waiting.values())  # type: ignore[type-var]
-            if nxt >= NEVER_US:
-                return  # everyone has left
-            self.now_us = max(self.now_us, nxt)
+            decided = next_grant(self._waiting)
+            if decided is None:
+                return  # a member is still running its step, or everyone has left
+            t_grant, horizon, released = decided
+            self.now_us = max(self.now_us, t_grant)
             self.grants += 1
-            for m, v in self._waiting.items():
-                if v is not None and v <= nxt:
-                    self._waiting[m] = None  # released: running until it waits again
-            self._grant.put(Grant(self.grants, nxt).encode())
+            for m in released:
+                self._waiting[m] = None  # released: running until it waits again
+            self._grant.put(Grant(self.grants, t_grant, horizon).encode())
 
     @property
     def sim_s(self) -> float:

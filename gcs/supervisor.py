@@ -109,12 +109,13 @@ def crowding(n_agents: int, agents_per_process: int | None, cores: int) -> str |
             f"{per_host(n_agents)}), or fly with --lockstep")
 
 
-def host_groups(ids: tuple[int, ...], per_process: int | None) -> list[tuple[int, ...]]:
+def host_groups(ids: tuple[int, ...], per_process: int | None, *, lockstep: bool = False) -> list[tuple[int, ...]]:
     """The vehicles of each simvehicle process, or the agents of each agent process: `per_process` each, or (None:
     auto) one each for small swarms and otherwise as few hosts as hold them, of equal size (each host's wake, its
-    Zenoh session and its batched step are shared)."""
+    Zenoh session and its batched step are shared). In lockstep auto is always as few hosts as hold them: every
+    member costs each round of the clock, and hosted or alone an agent's records are the same."""
     if per_process is None:
-        per_process = 1 if len(ids) <= ONE_PROCESS_EACH_UP_TO else per_host(len(ids))
+        per_process = 1 if len(ids) <= ONE_PROCESS_EACH_UP_TO and not lockstep else per_host(len(ids))
     return [ids[k:k + per_process] for k in range(0, len(ids), per_process)]
 
 
@@ -139,7 +140,7 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
                    agent_links: dict[int, str] | None = None,
                    vehicles: list[tuple[int, ...]] | None = None,
                    agents_per_process: int | None = 1, *, all_ids: tuple[int, ...] | None = None, leader: bool = True,
-                   zenoh: tuple[str, ...] = ()) -> list[ChildSpec]:
+                   zenoh: tuple[str, ...] = (), lockstep: bool = False) -> list[ChildSpec]:
     """The command lines of a swarm, or of this part of it (pure): agents `ids` (of the scenario's `all_ids`), the
     leader if asked for. With `agent_links` (agent id -> connection string) the MAVLink links are emulated: a relay
     sits between each vehicle and its agent. `vehicles` groups the simulated vehicles into processes (default: one
@@ -157,7 +158,7 @@ def swarm_commands(config: str, overrides: tuple[str, ...], ids: tuple[int, ...]
     if leader:
         out.append(ChildSpec("leader", "leader", (py, "-m", "gcs", "leader", "--config", config) + sets + zenoh))
     position = {i: k for k, i in enumerate(all_ids or ids)}
-    for group in host_groups(ids, agents_per_process):
+    for group in host_groups(ids, agents_per_process, lockstep=lockstep):
         links = tuple(x for i in group for x in ("--set", f"agents.{position[i]}.mavlink.connection={agent_links[i]}")) \
             if agent_links else ()
         name = member_name("agent", group)

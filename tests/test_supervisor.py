@@ -97,3 +97,14 @@ def test_agents_are_hosted_like_the_vehicles_by_default(n, sizes):
     assert [len(g) for g in host_groups(ids, None)] == sizes and len(agents) == len(sizes)
     assert all(("--ids" in c.argv) == (len(g) > 1) for c, g in zip(agents, host_groups(ids, None)))
     assert crowding(n, None, 2) is None  # nothing to warn about: the launcher chose
+
+
+@pytest.mark.parametrize("n, sizes", [(1, [1]), (4, [4]), (40, [20, 20])])
+def test_in_lockstep_auto_hosts_even_a_small_swarm_in_as_few_processes_as_hold_it(n, sizes):
+    """Every lockstep member costs each round of the clock: square4's four agents are one member, not four."""
+    ids = tuple(range(1, n + 1))
+    assert [len(g) for g in host_groups(ids, None, lockstep=True)] == sizes
+    assert [len(g) for g in host_groups(ids, 1, lockstep=True)] == [1] * n  # asked for: as asked
+    out = swarm_commands("s.yaml", (), ids, Path("run"), vehicles=host_groups(ids, None, lockstep=True),
+                         agents_per_process=None, lockstep=True)
+    assert [c.role for c in out].count("agent") == len(sizes) == [c.role for c in out].count("vehicle")
