@@ -12,13 +12,14 @@ from pathlib import Path
 import foxglove
 import numpy as np
 
-from gcs.control.frames import euler_to_quat, ned_to_enu, quat_ned_frd_to_enu_flu
-from gcs.mavlink.flight_log import BOOT_WALL_INFO, flight_log_path
+from gcs.control.frames import euler_to_quat
+from gcs.mavlink.flight_log import flight_log_path
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import scheduled_documents
 
 from .foxglove_channels import AgentSample, GraphView, SwarmChannels
 from .run_data import AgentSeries, ReportError, RunData, leader_path, load_run, load_scenario_of_run
+from .true_poses import TruePoses
 
 log = logging.getLogger(__name__)
 
@@ -31,38 +32,6 @@ SCENE_EVERY = 4  # the scene at every fourth of those instants
 
 def mcap_rate_hz(n_agents: int) -> float:
     return min(MCAP_RATE_HZ, max(MCAP_MIN_RATE_HZ, MCAP_SWARM_SAMPLES_PER_S / max(n_agents, 1)))
-
-
-class TruePoses:
-    """A vehicle's true pose over time from its flight log, ENU world, on the run's time axis (s since t0)."""
-
-    def __init__(self, t_s: np.ndarray, p: np.ndarray, q_wxyz_t: np.ndarray, q_wxyz: np.ndarray) -> None:
-        self.t_s, self.p, self.q_t, self.q = t_s, p, q_wxyz_t, q_wxyz
-
-    @classmethod
-    def read(cls, path: Path, spawn: np.ndarray, t0_wall: float) -> "TruePoses | None":
-        try:
-            import pyulog
-            ulg = pyulog.ULog(str(path), ["vehicle_local_position", "vehicle_attitude"])
-            boot_wall = float(ulg.msg_info_dict[BOOT_WALL_INFO]) / 1e6
-            lp = ulg.get_dataset("vehicle_local_position").data
-            att = ulg.get_dataset("vehicle_attitude").data
-        except (ImportError, OSError, KeyError, IndexError, ValueError) as exc:
-            log.warning("%s: no true poses from it (%s)", path, exc)
-            return None
-        to_run = boot_wall - t0_wall
-        p = ned_to_enu(np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)) + spawn
-        q = quat_ned_frd_to_enu_flu(np.column_stack([att[f"q[{k}]"] for k in range(4)]).astype(float))
-        return cls(lp["timestamp"] / 1e6 + to_run, p, att["timestamp"] / 1e6 + to_run, q)
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """The position interpolated between the logged samples, the attitude of the latest one; None outside
-        the log."""
-        if len(self.t_s) < 2 or not len(self.q_t) or t < self.t_s[0] or t > self.t_s[-1]:
-            return None
-        p = np.array([np.interp(t, self.t_s, self.p[:, k]) for k in range(3)])
-        j = min(max(int(np.searchsorted(self.q_t, t, side="right")) - 1, 0), len(self.q_t) - 1)
-        return p, self.q[j]
 
 
 def topology_timeline(scenario: Scenario, summary: dict, t0_wall: float) -> list[tuple[float, GraphView]]:
