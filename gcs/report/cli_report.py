@@ -54,16 +54,18 @@ def render_markdown(run: RunData, figures: tuple[FigureSpec, ...], true: list[Tr
     return "\n".join(lines)
 
 
-def run_report(run_dir: Path, style: FigureStyle = FigureStyle()) -> list[Path]:
+def run_report(run_dir: Path, style: FigureStyle = FigureStyle(),
+               figures: tuple[FigureSpec, ...] = FIGURES) -> list[Path]:
     """Write the figures and report.md into run_dir/report/; returns the files written, report.md last.
 
     Raises ReportError (PlotDependencyError without matplotlib) before writing anything."""
-    require_matplotlib()
+    if figures:
+        require_matplotlib()
     run = load_run(Path(run_dir))
     out_dir = Path(run_dir) / REPORT_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for spec in FIGURES:
+    for spec in figures:
         path = out_dir / spec.filename
         spec.build(run, style).savefig(path)
         log.info("wrote %s", path)
@@ -74,6 +76,6 @@ def run_report(run_dir: Path, style: FigureStyle = FigureStyle()) -> list[Path]:
         log.warning("%s: the flight logs are not read: %s", run_dir, exc)
         true = None
     md = out_dir / REPORT_MD
-    md.write_text(render_markdown(run, FIGURES, true))
+    md.write_text(render_markdown(run, figures, true))
     written.append(md)
     return written

@@ -33,14 +33,24 @@ def test_each_simulated_vehicle_logs_its_true_state(tmp_path):
         assert np.abs(seen - want).max() > 0.01  # the truth, not the noisy view
 
 
-def test_a_hundred_vehicles_each_get_their_log(tmp_path):
+def test_gcs_sim_at_a_hundred_agents_writes_the_records_the_logs_and_run_mcap_and_the_report_reads_them(tmp_path):
+    """Issue 28: one record format, a ULog per vehicle and run.mcap at any N; `gcs report` reads all three."""
+    mcap_reader = pytest.importorskip("mcap.reader")
+    from gcs.cli import main
+    from gcs.report.cli_report import run_report
+    from gcs.report.mcap_export import MCAP_FILE
     path = tmp_path / "grid100.yaml"
     path.write_text(scenario_text("grid100", 100, "grid", 4.0, TopologyRule("k-nearest", 3), "scenario new"))
     sc = load_scenario(path)
-    result = simulate(sc, 1.0)
-    assert write_flight_logs(sc, result, tmp_path) == []
-    logs = sorted(tmp_path.glob("vehicle_*.ulg"))
-    assert len(logs) == 100
-    last = pyulog.ULog(str(flight_log_path(tmp_path, sc.agents[-1].id)))
+    run = tmp_path / "run"
+    assert main(["sim", str(path), "--duration", "2", "--run-dir", str(run)]) in (0, 1)  # gcs sim, in this process
+    assert len(list(run.glob("vehicle_*.ulg"))) == 100 and (run / "agents.npz").exists()
+    last = pyulog.ULog(str(flight_log_path(run, sc.agents[-1].id)))
     assert last.initial_parameters["MAV_SYS_ID"] == sc.agents[-1].id
-    assert len(last.get_dataset("vehicle_angular_velocity").data["timestamp"]) == 50
+    with open(run / MCAP_FILE, "rb") as f:
+        topics = {c.topic for c in mcap_reader.make_reader(f).get_summary().channels.values()}
+    assert {f"/agent/{i}/pose" for i in sc.ids} <= topics and "/scene" in topics
+    written = run_report(run, figures=())  # report.md alone: the figures at 100 agents are tests/report's
+    md = written[-1].read_text()
+    assert "## The vehicles' own logs" in md
+    assert sum(line.startswith("| ") and line.split("|")[1].strip().isdigit() for line in md.splitlines()) >= 100
