@@ -7,7 +7,7 @@ method (the MAVLink system ids of the vehicles, 1..N by default); rows are in `i
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 from typing import Iterable, Mapping
 
@@ -27,21 +27,25 @@ def messaging_matrix(w: np.ndarray, b: np.ndarray) -> np.ndarray:
 def unreached_rows(w: np.ndarray, b: np.ndarray) -> list[int]:
     """Rows (0-based) the leader cannot reach: information flows j -> i along w_ij > 0 and enters at
     every b_i > 0. Empty iff Assumption 1 holds (a spanning tree rooted at the leader; all eig(H) Re > 0)."""
-    n = len(b)
-    senders_of = [np.nonzero(w[i] > 0)[0] for i in range(n)]
-    hears = [[] for _ in range(n)]  # j -> receivers i
-    for i, js in enumerate(senders_of):
-        for j in js:
-            hears[j].append(i)
-    reached = [bool(b[i] > 0) for i in range(n)]
-    queue = deque(i for i in range(n) if reached[i])
+    rows, cols = np.nonzero(np.asarray(w) > 0)
+    return _unreached(len(b), rows, cols, np.asarray(b) > 0)
+
+
+def _unreached(n: int, rows: np.ndarray, cols: np.ndarray, pinned: np.ndarray) -> list[int]:
+    """The BFS of `unreached_rows` over edges (receiver rows, sender cols) with a positive weight: O(N + E)."""
+    order = np.argsort(cols, kind="stable")
+    senders, receivers = cols[order], rows[order]
+    start = np.searchsorted(senders, np.arange(n + 1))  # receivers[start[j]:start[j + 1]] hear j
+    reached = np.asarray(pinned, dtype=bool).copy()
+    queue = deque(np.nonzero(reached)[0].tolist())
+    receivers_list, start_list = receivers.tolist(), start.tolist()
     while queue:
         j = queue.popleft()
-        for i in hears[j]:
+        for i in receivers_list[start_list[j]:start_list[j + 1]]:
             if not reached[i]:
                 reached[i] = True
                 queue.append(i)
-    return [i for i in range(n) if not reached[i]]
+    return np.nonzero(~reached)[0].tolist()
 
 
 class ProblemKind(Enum):
@@ -76,43 +80,73 @@ class GraphProblem:
         return self.detail
 
 
-@dataclass(frozen=True, eq=False)
 class Graph:
-    """W (N x N) and B (N,), rows in `ids` order. Construct with `Graph.of` or `Graph.from_edges`."""
+    """W (N x N) and B (N,), rows in `ids` order. Construct with `Graph(w, b, ids)` / `Graph.of` from a dense W, or
+    `Graph.from_edges`. Held as its edges (receiver row, sender column, weight; by row), so that a swarm of
+    thousands with a few neighbours each costs O(N + E); the dense `w` is built on first use (small swarms, the
+    exact spectrum, topology documents). Immutable."""
 
-    w: np.ndarray
-    b: np.ndarray
-    ids: tuple[int, ...] = ()
-    _index: dict[int, int] = field(default_factory=dict, repr=False)
+    def __init__(self, w: object, b: object, ids: Iterable[int] = ()) -> None:
+        dense = np.asarray(w, dtype=float)
+        b = np.asarray(b, dtype=float).reshape(-1)
+        if dense.ndim == 2:
+            rows, cols = np.nonzero(dense)  # NaN and negative weights too: problems() names them
+            weights = dense[rows, cols]
+        else:
+            rows = cols = np.zeros(0, dtype=int)
+            weights = np.zeros(0)
+        self._set(b, ids, rows, cols, weights, dense)
 
-    def __post_init__(self) -> None:
-        w = np.asarray(self.w, dtype=float)
-        b = np.asarray(self.b, dtype=float).reshape(-1)
-        ids = tuple(self.ids) or tuple(range(1, len(b) + 1))
-        object.__setattr__(self, "w", w)
-        object.__setattr__(self, "b", b)
-        object.__setattr__(self, "ids", ids)
-        object.__setattr__(self, "_index", {a: k for k, a in enumerate(ids)})
+    def _set(self, b: np.ndarray, ids: Iterable[int], rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
+             dense: np.ndarray | None) -> None:
+        self.b = b
+        self.ids = tuple(ids) or tuple(range(1, len(b) + 1))
+        self._index = {a: k for k, a in enumerate(self.ids)}
+        self._rows, self._cols, self._weights = rows, cols, weights  # sorted by row, then column
+        self._start = np.searchsorted(rows, np.arange(len(self.ids) + 1))  # row i: edges _start[i]:_start[i + 1]
+        self._dense = dense
 
     @classmethod
     def of(cls, w: object, b: object, ids: Iterable[int] = ()) -> "Graph":
-        return cls(np.asarray(w, dtype=float), np.asarray(b, dtype=float), tuple(ids))
+        return cls(w, b, ids)
 
     @classmethod
     def from_edges(cls, ids: Iterable[int], edges: Iterable[tuple[int, int, float]], pins: Mapping[int, float]) -> "Graph":
-        """Edges (receiver id, sender id, w) and pins {id: b}; raises KeyError naming an unknown id."""
+        """Edges (receiver id, sender id, w) and pins {id: b}; raises KeyError naming an unknown id. An edge given
+        twice keeps its last weight, as writing it into W would; a zero weight is no edge."""
         ids = tuple(ids)
         index = {a: k for k, a in enumerate(ids)}
-        w, b = np.zeros((len(ids), len(ids))), np.zeros(len(ids))
+        last: dict[tuple[int, int], float] = {}
         for receiver, sender, weight in edges:
-            w[index[receiver], index[sender]] = weight
+            last[(index[receiver], index[sender])] = float(weight)
+        b = np.zeros(len(ids))
         for aid, weight in pins.items():
             b[index[aid]] = weight
-        return cls(w, b, ids)
+        kept = sorted((rc, x) for rc, x in last.items() if x != 0.0)
+        rows = np.array([r for (r, _), _ in kept], dtype=int)
+        cols = np.array([c for (_, c), _ in kept], dtype=int)
+        weights = np.array([x for _, x in kept], dtype=float)
+        g = cls.__new__(cls)
+        g._set(b, ids, rows, cols, weights, None)
+        return g
+
+    @property
+    def w(self) -> np.ndarray:
+        """The dense W (N x N), built once on first use; treat it as read-only."""
+        if self._dense is None:
+            n = len(self.ids)
+            dense = np.zeros((n, n))
+            dense[self._rows, self._cols] = self._weights
+            self._dense = dense
+        return self._dense
 
     @property
     def n(self) -> int:
         return len(self.ids)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self._weights)
 
     def index(self, agent_id: int) -> int:
         return self._index[agent_id]
@@ -120,39 +154,60 @@ class Graph:
     def has(self, agent_id: int) -> bool:
         return agent_id in self._index
 
+    def _row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self._start[i], self._start[i + 1]
+        return self._cols[lo:hi], self._weights[lo:hi]
+
     def in_neighbours(self, agent_id: int) -> dict[int, float]:
         """{sender id: w_ij} of the agents `agent_id` receives."""
-        row = self.w[self._index[agent_id]]
-        return {self.ids[j]: float(row[j]) for j in np.nonzero(row > 0)[0]}
+        cols, weights = self._row(self._index[agent_id])
+        return {self.ids[j]: float(x) for j, x in zip(cols.tolist(), weights.tolist()) if x > 0}
 
     def pin(self, agent_id: int) -> float:
         """b_i: the weight with which the agent hears the leader (0: it does not)."""
         return float(self.b[self._index[agent_id]])
 
     def edges(self) -> list[tuple[int, int, float]]:
-        return [(self.ids[i], self.ids[j], float(self.w[i, j])) for i, j in zip(*np.nonzero(self.w))]
+        ids = self.ids
+        return [(ids[i], ids[j], x) for i, j, x in zip(self._rows.tolist(), self._cols.tolist(), self._weights.tolist())]
+
+    def degrees(self) -> np.ndarray:
+        """d_i = sum_j w_ij (the diagonal of D, Sec. 2.1), in row order."""
+        return np.bincount(self._rows, weights=self._weights, minlength=self.n)
 
     def replace(self, w: np.ndarray | None = None, b: np.ndarray | None = None) -> "Graph":
-        return Graph(self.w if w is None else w, self.b if b is None else b, self.ids)
+        if w is not None:
+            return Graph(w, self.b if b is None else b, self.ids)
+        g = Graph.__new__(Graph)
+        g._set(np.asarray(b, dtype=float).reshape(-1) if b is not None else self.b, self.ids, self._rows, self._cols,
+               self._weights, self._dense)
+        return g
 
     def problems(self) -> list[GraphProblem]:
         """Every reason this graph cannot be flown (empty if it can)."""
-        n, w, b = self.n, self.w, self.b
-        if w.shape != (n, n) or b.shape != (n,):
+        n, b = self.n, self.b
+        shape = self._dense.shape if self._dense is not None else (n, n)
+        if shape != (n, n) or b.shape != (n,):
             return [GraphProblem(ProblemKind.SHAPE, detail=f"W must be {n}x{n} and B {n} values for {n} agents, "
-                                                           f"got shapes {w.shape} and {b.shape}")]
-        if len(set(self.ids)) != n:
+                                                           f"got shapes {shape} and {b.shape}")]
+        if len(self._index) != n:
             dup = sorted({a for a in self.ids if self.ids.count(a) > 1})
             return [GraphProblem(ProblemKind.UNKNOWN_ID, tuple(dup), "ids must be unique")]
         out: list[GraphProblem] = []
+
+        def rows_where(edge_mask: np.ndarray, row_mask: np.ndarray) -> np.ndarray:
+            mask = row_mask.copy()
+            mask[self._rows[edge_mask]] = True
+            return mask
         bad_rows = lambda mask: tuple(self.ids[i] for i in np.nonzero(mask)[0])  # noqa: E731
-        finite = np.isfinite(w).all(axis=1) & np.isfinite(b)
-        if not finite.all():
-            out.append(GraphProblem(ProblemKind.NOT_FINITE, bad_rows(~finite)))
-        negative = (w < 0).any(axis=1) | (b < 0)
+        x = self._weights
+        not_finite = rows_where(~np.isfinite(x), ~np.isfinite(b))
+        if not_finite.any():
+            out.append(GraphProblem(ProblemKind.NOT_FINITE, bad_rows(not_finite)))
+        negative = rows_where(x < 0, b < 0)
         if negative.any():
             out.append(GraphProblem(ProblemKind.NEGATIVE_WEIGHT, bad_rows(negative)))
-        loops = np.diag(w) != 0
+        loops = rows_where(self._rows == self._cols, np.zeros(n, dtype=bool))
         if loops.any():
             out.append(GraphProblem(ProblemKind.SELF_LOOP, bad_rows(loops)))
         if not out:
@@ -163,26 +218,23 @@ class Graph:
 
     def cut_off(self, alive: Iterable[int] | None = None) -> list[int]:
         """Ids the leader cannot reach; with `alive`, only live agents relay (dead ones are not listed)."""
-        w, b = self.w, self.b
-        dead: list[int] = []
+        live = np.ones(self.n, dtype=bool)
         if alive is not None:
-            live = set(alive)
-            dead = [k for k, a in enumerate(self.ids) if a not in live]
-            if dead:
-                w, b = w.copy(), b.copy()
-                w[:, dead] = 0.0
-                w[dead, :] = 0.0
-                b[dead] = 0.0
-        skip = set(dead)
-        return [self.ids[k] for k in unreached_rows(w, b) if k not in skip]
+            keep = set(alive)
+            live = np.array([a in keep for a in self.ids], dtype=bool)
+        edge = (self._weights > 0) & live[self._rows] & live[self._cols]
+        unreached = _unreached(self.n, self._rows[edge], self._cols[edge], (self.b > 0) & live)
+        return [self.ids[k] for k in unreached if live[k]]
 
     def neighbour_table(self) -> tuple[np.ndarray, np.ndarray]:
         """Padded in-neighbour rows (0-based) and weights, (N, K) each; padding has weight 0."""
-        lists = [np.nonzero(self.w[i] > 0)[0] for i in range(self.n)]
-        k = max(1, max((len(x) for x in lists), default=1))
+        positive = self._weights > 0
+        rows, cols, weights = self._rows[positive], self._cols[positive], self._weights[positive]
+        counts = np.bincount(rows, minlength=self.n)
+        k = max(1, int(counts.max(initial=0)))
         idx, wt = np.zeros((self.n, k), dtype=int), np.zeros((self.n, k))
-        for i, js in enumerate(lists):
-            idx[i, : len(js)], wt[i, : len(js)] = js, self.w[i, js]
+        slot = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)  # place within its row
+        idx[rows, slot], wt[rows, slot] = cols, weights
         return idx, wt
 
     def messaging_matrix(self) -> np.ndarray:
@@ -196,7 +248,7 @@ class Graph:
         since an unpinned row's disc touches it only at lambda = 0, which Assumption 1 excludes. Only when
         that test fails is the exact spectrum computed."""
         k = np.asarray(gains, dtype=float)
-        d = self.w.sum(axis=1)
+        d = self.degrees()
         centre, radius = k * (d + self.b), k * d
         bound = float(np.max(np.abs(1.0 - dt * centre) + dt * radius)) if self.n else 0.0
         if bound <= 1.0 + 1e-12:

@@ -114,7 +114,7 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
     try:
         root = yaml.compose(text, Loader=_SAFE_LOADER)
         positions = key_positions(root, source)
-        raw = _SAFE_LOADER(text).get_single_data() if root is not None else None
+        raw = _SAFE_LOADER("").construct_document(root) if root is not None else None  # parsed once
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{source}: not valid YAML: {exc}") from exc
     if overrides:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from .model import (
     VehicleSpec,
     ZenohSpec,
 )
+from .read_log import active_log
 from .reader import Node, boolean, build, endpoints, path
 
 def _read_gains(parent: Node, key: str, n: Node, default: TsmcGains) -> TsmcGains:
@@ -346,6 +348,16 @@ def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_s
         top.fail(f"expected a non-empty list of agents, got {agents_raw!r}", "agents")
     out: list[AgentSpec] = []
     seen: set[int] = set()
+    absent: dict[str, Any] = {}  # what an agent's own section reads as when it is left out: the same for all
+
+    def section(an: Node, key: str, read: Callable[[Node], Any]) -> Any:
+        if key in an.data or active_log() is not None:  # given (or the reference is being recorded): read it
+            return read(an.node(key))
+        an.used.add(key)
+        if key not in absent:
+            absent[key] = read(an.node(key))
+        return absent[key]
+
     for k, entry in enumerate(agents_raw):
         an = Node(entry, f"agents[{k}]", top.source)
         aid = an.integer("id", min_value=1)  # the vehicle's MAVLink system id (1-254 to fly: loader.check_flyable)
@@ -355,9 +367,9 @@ def agents(top: Node, base_vehicle: VehicleSpec, base_safety: SafetyLimits, p0_s
         offset = an.vector("offset_m")
         default_spawn = (offset[0] + p0_start[0], offset[1] + p0_start[1], 0.0)
         spawn = an.vector("spawn_m", default_spawn)
-        spec = vehicle(an.node("vehicle"), base_vehicle)
-        link = _agent_link(an.node("mavlink"))
-        limits = safety(an.node("safety"), base_safety)
+        spec = section(an, "vehicle", lambda n: vehicle(n, base_vehicle))
+        link = section(an, "mavlink", _agent_link)
+        limits = section(an, "safety", lambda n: safety(n, base_safety))
         zconnect = endpoints(an, "zenoh_connect")
         an.finish()
         out.append(AgentSpec(id=aid, offset_m=offset, spawn_m=spawn, vehicle=spec, link=link, safety=limits,
