@@ -79,6 +79,12 @@ class LogIdentity:
     software_revision: str = ""  # the writer's git commit (40 hex digits), ULog's ver_sw
     hardware: str = "SWARMLINK_SIM"
 
+    @property
+    def status_system_id(self) -> int:
+        """vehicle_status.system_id (uint8, as PX4's): the MAVLink system id; 0 for a vehicle of `gcs sim` beyond
+        255, which has none (its file name and MAV_SYS_ID keep its id)."""
+        return self.system_id if 0 < self.system_id <= 255 else 0
+
 
 @dataclass(frozen=True, kw_only=True)
 class CommandRecord:
@@ -235,7 +241,7 @@ class FlightLogWriter:
         ident = self.ident
         status = (self._armed_us or 0, self._takeoff_us or 0, self._mode_us,
                   ARMING_STATE_ARMED if armed else ARMING_STATE_DISARMED, NAV_STATE.get(mode, 0),
-                  VEHICLE_TYPE_ROTARY_WING, mavlink2.MAV_TYPE_QUADROTOR, ident.system_id, ident.component_id,
+                  VEHICLE_TYPE_ROTARY_WING, mavlink2.MAV_TYPE_QUADROTOR, ident.status_system_id, ident.component_id,
                   bool(failsafe), bool(gcs_lost))
         floor = self.status_due(now)
         if status != self._status or floor:
@@ -307,7 +313,7 @@ class FlightLogWriter:
         block(VEHICLE_STATUS, {"timestamp": us, "armed_time": 0, "takeoff_time": 0, "nav_state_timestamp": 0,
                                "arming_state": ARMING_STATE_ARMED, "nav_state": NAV_STATE.get(mode, 0),
                                "vehicle_type": VEHICLE_TYPE_ROTARY_WING, "system_type": mavlink2.MAV_TYPE_QUADROTOR,
-                               "system_id": ident.system_id, "component_id": ident.component_id})
+                               "system_id": ident.status_system_id, "component_id": ident.component_id})
         block(BATTERY_STATUS, {"timestamp": us, "voltage_v": battery_v, "current_a": -1.0, "discharged_mah": -1.0,
                                "remaining": 1.0, "cell_count": cells, "connected": True})
         self.flush()

@@ -37,6 +37,8 @@ from foxglove.messages import (
     Vector3,
 )
 
+from gcs.control.graph import Graph
+
 WORLD = "world"
 CHANNELS = ("/agent/{i}/pose", "/agent/{i}/estimate", "/agent/{i}/state", "/leader", "/scene", "/topology", "/links")
 VEHICLE_SIZE_M = 0.5
@@ -122,14 +124,23 @@ class AgentSample:
     engaged: bool = True
 
 
+DENSE_W_UP_TO = 64  # agents: the topology channel carries W as a matrix too (beyond it, the edges alone)
+
+
 @dataclass(frozen=True, kw_only=True)
 class GraphView:
-    """What the scene draws of a topology: ids, W (W[i, j] > 0: i hears j) and B (pins)."""
+    """What the scene draws of a topology: ids, its edges (receiver id, sender id, w_ij > 0: the receiver hears the
+    sender) and B (pins, in ids order)."""
 
     version: int
     ids: tuple[int, ...]
-    w: np.ndarray
+    edges: tuple[tuple[int, int, float], ...]
     b: np.ndarray
+
+    @classmethod
+    def of(cls, version: int, graph: Graph) -> "GraphView":
+        return cls(version=version, ids=graph.ids, edges=tuple((i, j, x) for i, j, x in graph.edges() if x > 0),
+                   b=graph.b)
 
 
 class SwarmChannels:
@@ -182,15 +193,11 @@ class SwarmChannels:
                                 spheres=[_sphere(s.slot, SLOT_SIZE_M, SLOT_COLOR) for s in samples]),
                     SceneEntity(timestamp=stamp, frame_id=WORLD, id="leader",
                                 spheres=[_sphere(leader_p, LEADER_SIZE_M, LEADER_COLOR)])]
-        lines = []
+        lines = [LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=EDGE_WIDTH_M * float(w),
+                               points=[_point(where[j]), _point(where[i])], color=EDGE_COLOR)
+                 for i, j, w in graph.edges if i in where and j in where]
         for r, i in enumerate(graph.ids):
-            if i not in where:
-                continue
-            for c, j in enumerate(graph.ids):
-                if graph.w[r, c] > 0 and j in where:
-                    lines.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=EDGE_WIDTH_M * float(
-                        graph.w[r, c]), points=[_point(where[j]), _point(where[i])], color=EDGE_COLOR))
-            if graph.b[r] > 0:
+            if i in where and graph.b[r] > 0:
                 lines.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=EDGE_WIDTH_M * float(
                     graph.b[r]), points=[_point(leader_p), _point(where[i])], color=PIN_COLOR))
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="graph",
@@ -198,8 +205,15 @@ class SwarmChannels:
         self._scene.log(SceneUpdate(entities=entities), log_time=t_ns)
 
     def topology(self, t_ns: int, graph: GraphView) -> None:
-        self._topology.log({"version": graph.version, "ids": list(graph.ids), "W": graph.w.tolist(),
-                            "B": graph.b.tolist()}, log_time=t_ns)
+        doc = {"version": graph.version, "ids": list(graph.ids), "edges": [list(e) for e in graph.edges],
+               "B": graph.b.tolist()}
+        if len(graph.ids) <= DENSE_W_UP_TO:
+            index = {a: k for k, a in enumerate(graph.ids)}
+            w = np.zeros((len(graph.ids), len(graph.ids)))
+            for i, j, x in graph.edges:
+                w[index[i], index[j]] = x
+            doc["W"] = w.tolist()
+        self._topology.log(doc, log_time=t_ns)
 
     def links(self, t_ns: int, stats: dict) -> None:
         self._links.log(_json(stats), log_time=t_ns)

@@ -13,6 +13,7 @@ import foxglove
 import numpy as np
 
 from gcs.control.frames import euler_to_quat
+from gcs.control.graph import Graph
 from gcs.mavlink.flight_log import flight_log_path
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import scheduled_documents
@@ -42,13 +43,13 @@ def topology_timeline(scenario: Scenario, summary: dict, t0_wall: float) -> list
         out = []
         for c in changes:
             doc = c.get("doc") or {}
-            out.append((float(c.get("published_wall", t0_wall)) - t0_wall, GraphView(
-                version=int(c["version"]), ids=tuple(doc.get("ids", scenario.ids)),
-                w=np.asarray(doc.get("W"), dtype=float), b=np.asarray(doc.get("B"), dtype=float))))
+            out.append((float(c.get("published_wall", t0_wall)) - t0_wall, GraphView.of(int(c["version"]), Graph(
+                np.asarray(doc.get("W"), dtype=float), np.asarray(doc.get("B"), dtype=float),
+                tuple(doc.get("ids", scenario.ids))))))
         return sorted(out, key=lambda tv: tv[0])
     g = scenario.topology
-    return [(-np.inf, GraphView(version=1, ids=g.ids, w=g.w, b=g.b))] + [
-        (t, GraphView(version=doc.version, ids=doc.ids, w=doc.graph.w, b=doc.graph.b))
+    return [(-np.inf, GraphView.of(1, g))] + [
+        (t, GraphView.of(doc.version, doc.graph))
         for t, doc in scheduled_documents(scenario)]
 
 

@@ -36,7 +36,7 @@ SCENE_EVERY = 4
 
 
 def _view(doc: TopologyDoc) -> GraphView:
-    return GraphView(version=doc.version, ids=doc.ids, w=doc.graph.w, b=doc.graph.b)
+    return GraphView.of(doc.version, doc.graph)
 
 
 class FoxgloveFeed:

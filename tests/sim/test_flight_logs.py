@@ -54,3 +54,13 @@ def test_gcs_sim_at_a_hundred_agents_writes_the_records_the_logs_and_run_mcap_an
     md = written[-1].read_text()
     assert "## The vehicles' own logs" in md
     assert sum(line.startswith("| ") and line.split("|")[1].strip().isdigit() for line in md.splitlines()) >= 100
+
+
+def test_a_vehicle_beyond_mavlinks_255_system_ids_still_gets_its_log(tmp_path):
+    """gcs sim flies any id; vehicle_status.system_id is a uint8 (PX4's): 0 there, the id in the name and MAV_SYS_ID."""
+    sc = load_scenario(CONFIG, ["agents.3.id=300"])
+    assert write_flight_logs(sc, simulate(sc, 0.5), tmp_path) == []
+    log = pyulog.ULog(str(flight_log_path(tmp_path, 300)))
+    assert log.initial_parameters["MAV_SYS_ID"] == 300
+    assert set(log.get_dataset("vehicle_status").data["system_id"]) == {0}
+    assert set(pyulog.ULog(str(flight_log_path(tmp_path, 3))).get_dataset("vehicle_status").data["system_id"]) == {3}
