@@ -69,8 +69,14 @@ class ColumnarRecords:
         try:
             if self.long:
                 agents = self._c[AGENT_COLUMN]
-                self.ids = tuple(int(a) for a in dict.fromkeys(agents.tolist()))
-                self._rows = {a: np.flatnonzero(agents == a) for a in self.ids}
+                # each agent's rows, in file order: one stable sort (a mask per agent would be O(N x rows))
+                order = np.argsort(agents, kind="stable")
+                keys, starts = np.unique(agents[order], return_index=True)
+                bounds = np.append(starts, len(order))
+                rows = {int(a): order[bounds[k]:bounds[k + 1]] for k, a in enumerate(keys.tolist())}
+                first = {int(a): int(r[0]) for a, r in rows.items()}
+                self.ids = tuple(sorted(rows, key=first.__getitem__))  # in order of first appearance
+                self._rows = rows
             else:
                 self.ids = tuple(int(a) for a in self._c["ids"])
         except KeyError as exc:
