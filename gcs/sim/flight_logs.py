@@ -19,9 +19,10 @@ def write_flight_logs(scenario: Scenario, result: SimResult, run_dir: Path) -> l
     h = scenario.home
     grid = SampleGrid.of(result.t)
     problems = []
+    spawns = scenario.spawns  # built on each read: once here, not once per vehicle
     for i, a in enumerate(scenario.agents):
         ep = scenario.endpoints(a.id)
-        spawn = scenario.spawns[i]
+        spawn = spawns[i]
         writer = FlightLogWriter(run_dir, LogIdentity(
             vehicle_id=a.id, system_id=ep.system_id, component_id=ep.component_id,
             origin=enu_offset_to_geodetic(spawn, h.lat_deg, h.lon_deg, h.alt_m),

@@ -35,6 +35,7 @@ def agent_table(scenario: Scenario, result: SimResult, i: int) -> AgentTable:
 def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
     period_ms = float(np.diff(result.t).mean() * 1000.0) if len(result.t) > 1 else float("nan")
     ages_ms = (result.t[:, None] - result.t_state) * 1e3
+    age_p50, age_p99 = np.percentile(ages_ms, [50, 99], axis=0) if len(ages_ms) else np.full((2, scenario.n), np.nan)
     tables, facts = {}, {}
     for i, a in enumerate(scenario.agents):
         tables[a.id] = agent_table(scenario, result, i)
@@ -42,8 +43,7 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
             "id": a.id, "engaged_wall": SIM_EPOCH, "t0_wall": SIM_EPOCH, "final_phase": "done", "failure": None,
             "dropped_messages": 0, "stale_neighbour_events": 0, "skipped_ticks": 0, "loop_hz": 1000.0 / period_ms,
             "loop_period_p50_ms": period_ms, "loop_period_p99_ms": period_ms,
-            "state_age_p50_ms": float(np.percentile(ages_ms[:, i], 50)),
-            "state_age_p99_ms": float(np.percentile(ages_ms[:, i], 99))}
+            "state_age_p50_ms": float(age_p50[i]), "state_age_p99_ms": float(age_p99[i])}
     write_run_records(run_dir, tables, facts)
 
 
