@@ -7,12 +7,15 @@ so that what a process publishes during its step reaches its readers before the 
 
 - every member (vehicle host, agent process, leader, launcher) blocks in `LockstepClock.sleep_until(t)`
   after saying on `clock/wait/<member>` when it wants to wake next;
-- once every member is waiting, the coordinator grants the earliest requested time T on `clock/grant`;
-  the members that asked for T run their step at now() = T, the others keep waiting;
-- a grant also carries a horizon H: when a single member asked for T, H is the earliest time any other member
-  asked for (else H = T). Nothing can reach that member before H (every other member is waiting), so it runs its
-  own later wakes before H without asking (a vehicle host's half-period physics wake): fewer rounds, the same
-  order of events, the same records;
+- once every member is waiting, the coordinator grants the earliest requested time T (on `clock/grant/<member>`
+  of each member released); the members that asked for T run their step at now() = T, the others keep waiting;
+- members whose roles never talk to each other (two vehicle hosts; a vehicle host and the leader) do not wait
+  for each other: once every member is waiting, every member whose wake is the earliest among the members it
+  talks with is released, each at its own time, so a vehicle host and the leader may run side by side;
+- a grant also carries a horizon H: the earliest wake of the members the released one talks with (H = T when
+  one of them wakes at T too). Nothing can reach it before H (they are all waiting), so it runs its own later
+  wakes before H without asking (a vehicle host's half-period physics wake): fewer rounds, the same order of
+  events, the same records;
 - a member that leaves (its process ends) asks for infinity; one that dies is removed by the launcher.
 
 Times are whole microseconds on the wire, so that float sums of periods (0.1 + 0.2) meet on one instant.
@@ -47,8 +50,8 @@ LEADER_PHASE_S = 0.0006
 QUIET_S = 2.0  # a stopping member waits no longer once no grant has come for this long
 
 
-def grant_key(swarm_id: str) -> str:
-    return f"swarm/{swarm_id}/clock/grant"
+def grant_key(swarm_id: str, member: str) -> str:
+    return f"swarm/{swarm_id}/clock/grant/{member}"
 
 
 def wait_key(swarm_id: str, member: str) -> str:
@@ -113,19 +116,43 @@ class Grant:
         return cls(k, t_us, horizon_us)
 
 
-def next_grant(waiting: dict[str, int | None]) -> tuple[int, int, tuple[str, ...]] | None:
-    """The coordinator's rule, given each member's requested wake (None: still running its step): None while any
-    member runs or once all have left; else (T, H, released): the earliest wake T, the members that asked for it,
-    and the horizon H (the earliest wake of any other member if one alone is released, else T)."""
+# Pairs of roles whose processes exchange nothing (no MAVLink, no Zenoh sample either reads): they need not wait
+# for each other. Every other pair talks, the launcher with everyone.
+SILENT_ROLES = frozenset({frozenset({"vehicle"}), frozenset({"vehicle", "leader"})})
+
+
+def role_of(member: str) -> str:
+    """vehicle-3 and vehicles-1-16 -> vehicle; agents-1,3-4 -> agent; leader; launcher."""
+    head = member.split("-", 1)[0]
+    return head[:-1] if head in ("vehicles", "agents") else head
+
+
+def talk(a: str, b: str) -> bool:
+    return frozenset({role_of(a), role_of(b)}) not in SILENT_ROLES
+
+
+@dataclass(frozen=True)
+class Release:
+    member: str
+    t_us: int
+    horizon_us: int
+
+
+def next_releases(waiting: dict[str, int | None], partners: dict[str, tuple[str, ...]]) -> tuple[Release, ...]:
+    """The coordinator's rule, given each member's requested wake (None: still running its step) and whom each talks
+    with: nothing while any member runs; else every member (not gone) whose wake is the earliest among its partners',
+    with its horizon (the earliest of those wakes, or its own time when a partner wakes with it). The member with the
+    earliest wake of all is always among them."""
     if any(v is None for v in waiting.values()):
-        return None
-    t_us = min(waiting.values(), default=NEVER_US)  # type: ignore[type-var]
-    if t_us >= NEVER_US:
-        return None
-    released = tuple(m for m, v in waiting.items() if v == t_us)
-    others = [v for v in waiting.values() if v != t_us]
-    horizon = min(others, default=NEVER_US) if len(released) == 1 else t_us  # type: ignore[type-var]
-    return t_us, horizon, released
+        return ()
+    out = []
+    for m, t in waiting.items():
+        if t is None or t >= NEVER_US:
+            continue
+        theirs = [waiting[p] for p in partners[m]]
+        if all(t <= x for x in theirs):  # type: ignore[operator]
+            out.append(Release(m, t, min(theirs, default=NEVER_US) if t not in theirs else t))  # type: ignore[arg-type]
+    return tuple(out)
 
 
 class LockstepClock:
@@ -148,7 +175,8 @@ class LockstepClock:
         self._last_grant_real = time.monotonic()
         self._pub = session.declare_publisher(wait_key(swarm_id, member), congestion_control=zenoh.CongestionControl.BLOCK)
         # direct: the grant wakes this process from Zenoh's receiving thread, without a Python thread in between
-        self._sub = session.declare_subscriber(grant_key(swarm_id), zenoh.handlers.Callback(self._on_grant, indirect=False))
+        self._sub = session.declare_subscriber(grant_key(swarm_id, member),
+                                               zenoh.handlers.Callback(self._on_grant, indirect=False))
 
     def _on_grant(self, sample: zenoh.Sample) -> None:
         try:
@@ -189,7 +217,7 @@ class LockstepClock:
                 if self.stopping() and time.monotonic() - self._last_grant_real > QUIET_S:
                     return
                 self._cond.wait(STOP_POLL_S)
-            # The coordinator grants the earliest wait and waits for ours before the next: this grant is ours.
+            # A grant on this member's key is for its own wait: the coordinator releases it once per wait.
             self._ahead_us = self._horizon_us if self._granted_us == want else 0
         self._now_us = want
 
@@ -209,13 +237,15 @@ class LockstepClock:
 
 
 class Coordinator:
-    """The launcher's side: grants the earliest requested time once every member is waiting."""
+    """The launcher's side: once every member is waiting, releases the members `next_releases` names (a round)."""
 
     def __init__(self, session: zenoh.Session, swarm_id: str, members: Iterable[str]) -> None:
         self.swarm_id = swarm_id
         self._waiting: dict[str, int | None] = {m: None for m in members}  # None: running its step
+        self._partners = {m: tuple(p for p in self._waiting if p != m and talk(m, p)) for m in self._waiting}
         self._lock = threading.Lock()
-        self._grant = session.declare_publisher(grant_key(swarm_id), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._grant = {m: session.declare_publisher(grant_key(swarm_id, m), congestion_control=zenoh.CongestionControl.BLOCK)
+                       for m in self._waiting}
         self.now_us = 0
         self.grants = 0
         self.dropped = 0
@@ -243,15 +273,15 @@ class Coordinator:
                 self.dropped += 1  # not one of this swarm's processes
                 return
             self._waiting[member] = t_us
-            decided = next_grant(self._waiting)
-            if decided is None:
+            released = next_releases(self._waiting, self._partners)
+            if not released:
                 return  # a member is still running its step, or everyone has left
-            t_grant, horizon, released = decided
-            self.now_us = max(self.now_us, t_grant)
             self.grants += 1
-            for m in released:
-                self._waiting[m] = None  # released: running until it waits again
-            self._grant.put(Grant(self.grants, t_grant, horizon).encode())
+            for r in released:
+                self._waiting[r.member] = None  # released: running until it waits again
+                self.now_us = max(self.now_us, r.t_us)
+            for r in released:
+                self._grant[r.member].put(Grant(self.grants, r.t_us, r.horizon_us).encode())
 
     @property
     def sim_s(self) -> float:
@@ -263,4 +293,5 @@ class Coordinator:
 
     def close(self) -> None:
         self._sub.undeclare()
-        self._grant.undeclare()
+        for pub in self._grant.values():
+            pub.undeclare()

@@ -7,21 +7,48 @@ import threading
 
 import pytest
 
-from gcs.lockstep import NEVER_US, Grant, LockstepClock, Wait, next_grant
+from gcs.lockstep import NEVER_US, Grant, LockstepClock, Release, Wait, next_releases, role_of, talk
 
 
-def test_the_earliest_wake_is_granted_only_once_every_member_waits():
-    assert next_grant({"a": 5, "b": None}) is None  # b still runs its step
-    assert next_grant({"a": NEVER_US, "b": NEVER_US}) is None  # everyone has left
-    assert next_grant({"vehicles": 5000, "agents": 11000, "leader": 10600}) == (5000, 10600, ("vehicles",))
+def _partners(*members: str) -> dict[str, tuple[str, ...]]:
+    return {m: tuple(p for p in members if p != m and talk(m, p)) for m in members}
 
 
-def test_the_horizon_is_the_earliest_other_wake_for_a_member_released_alone_and_none_for_several():
-    t, h, released = next_grant({"vehicles": 15000, "agents": 21000, "leader": 20600, "launcher": 50300})
-    assert (t, h, released) == (15000, 20600, ("vehicles",))  # it may run its 20 ms wake (< 20.6 ms) unasked
-    t, h, released = next_grant({"v1": 3000, "v2": 3000, "agents": 4000})
-    assert (t, h, set(released)) == (3000, 3000, {"v1", "v2"})  # two run at once: neither runs ahead
-    assert next_grant({"only": 7000, "gone": NEVER_US}) == (7000, NEVER_US, ("only",))
+ALL = _partners("vehicles-1-4", "agents-1-4", "leader", "launcher")
+
+
+def test_who_talks_with_whom_by_role():
+    assert role_of("vehicles-1-16") == role_of("vehicle-3") == "vehicle" and role_of("agents-1,3-4") == "agent"
+    assert not talk("vehicle-1", "vehicle-2") and not talk("vehicles-1-16", "leader")
+    assert talk("vehicle-1", "agent-1") and talk("agents-1-8", "agents-9-16") and talk("leader", "agent-2")
+    assert all(talk("launcher", m) for m in ("vehicle-1", "agent-1", "leader"))
+
+
+def test_nothing_is_released_while_a_member_runs_or_once_all_have_left():
+    assert next_releases({"agent-1": 5, "launcher": None}, _partners("agent-1", "launcher")) == ()
+    assert next_releases({"agent-1": NEVER_US, "launcher": NEVER_US}, _partners("agent-1", "launcher")) == ()
+
+
+def test_the_earliest_member_runs_ahead_to_its_partners_earliest_wake():
+    waits = {"vehicles-1-4": 5000, "agents-1-4": 11000, "leader": 10600, "launcher": 50300}
+    # the leader does not talk to the vehicles: their horizon is the agents' 11 ms, not the leader's 10.6, and the
+    # leader runs its 10.6 ms step meanwhile (only the agents and the launcher wait for it)
+    assert set(next_releases(waits, ALL)) == {Release("vehicles-1-4", 5000, 11000), Release("leader", 10600, 11000)}
+    assert next_releases({**waits, "leader": 12000}, ALL) == (Release("vehicles-1-4", 5000, 11000),)
+
+
+def test_members_that_do_not_talk_run_side_by_side_at_their_own_times():
+    waits = {"vehicles-1-4": 15000, "agents-1-4": 21000, "leader": 20600, "launcher": 50300}
+    assert set(next_releases(waits, ALL)) == {Release("vehicles-1-4", 15000, 21000), Release("leader", 20600, 21000)}
+    # the agents talk with both: they wait for both
+    assert next_releases({**waits, "agents-1-4": 16000}, ALL) == (Release("vehicles-1-4", 15000, 16000),)
+
+
+def test_partners_waking_together_run_together_without_running_ahead():
+    members = _partners("agents-1-8", "agents-9-16", "vehicles-1-16", "launcher")
+    waits = {"agents-1-8": 1000, "agents-9-16": 1000, "vehicles-1-16": 5000, "launcher": 300_000}
+    assert set(next_releases(waits, members)) == {Release("agents-1-8", 1000, 1000), Release("agents-9-16", 1000, 1000)}
+    assert next_releases({"only": 7000, "gone": NEVER_US}, _partners("only", "gone")) == (Release("only", 7000, NEVER_US),)
 
 
 def test_the_wire_format_round_trips_and_refuses_a_horizon_before_its_time():
