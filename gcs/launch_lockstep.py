@@ -3,14 +3,20 @@ step's messages reach their readers before the grant that follows them), the sim
 the checks of what lockstep cannot run."""
 from __future__ import annotations
 
+import logging
 import socket
 import sys
+import threading
 import time
+from typing import Iterable
 
 from .scenario.model import Scenario, ScenarioError
 from .supervisor import ChildSpec, Supervisor
 
+log = logging.getLogger(__name__)
+
 ROUTER_START_S = 10.0
+DEPARTURE_POLL_S = 0.2
 
 
 def lockstep_overrides(scenario: Scenario) -> tuple[str, ...]:
@@ -67,3 +73,35 @@ def wait_for_router(scenario: Scenario, sup: Supervisor) -> None:
             time.sleep(0.05)
     raise ScenarioError(f"{scenario.source}: the lockstep router is not listening on port {z.launcher_port} "
                         f"after {ROUTER_START_S:.0f} s")
+
+
+class DepartureWatch:
+    """Tells the lockstep coordinator of every member whose process has ended without leaving (a crash, SIGKILL, the
+    OOM killer), so that the swarm's clock does not wait for it for ever: its wait becomes never (`leave`). A
+    thread of the launcher's, since the launcher's own loop waits on the same clock."""
+
+    def __init__(self, sup: Supervisor, coordinator, members: Iterable[str]) -> None:
+        self.sup, self.coordinator = sup, coordinator
+        self.members = set(members)
+        self.gone: set[str] = set()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lockstep-departures", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(DEPARTURE_POLL_S):
+            self.poll()
+
+    def poll(self) -> None:
+        with self._lock:
+            for name in sorted(self.members - self.gone):
+                entry = self.sup.procs.get(name)
+                if entry is not None and entry[1].poll() is not None:
+                    self.gone.add(name)
+                    log.info("lockstep: %s has ended; the clock no longer waits for it", name)
+                    self.coordinator.leave(name)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)

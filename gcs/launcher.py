@@ -22,7 +22,7 @@ from .bus.latest import Latest
 from .bus.messages import StartSignal, SwarmCommand
 from .bus.session import open_session, session_spec_for
 from .bus.start_messages import SwarmStage
-from .launch_lockstep import router_child, wait_for_router
+from .launch_lockstep import DepartureWatch, router_child, wait_for_router
 from .links.relay import agent_connection, relay_ports
 from .lockstep import LAUNCHER_PHASE_S, Coordinator, LockstepClock, member_name
 from .report.mcap_export import export_run_mcap
@@ -183,6 +183,7 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
     schedule = list(sc.topology_schedule)
     repaired: set[int] = set()
     coordinator: Coordinator | None = None
+    departures: DepartureWatch | None = None
     clock: Clock = SystemClock()
     real_start = time.monotonic()
     lost_agents: set[str] = set()
@@ -197,6 +198,8 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
             log.info("lockstep: %d members on one simulated clock", len(members))
         for child in children:
             sup.start(child)
+        if coordinator is not None:  # a member that dies must not stop the clock
+            departures = DepartureWatch(sup, coordinator, [m for m in members if m != member_name("launcher")])
         if isinstance(clock, LockstepClock):
             clock.join()  # until every child is up and waiting
             clock.sleep_until(clock.now() + LAUNCHER_PHASE_S)
@@ -264,10 +267,14 @@ def _coordinate(launch: Launch, stop: StopFlag, out, session, sup: Supervisor) -
         extra["preflight"] = {str(i): json.loads(r.encode()) for i, r in monitor.reports().items() if r is not None}
     finally:
         landings.close()
+        if coordinator is not None:
+            coordinator.end()  # before the router stops with the other children
         sup.stop_all()
         broadcast.close()
         topology.close()
         monitor.close()
+        if departures is not None:
+            departures.close()
         if coordinator is not None:
             coordinator.close()
     return Outcome(flight.t0, flight.code, flight.failure, extra)

@@ -16,7 +16,8 @@ so that what a process publishes during its step reaches its readers before the 
   one of them wakes at T too). Nothing can reach it before H (they are all waiting), so it runs its own later
   wakes before H without asking (a vehicle host's half-period physics wake): fewer rounds, the same order of
   events, the same records;
-- a member that leaves (its process ends) asks for infinity; one that dies is removed by the launcher.
+- a member that leaves (its process ends) asks for infinity; one that dies is removed by the launcher
+  (`gcs/launch_lockstep.py`'s DepartureWatch); when the run ends the coordinator says so on `clock/end`.
 
 Times are whole microseconds on the wire, so that float sums of periods (0.1 + 0.2) meet on one instant.
 """
@@ -47,11 +48,18 @@ JOIN_S = 1e-6  # the first instant: every member has joined
 # the join's grid, the launcher 0.3 ms and the leader 0.6 ms past it, agents 1 ms past their period's start.
 LAUNCHER_PHASE_S = 0.0003
 LEADER_PHASE_S = 0.0006
-QUIET_S = 2.0  # a stopping member waits no longer once no grant has come for this long
+QUIET_S = 2.5  # a stopping member waits no longer once no grant has come for this long (its router or launcher gone
+# before the end was said); below the launcher's 3 s grace before it kills a child
+MAX_AHEAD_US = 100_000  # a member runs ahead at most this far in one round (its partners all gone: no bound else)
+END_PAYLOAD = b"LSE1"  # the coordinator's last word on clock/end: no grant will come any more
 
 
 def grant_key(swarm_id: str, member: str) -> str:
     return f"swarm/{swarm_id}/clock/grant/{member}"
+
+
+def end_key(swarm_id: str) -> str:
+    return f"swarm/{swarm_id}/clock/end"
 
 
 def wait_key(swarm_id: str, member: str) -> str:
@@ -151,7 +159,8 @@ def next_releases(waiting: dict[str, int | None], partners: dict[str, tuple[str,
             continue
         theirs = [waiting[p] for p in partners[m]]
         if all(t <= x for x in theirs):  # type: ignore[operator]
-            out.append(Release(m, t, min(theirs, default=NEVER_US) if t not in theirs else t))  # type: ignore[arg-type]
+            ahead = min(min(theirs, default=NEVER_US), t + MAX_AHEAD_US)  # type: ignore[type-var]
+            out.append(Release(m, t, ahead if t not in theirs else t))
     return tuple(out)
 
 
@@ -174,9 +183,19 @@ class LockstepClock:
         self.dropped = 0
         self._last_grant_real = time.monotonic()
         self._pub = session.declare_publisher(wait_key(swarm_id, member), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._ended = False
         # direct: the grant wakes this process from Zenoh's receiving thread, without a Python thread in between
         self._sub = session.declare_subscriber(grant_key(swarm_id, member),
                                                zenoh.handlers.Callback(self._on_grant, indirect=False))
+        self._end_sub = session.declare_subscriber(end_key(swarm_id), zenoh.handlers.Callback(self._on_end, indirect=False))
+
+    def _on_end(self, sample: zenoh.Sample) -> None:
+        if sample.payload.to_bytes() != END_PAYLOAD:
+            self.dropped += 1
+            return
+        with self._cond:
+            self._ended = True
+            self._cond.notify_all()
 
     def _on_grant(self, sample: zenoh.Sample) -> None:
         try:
@@ -213,8 +232,8 @@ class LockstepClock:
         with self._cond:
             while self._granted_us < want:
                 # A stopping process (its vehicle landing) keeps stepping; it stops waiting only once the
-                # swarm's clock has gone quiet (the launcher has ended the run).
-                if self.stopping() and time.monotonic() - self._last_grant_real > QUIET_S:
+                # swarm's clock has ended (or has said nothing to it for QUIET_S: a launcher gone without a word).
+                if self.stopping() and (self._ended or time.monotonic() - self._last_grant_real > QUIET_S):
                     return
                 self._cond.wait(STOP_POLL_S)
             # A grant on this member's key is for its own wait: the coordinator releases it once per wait.
@@ -233,6 +252,7 @@ class LockstepClock:
             self._pub.put(Wait(self._seq, NEVER_US).encode())
         finally:
             self._sub.undeclare()
+            self._end_sub.undeclare()
             self._pub.undeclare()
 
 
@@ -240,7 +260,7 @@ class Coordinator:
     """The launcher's side: once every member is waiting, releases the members `next_releases` names (a round)."""
 
     def __init__(self, session: zenoh.Session, swarm_id: str, members: Iterable[str]) -> None:
-        self.swarm_id = swarm_id
+        self.swarm_id, self._session, self._ended = swarm_id, session, False
         self._waiting: dict[str, int | None] = {m: None for m in members}  # None: running its step
         self._partners = {m: tuple(p for p in self._waiting if p != m and talk(m, p)) for m in self._waiting}
         self._lock = threading.Lock()
@@ -291,7 +311,17 @@ class Coordinator:
         wall = time.monotonic() - self.started_wall
         return self.sim_s / wall if wall > 0 else 0.0
 
+    def end(self) -> None:
+        """The run is over (say it before the children are stopped, while the router still carries it): a member
+        told to stop stops waiting at once, instead of for its next grant."""
+        if not self._ended:
+            self._ended = True
+            self._session.put(end_key(self.swarm_id), END_PAYLOAD)
+
     def close(self) -> None:
-        self._sub.undeclare()
-        for pub in self._grant.values():
-            pub.undeclare()
+        try:
+            self.end()
+        finally:
+            self._sub.undeclare()
+            for pub in self._grant.values():
+                pub.undeclare()

@@ -48,7 +48,8 @@ def test_partners_waking_together_run_together_without_running_ahead():
     members = _partners("agents-1-8", "agents-9-16", "vehicles-1-16", "launcher")
     waits = {"agents-1-8": 1000, "agents-9-16": 1000, "vehicles-1-16": 5000, "launcher": 300_000}
     assert set(next_releases(waits, members)) == {Release("agents-1-8", 1000, 1000), Release("agents-9-16", 1000, 1000)}
-    assert next_releases({"only": 7000, "gone": NEVER_US}, _partners("only", "gone")) == (Release("only", 7000, NEVER_US),)
+    # partners all gone: it runs ahead a bounded step per round, not unbounded
+    assert next_releases({"only": 7000, "gone": NEVER_US}, _partners("only", "gone")) == (Release("only", 7000, 107_000),)
 
 
 def test_the_wire_format_round_trips_and_refuses_a_horizon_before_its_time():
@@ -84,14 +85,17 @@ class _Session:
     """Just what LockstepClock declares; a wait is answered at once by `answer(wait) -> Grant`."""
 
     def __init__(self, answer) -> None:
-        self.answer, self.waits, self._cb = answer, [], None
+        self.answer, self.waits, self.handlers = answer, [], {}
 
     def declare_publisher(self, key, **_):
         return _Publisher(self._on_wait)
 
     def declare_subscriber(self, key, handler):
-        self._cb = handler
+        self.handlers[key.rsplit("/", 1)[-1] if "/grant/" in key else "end"] = handler
         return _Publisher(None)
+
+    def _cb(self, sample) -> None:  # a grant on the member's own key
+        self.handlers["vehicles"](sample)
 
     def _on_wait(self, w: Wait) -> None:
         self.waits.append(w.t_us)
@@ -143,3 +147,53 @@ def test_a_grant_for_an_earlier_time_does_not_release_a_member(member):
     assert released.wait(2.0)
     t.join()
     assert clock.now() == pytest.approx(0.011)
+
+
+def test_a_stopping_member_stops_waiting_once_the_clock_has_ended(member):
+    stopping = threading.Event()
+    clock, session = member(lambda w: None)
+    clock.stopping = stopping.is_set
+    done = threading.Event()
+
+    def wait():
+        clock.sleep_until(0.005)
+        done.set()
+    t = threading.Thread(target=wait)
+    t.start()
+    stopping.set()
+    assert not done.wait(0.5)  # stopping, but the clock goes on: it waits for its grant
+    session.handlers["end"](_Sample(b"LSE1"))
+    assert done.wait(2.0)
+    t.join()
+
+
+class _Proc:
+    def __init__(self) -> None:
+        self.code = None
+
+    def poll(self):
+        return self.code
+
+
+def test_a_member_whose_process_died_is_left_for_the_clock():
+    from gcs.launch_lockstep import DepartureWatch
+
+    class Sup:
+        procs = {"agents-1-4": (None, _Proc()), "vehicles-1-4": (None, _Proc())}
+
+    class Coordinator:
+        left: list = []
+
+        def leave(self, name):
+            self.left.append(name)
+    coordinator = Coordinator()
+    watch = DepartureWatch(Sup, coordinator, ["agents-1-4", "vehicles-1-4", "leader"])  # the leader not started yet
+    try:
+        watch.poll()
+        assert coordinator.left == []
+        Sup.procs["agents-1-4"][1].code = -9  # SIGKILL
+        watch.poll()
+        watch.poll()
+        assert coordinator.left == ["agents-1-4"]  # once
+    finally:
+        watch.close()

@@ -68,8 +68,11 @@ STATE_SCHEMA = {
         "engaged": {"type": "boolean"},
     },
 }
+DENSE_W_UP_TO = 64  # agents: the topology channel carries W as a matrix too (beyond it, the edges alone)
 TOPOLOGY_SCHEMA = {"type": "object", "title": "swarmlink.Topology",
-                   "properties": {"version": {"type": "integer"}, "ids": {"type": "array"}, "W": {"type": "array"},
+                   "properties": {"version": {"type": "integer"}, "ids": {"type": "array"},
+                                  "edges": {"type": "array", "description": "[receiver id, sender id, w_ij > 0]"},
+                                  "W": {"type": "array", "description": f"dense W, up to {DENSE_W_UP_TO} agents"},
                                   "B": {"type": "array"}}}
 
 
@@ -124,7 +127,6 @@ class AgentSample:
     engaged: bool = True
 
 
-DENSE_W_UP_TO = 64  # agents: the topology channel carries W as a matrix too (beyond it, the edges alone)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -33,8 +33,8 @@ class TruePoses:
             boot_wall = float(ulg.msg_info_dict[BOOT_WALL_INFO]) / 1e6
             lp = ulg.get_dataset("vehicle_local_position").data
             att = ulg.get_dataset("vehicle_attitude").data
-        except (ImportError, OSError, KeyError, IndexError, ValueError) as exc:
-            log.warning("%s: no true poses from it (%s)", path, exc)
+        except Exception as exc:  # noqa: BLE001 (pyulog's own ULogException too: a cut or empty log costs its poses)
+            log.warning("%s: no true poses from it (%s: %s)", path, type(exc).__name__, exc)
             return None
         to_run = boot_wall - t0_wall
         p = ned_to_enu(np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)) + spawn

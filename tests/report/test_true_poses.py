@@ -63,3 +63,14 @@ def test_the_report_shows_them_and_says_nothing_of_logs_a_run_does_not_have(nois
         log.unlink()
     assert true_errors(load_run(bare), sc) == []
     assert "own logs" not in render_markdown(load_run(bare), FIGURES, [])
+
+
+def test_a_cut_or_empty_flight_log_costs_its_vehicle_s_row_not_the_report(tmp_path):
+    from gcs.report.cli_report import run_report
+    run_sim(load_scenario(CONFIG), 3.0, tmp_path, str(CONFIG))
+    flight_log_path(tmp_path, 1).write_bytes(b"")  # a vehicle killed before its header
+    data = flight_log_path(tmp_path, 2).read_bytes()
+    flight_log_path(tmp_path, 2).write_bytes(data[:200])  # cut inside its definitions
+    md = run_report(tmp_path, figures=())[-1].read_text()
+    rows = [line.split("|")[1].strip() for line in md.splitlines() if line.startswith("| ") and "|---" not in line]
+    assert "3" in rows and "4" in rows and "1" not in rows
