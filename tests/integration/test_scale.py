@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -111,3 +115,24 @@ def test_lockstep_refuses_emulated_links_naming_the_key(tmp_path):
     r = subprocess.run([sys.executable, "-m", "gcs", "up", str(cfg), "--lockstep", "--delay-ms", "30"], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "links:" in r.stderr and "--lockstep" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_lockstep_member_killed_in_flight_ends_the_run_instead_of_stopping_the_clock(tmp_path, launch):
+    """The clock waits for every member: one that dies without leaving (SIGKILL) is left for it by the launcher,
+    so the run ends with the death said, instead of hanging until Ctrl-C."""
+    cfg = scenario_copy(tmp_path)
+    run_dir = tmp_path / "run"
+    p = launch("up", str(cfg), "--run-dir", str(run_dir), "--duration", "30", "--lockstep", marker=str(cfg))
+    log = run_dir / "logs" / "agents-1-4.log"
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and "formation control engaged" not in (log.read_text() if log.exists() else ""):
+        time.sleep(0.2)
+    host = [pid for pid in processes_mentioning(str(cfg))
+            if b"gcs\0agent" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(host) == 1, host
+    os.kill(host[0], signal.SIGKILL)
+    out, err = p.communicate(timeout=90)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert p.returncode == 1 and not summary["passed"]
+    assert "agents-1-4 killed by SIGKILL" in out + err, (out[-2000:], err[-2000:])
+    assert processes_mentioning(str(cfg)) == []
