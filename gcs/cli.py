@@ -55,7 +55,8 @@ def _up_args(p: argparse.ArgumentParser) -> None:
                         f"{DEFAULT_FOXGLOVE_LISTEN}), for Foxglove or Lichtblick")
     p.add_argument("--lockstep", action="store_true",
                    help="run every process on one simulated clock that advances when all have finished their "
-                        "step (slower than real time on a small machine, results independent of its load)")
+                        "step (as fast as the steps allow: faster than real time for a small swarm, slower for a "
+                        "large one; results independent of the machine's load)")
     p.add_argument("--force", action="store_true",
                    help="fly in real time even where the cost model says this machine cannot keep up")
     p.add_argument("--vehicles", choices=("simulated", "external"), default=None,

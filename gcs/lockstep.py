@@ -1,6 +1,6 @@
 """Lockstep: the whole SITL swarm on one simulated clock (`gcs up --lockstep`), as PX4 runs in lockstep with
 its simulator. Simulated time advances only when every process has finished its step, so a run's results
-do not depend on the machine's load; it runs slower than real time where the machine is too small.
+do not depend on the machine's load; it runs as fast as the steps allow (faster than real time for a small swarm).
 
 The protocol is conservative discrete-event scheduling over Zenoh (through the launcher's `gcs router`,
 so that what a process publishes during its step reaches its readers before the grant that follows):
@@ -187,7 +187,8 @@ class LockstepClock:
         # direct: the grant wakes this process from Zenoh's receiving thread, without a Python thread in between
         self._sub = session.declare_subscriber(grant_key(swarm_id, member),
                                                zenoh.handlers.Callback(self._on_grant, indirect=False))
-        self._end_sub = session.declare_subscriber(end_key(swarm_id), zenoh.handlers.Callback(self._on_end, indirect=False))
+        self._end_sub = session.declare_subscriber(end_key(swarm_id),
+                                                   zenoh.handlers.Callback(self._on_end, indirect=False))
 
     def _on_end(self, sample: zenoh.Sample) -> None:
         if sample.payload.to_bytes() != END_PAYLOAD:
@@ -264,7 +265,8 @@ class Coordinator:
         self._waiting: dict[str, int | None] = {m: None for m in members}  # None: running its step
         self._partners = {m: tuple(p for p in self._waiting if p != m and talk(m, p)) for m in self._waiting}
         self._lock = threading.Lock()
-        self._grant = {m: session.declare_publisher(grant_key(swarm_id, m), congestion_control=zenoh.CongestionControl.BLOCK)
+        block = zenoh.CongestionControl.BLOCK
+        self._grant = {m: session.declare_publisher(grant_key(swarm_id, m), congestion_control=block)
                        for m in self._waiting}
         self.now_us = 0
         self.grants = 0

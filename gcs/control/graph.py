@@ -169,7 +169,8 @@ class Graph:
 
     def edges(self) -> list[tuple[int, int, float]]:
         ids = self.ids
-        return [(ids[i], ids[j], x) for i, j, x in zip(self._rows.tolist(), self._cols.tolist(), self._weights.tolist())]
+        rows, cols, weights = self._rows.tolist(), self._cols.tolist(), self._weights.tolist()
+        return [(ids[i], ids[j], x) for i, j, x in zip(rows, cols, weights)]
 
     def degrees(self) -> np.ndarray:
         """d_i = sum_j w_ij (the diagonal of D, Sec. 2.1), in row order."""
