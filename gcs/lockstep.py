@@ -7,11 +7,10 @@ so that what a process publishes during its step reaches its readers before the 
 
 - every member (vehicle host, agent process, leader, launcher) blocks in `LockstepClock.sleep_until(t)`
   after saying on `clock/wait/<member>` when it wants to wake next;
-- once every member is waiting, the coordinator grants the earliest requested time T (on `clock/grant/<member>`
-  of each member released); the members that asked for T run their step at now() = T, the others keep waiting;
-- members whose roles never talk to each other (two vehicle hosts; a vehicle host and the leader) do not wait
-  for each other: once every member is waiting, every member whose wake is the earliest among the members it
-  talks with is released, each at its own time, so a vehicle host and the leader may run side by side;
+- once every member is waiting, the coordinator releases (on `clock/grant/<member>`) every member whose wake is
+  the earliest among the members it talks with, each at its own time T (now() = T); the others keep waiting.
+  The earliest wake of all is always released; members whose roles never talk (two vehicle hosts; a vehicle host
+  and the leader) do not wait for each other, so a vehicle host and the leader may run side by side;
 - a grant also carries a horizon H: the earliest wake of the members the released one talks with (H = T when
   one of them wakes at T too). Nothing can reach it before H (they are all waiting), so it runs its own later
   wakes before H without asking (a vehicle host's half-period physics wake): fewer rounds, the same order of
@@ -149,8 +148,8 @@ class Release:
 def next_releases(waiting: dict[str, int | None], partners: dict[str, tuple[str, ...]]) -> tuple[Release, ...]:
     """The coordinator's rule, given each member's requested wake (None: still running its step) and whom each talks
     with: nothing while any member runs; else every member (not gone) whose wake is the earliest among its partners',
-    with its horizon (the earliest of those wakes, or its own time when a partner wakes with it). The member with the
-    earliest wake of all is always among them."""
+    with its horizon (the earliest of those wakes, at most MAX_AHEAD_US on, or its own time when a partner wakes with
+    it). The member with the earliest wake of all is always among them."""
     if any(v is None for v in waiting.values()):
         return ()
     out = []
