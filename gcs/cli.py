@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .agent.process import run_agent, run_agents
+from .agent.process import run_agents
 from .bus.router import RouterSpec, run_router
 from .errors import InputError, SwarmlinkError
 from .launch_lockstep import check_lockstep, check_split, lockstep_overrides
@@ -136,12 +136,10 @@ def _agent(args: argparse.Namespace, stop: StopFlag) -> int:
         "agent_id": args.id, "zenoh_roles": (f"agent{args.id}",)}))
     if args.run_dir is not None:  # a run gcs report reads, also when the agents were started by hand
         prepare_run_dir(args.run_dir, args.config, tuple(args.overrides))
-    if args.ids is not None or scenario.sim.lockstep:  # a host of agents; in lockstep also a host of one
-        ids = args.ids or (args.id,)
-        for i in ids:
-            scenario.agent(i)  # a ScenarioError names an unknown id
-        return run_agents(scenario, ids, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
-    return run_agent(scenario, args.id, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
+    ids = args.ids or (args.id,)  # one agent is a host of one
+    for i in ids:
+        scenario.agent(i)  # a ScenarioError names an unknown id
+    return run_agents(scenario, ids, args.run_dir, stop, args.duration, args.zenoh_mode, tuple(args.zenoh_connect))
 
 
 def _leader_args(p: argparse.ArgumentParser) -> None:

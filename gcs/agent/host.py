@@ -1,13 +1,15 @@
-"""Several agents in one process (`gcs agent --ids 1-16`), for SITL swarms larger than the machine has cores.
+"""The agent loop, for one agent or several in one process (`gcs agent --id 2`, `gcs agent --ids 1-16`).
 
-Every hosted agent is a whole `Agent`: its own MAVLink link (socket, codec, sequence numbers, tlog), its own
-Zenoh subscriptions for its in-neighbours only (the graph stays enforced by the transport), its own offboard
-sequencer, compensator, guard and records. What they share is what costs a process its CPU: one Zenoh
-session, and one loop that wakes once per control period for all of them (not once per datagram), drains
-every link and ticks every agent, the paper's law for all of them in one vectorised call (`batch.py`), then
-writes their records and status lines in the slack before the next tick (`deferred.py`). The grid is
-phase-locked to when the first agent's vehicle takes its samples, which a batched vehicle host does on one wake
-grid for all its vehicles.
+A lone agent is a host of one: the same paced loop, the same law call, the same records. Every hosted agent is a
+whole `Agent`: its own MAVLink link (socket, codec, sequence numbers, tlog), its own Zenoh subscriptions for its
+in-neighbours only (the graph stays enforced by the transport), its own offboard sequencer, compensator, guard and
+records. What several share is what costs a process its CPU: one Zenoh session, and one loop that wakes once per
+control period for all of them (not once per datagram), drains every link and ticks every agent, the paper's law
+for all of them in one vectorised call (`batch.py`), then writes their records and status lines in the slack before
+the next tick (`deferred.py`). The grid is phase-locked to when the first agent's vehicle takes its samples, which
+a batched vehicle host does on one wake grid for all its vehicles. Alone in real time, an agent waits on its own
+socket instead and ticks on the first fresh sample inside a window around each deadline (`Pacer.wait_for_tick`):
+its vehicle (PX4, or a simvehicle of its own) keeps a clock the loop cannot know in advance.
 """
 from __future__ import annotations
 
@@ -40,6 +42,8 @@ class AgentHost:
         self.agents = list(agents)
         self.clock = agents[0].clock
         self.pacer = Pacer(agents[0].params.dt, phase_lock=phase_lock and agents[0].pacer.phase_lock)
+        # a lone agent in real time ticks on its vehicle's samples; a host (or lockstep) on its fixed grid
+        self.on_samples = len(self.agents) == 1 and phase_lock
         self.later = DeferredWork()
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
@@ -54,7 +58,7 @@ class AgentHost:
         """Tick every agent until all have landed; 0 if every vehicle landed and disarmed."""
         now = self.clock.now()
         dt = self.pacer.dt
-        self.pacer.start(now if self.pacer.phase_lock else math.ceil(now / dt - 1e-9) * dt)
+        self.pacer.start(now if self.pacer.phase_lock or self.on_samples else math.ceil(now / dt - 1e-9) * dt)
         try:
             self._fly(stopping, None if duration_s is None else now + duration_s)
         finally:
@@ -67,8 +71,12 @@ class AgentHost:
         last: float | None = None
         flying = list(self.agents)
         while flying:
-            self.clock.sleep_until(self.pacer.next_t + AFTER_TELEMETRY_S)  # the one wait of the period
-            now = self.clock.now()
+            if self.on_samples:
+                lone = flying[0]
+                now = self.pacer.wait_for_tick(self.clock.now, lone.serve, lambda: lone.view.state_count)
+            else:
+                self.clock.sleep_until(self.pacer.next_t + AFTER_TELEMETRY_S)  # the one wait of the period
+                now = self.clock.now()
             stop = stopping() or (end_at is not None and now >= end_at)
             # every agent's input, then the law for all of them at once, then every agent's output
             def gather(a: Agent) -> PendingTick | None:
@@ -80,8 +88,15 @@ class AgentHost:
                 AgentTag.run(a.id, a.complete, t, out)
             flying = [a for a in flying if not a.done]
             last = now
-            # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them
+            # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them; alone, onto
+            # when they arrived (the window around the deadline waits for them)
             v = flying[0].view if flying else None
-            self.pacer.advance(now, None if v is None else v.sample_time if v.sample_time is not None else v.state_at)
+            sample = None if v is None else v.state_at if self.on_samples else \
+                v.sample_time if v.sample_time is not None else v.state_at
+            self.pacer.advance(now, sample)
             # every setpoint and estimate is out: the records and status lines, while the next tick is not near
-            self.later.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)
+            # (alone: all of them now, a tick's worth, before it waits for the next sample)
+            if self.on_samples:
+                self.later.run()
+            else:
+                self.later.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)

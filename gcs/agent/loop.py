@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import logging
 from dataclasses import replace
-from typing import Callable
 
 import numpy as np
 
@@ -220,12 +219,7 @@ class Agent:
     def dropped(self) -> int:
         return self.link.counters.dropped + self.bus.dropped
 
-    # -- the loop ---------------------------------------------------------------------------------
-    def step(self, now: float, last_tick: float | None, stopping: bool) -> bool:
-        """One tick of the loop (landing first if asked to stop); True once the vehicle is down."""
-        self.tick(now, self.begin(now, last_tick, stopping))
-        return self.done
-
+    # -- the loop's bookkeeping (the loop is AgentHost's, for one agent or several) -----------------
     def begin(self, now: float, last_tick: float | None, stopping: bool) -> float:
         """A tick's bookkeeping before its input (the period, a landing asked for); the period in ms."""
         period_ms = (now - last_tick) * 1000.0 if last_tick is not None else np.nan
@@ -247,20 +241,6 @@ class Agent:
         if self.seq.refused:
             return 2
         return 0 if self.seq.phase is Phase.DONE else 1
-
-    def run(self, stopping: Callable[[], bool], duration_s: float | None = None) -> int:
-        """Tick until landed (after `stopping()` or the duration); 0 if the vehicle landed and disarmed."""
-        now = self.clock.now()
-        self.pacer.start(now)
-        last_tick: float | None = None
-        end_at = None if duration_s is None else now + duration_s
-        while True:
-            now = self.pacer.wait_for_tick(self.clock.now, self.serve, lambda: self.view.state_count)
-            if self.step(now, last_tick, stopping() or (end_at is not None and now >= end_at)):
-                break
-            last_tick = now
-            self.pacer.advance(now, self.view.state_at)
-        return self.finish()
 
     # -- what it reports ---------------------------------------------------------------------------
     def status_snapshot(self) -> StatusSnapshot:

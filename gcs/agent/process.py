@@ -1,5 +1,5 @@
-"""`gcs agent`: one agent's process. Opens its MAVLink link and Zenoh session (always closed), builds
-the loop from its parts and runs it; the vehicle lands on SIGTERM / SIGINT."""
+"""`gcs agent`: the process of one agent or of several. Opens their MAVLink links and one Zenoh session (always
+closed), builds the loop (`AgentHost`) from its parts and runs it; the vehicles land on SIGTERM / SIGINT."""
 from __future__ import annotations
 
 import logging
@@ -46,40 +46,19 @@ def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -
                        target_component=spec.link.target_component, tlog=tlog)
 
 
-def run_agent(scenario: Scenario, agent_id: int, run_dir: Path | None, stop: StopFlag,
-              duration_s: float | None = None, zenoh_mode: str | None = None,
-              zenoh_connect: tuple[str, ...] = ()) -> int:
-    session_spec = session_spec_for(scenario.zenoh, role=f"agent{agent_id}", mode=zenoh_mode,
-                                    connect=zenoh_connect or scenario.agent(agent_id).zenoh_connect)
-    with ExitStack() as stack:
-        link = stack.enter_context(open_vehicle_link(scenario, agent_id, run_dir))
-        session = stack.enter_context(open_session(session_spec))
-        topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
-                                  scenario.control.observer_order)
-        bus = AgentBus(session, scenario.swarm_id, agent_id, topology, scenario.links, bounds_for(scenario))
-        stack.callback(bus.close)
-        recorder = Recorder(run_dir, agent_id)
-        stack.callback(recorder.close)
-        agent = Agent(scenario, agent_id, link, bus, recorder, SystemClock())
-        stack.callback(lambda: recorder.facts(agent.facts()))
-        agent.offer_topology(bus.fetch_topology())  # a late joiner takes the current version
-        connect(agent, stop.is_set, link.transport.description)
-        settle_heap()
-        return agent.run(stop.is_set, duration_s)
-
-
 def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, stop: StopFlag,
                duration_s: float | None = None, zenoh_mode: str | None = None,
                zenoh_connect: tuple[str, ...] = ()) -> int:
-    """Several agents in this process (`AgentHost`): one Zenoh session, a link and a bus of its own each."""
+    """The agents `ids` in this process (`AgentHost`; one alone is a host of one): one Zenoh session, a link and a
+    bus of its own each."""
     z = scenario.zenoh
-    if z.credentials_file or z.tls_cert:
+    if len(ids) > 1 and (z.credentials_file or z.tls_cert):
         raise ScenarioError(f"{scenario.source}: zenoh: gcs agent --ids hosts agents {list(ids)} on one Zenoh "
                             "session, which logs in once; with zenoh.credentials_file or zenoh.tls_cert (one login "
                             "or certificate per agent) run one agent per process (gcs agent --id)")
     session_spec = session_spec_for(z, role=f"agent{ids[0]}", mode=zenoh_mode,
                                     connect=zenoh_connect or scenario.agent(ids[0]).zenoh_connect)
-    with AgentTag.installed(), ExitStack() as stack:
+    with AgentTag.installed(len(ids) > 1), ExitStack() as stack:
         session = stack.enter_context(open_session(session_spec))
         clock: Clock = SystemClock()
         if scenario.sim.lockstep:  # the swarm's simulated clock: this process is one member of the lockstep
@@ -90,7 +69,8 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         topology = TopologyReader(scenario.ids, 1.0 / scenario.control.rate_hz, scenario.control.observer,
                                   scenario.control.observer_order)
         agents = []
-        bounds, shared = bounds_for(scenario), SharedDecoding()  # one decode per sample for the whole host
+        # one decode per sample for the whole host (alone, nothing to share)
+        bounds, shared = bounds_for(scenario), SharedDecoding() if len(ids) > 1 else None
         for i in ids:
             link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
             bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds,
@@ -106,8 +86,11 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         host.each(lambda a: a.offer_topology(current))
         if isinstance(clock, LockstepClock):
             clock.join()  # every link bound and every subscription declared before anyone speaks
-        connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
-        log.info("hosting agents %s in one process", list(ids))
+        if host.on_samples:  # alone in real time: on its own socket, as its loop waits
+            connect(agents[0], stop.is_set, agents[0].link.transport.description)
+        else:
+            connect_all(agents, stop.is_set, [a.link.transport.description for a in agents])
+            log.info("hosting agents %s in one process", list(ids))
         settle_heap()
         code = host.run(stop.is_set, duration_s)
         if isinstance(clock, LockstepClock):

@@ -147,6 +147,7 @@ class FakeLink:
                 self._inbox.append(mav.attitude_quaternion_encode(boot_ms, *q, 0.0, 0.0, 0.0, (1, 0, 0, 0)))
 
     def wait(self, timeout_s: float) -> bool:
+        self.waits = getattr(self, "waits", 0) + 1
         until = self.clock.now() + max(0.0, timeout_s)
         due = min(self._next_sample, self._next_heartbeat)
         self.clock.sleep_until(min(until, due))

@@ -53,3 +53,18 @@ def test_a_host_that_falls_behind_skips_ticks_and_every_agent_reports_them(caplo
     assert [r.getMessage() for r in caplog.records if "ticks skipped" in r.getMessage()] == [
         "this agent's loop did not run for 71 ms past its deadline, by its own clock (the process was paused, or "
         "starved of CPU): 8 ticks skipped"]  # 81 ms late - 10
+
+
+def test_a_lone_agent_is_a_host_of_one_ticking_on_its_vehicles_samples():
+    """One loop for 1..N agents: alone (real time) it ticks on the first fresh sample of each window and lands."""
+    sc, clock, agents, links, buses = hosted((3,))
+    host = AgentHost(agents)
+    assert host.on_samples and not AgentHost(agents, phase_lock=False).on_samples  # lockstep: the fixed grid
+    host = AgentHost(agents)
+    code = host.run(lambda: False, duration_s=5.0)
+    a = agents[0]
+    assert code == 0 and a.seq.phase is Phase.DONE and a.engaged_wall is not None
+    assert len(links[0].setpoints()) > 300 and buses[0].statuses[-1].phase == "done"
+    assert abs(np.median(a.report.stats.periods_ms) - 1000 * a.params.dt) < 0.5
+    periods = 5.0 / a.params.dt
+    assert getattr(links[0], "waits", 0) > periods  # it waited on its own socket for the samples, tick by tick

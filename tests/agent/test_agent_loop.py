@@ -35,7 +35,7 @@ def _agent(agent_id: int = 1, airborne: bool = True):
 
 
 def _fly(agent: Agent, clock: FakeClock, seconds: float) -> None:
-    """Run the agent's own paced loop body for a while (what Agent.run does, without the exit)."""
+    """The paced loop body of a lone agent for a while (what a host of one does, without the landing at the end)."""
     end = clock.now() + seconds
     agent.pacer.start(clock.now())
     while clock.now() < end:
