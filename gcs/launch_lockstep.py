@@ -96,8 +96,7 @@ class DepartureWatch:
     def poll(self) -> None:
         with self._lock:
             for name in sorted(self.members - self.gone):
-                entry = self.sup.procs.get(name)
-                if entry is not None and entry[1].poll() is not None:
+                if self.sup.ended(name):
                     self.gone.add(name)
                     log.info("lockstep: %s has ended; the clock no longer waits for it", name)
                     self.coordinator.leave(name)

@@ -108,7 +108,7 @@ class Wait:
 class Grant:
     k: int
     t_us: int
-    horizon_us: int  # the member released at t_us alone may also run its own wakes before this
+    horizon_us: int  # the released member may also run its own wakes before this, without a round
 
     def encode(self) -> bytes:
         return _GRANT.pack(GRANT_MAGIC, self.k & 0xFFFFFFFF, self.t_us, self.horizon_us)
@@ -221,7 +221,7 @@ class LockstepClock:
         want = to_us(t)
         if want <= self._now_us:
             return
-        if want < self._ahead_us:  # released alone, and every other member waits for a later time
+        if want < self._ahead_us:  # every member it talks with waits for a later time: nothing can reach it
             self._now_us = want
             return
         self._seq += 1

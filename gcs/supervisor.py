@@ -240,6 +240,11 @@ class Supervisor:
                             name, p.returncode, self.log_tail(name))
         return out
 
+    def ended(self, name: str) -> bool:
+        """The child `name` was started and has exited (False before it starts)."""
+        entry = self.procs.get(name)
+        return entry is not None and entry[1].poll() is not None
+
     def running(self, role: str | None = None) -> list[str]:
         return [n for n, (s, p) in self.procs.items() if p.poll() is None and (role is None or s.role == role)]
 

@@ -130,15 +130,21 @@ def test_a_member_released_alone_runs_its_wakes_before_the_horizon_without_a_rou
     assert session.waits == [5000, 15000, 20000] and clock.rounds == 3
 
 
-def test_a_grant_for_an_earlier_time_does_not_release_a_member(member):
-    clock, session = member(lambda w: None)  # the coordinator answers later, by hand
+def _waiting(clock: LockstepClock, t_s: float) -> tuple[threading.Thread, threading.Event]:
+    """A thread in `clock.sleep_until(t_s)`, and the event it sets once released."""
     released = threading.Event()
 
-    def wait():
-        clock.sleep_until(0.011)
+    def wait() -> None:
+        clock.sleep_until(t_s)
         released.set()
-    t = threading.Thread(target=wait)
-    t.start()
+    thread = threading.Thread(target=wait)
+    thread.start()
+    return thread, released
+
+
+def test_a_grant_for_an_earlier_time_does_not_release_a_member(member):
+    clock, session = member(lambda w: None)  # the coordinator answers later, by hand
+    t, released = _waiting(clock, 0.011)
     while not session.waits:
         pass
     session._cb(_Sample(Grant(1, 5000, 10600).encode()))  # another member's grant
@@ -153,13 +159,7 @@ def test_a_stopping_member_stops_waiting_once_the_clock_has_ended(member):
     stopping = threading.Event()
     clock, session = member(lambda w: None)
     clock.stopping = stopping.is_set
-    done = threading.Event()
-
-    def wait():
-        clock.sleep_until(0.005)
-        done.set()
-    t = threading.Thread(target=wait)
-    t.start()
+    t, done = _waiting(clock, 0.005)
     stopping.set()
     assert not done.wait(0.5)  # stopping, but the clock goes on: it waits for its grant
     session.handlers["end"](_Sample(b"LSE1"))
@@ -175,11 +175,12 @@ class _Proc:
         return self.code
 
 
-def test_a_member_whose_process_died_is_left_for_the_clock():
+def test_a_member_whose_process_died_is_left_for_the_clock(tmp_path):
     from gcs.launch_lockstep import DepartureWatch
+    from gcs.supervisor import Supervisor
 
-    class Sup:
-        procs = {"agents-1-4": (None, _Proc()), "vehicles-1-4": (None, _Proc())}
+    sup = Supervisor(tmp_path)
+    sup.procs = {"agents-1-4": (None, _Proc()), "vehicles-1-4": (None, _Proc())}  # started: their processes stand in
 
     class Coordinator:
         left: list = []
@@ -187,11 +188,11 @@ def test_a_member_whose_process_died_is_left_for_the_clock():
         def leave(self, name):
             self.left.append(name)
     coordinator = Coordinator()
-    watch = DepartureWatch(Sup, coordinator, ["agents-1-4", "vehicles-1-4", "leader"])  # the leader not started yet
+    watch = DepartureWatch(sup, coordinator, ["agents-1-4", "vehicles-1-4", "leader"])  # the leader not started yet
     try:
         watch.poll()
         assert coordinator.left == []
-        Sup.procs["agents-1-4"][1].code = -9  # SIGKILL
+        sup.procs["agents-1-4"][1].code = -9  # SIGKILL
         watch.poll()
         watch.poll()
         assert coordinator.left == ["agents-1-4"]  # once

@@ -91,8 +91,7 @@ class AgentHost:
             # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them; alone, onto
             # when they arrived (the window around the deadline waits for them)
             v = flying[0].view if flying else None
-            sample = None if v is None else v.state_at if self.on_samples else \
-                v.sample_time if v.sample_time is not None else v.state_at
+            sample = None if v is None else v.state_at if self.on_samples or v.sample_time is None else v.sample_time
             self.pacer.advance(now, sample)
             # every setpoint and estimate is out: the records and status lines, while the next tick is not near
             # (alone: all of them now, a tick's worth, before it waits for the next sample)

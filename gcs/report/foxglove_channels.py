@@ -210,11 +210,7 @@ class SwarmChannels:
         doc = {"version": graph.version, "ids": list(graph.ids), "edges": [list(e) for e in graph.edges],
                "B": graph.b.tolist()}
         if len(graph.ids) <= DENSE_W_UP_TO:
-            index = {a: k for k, a in enumerate(graph.ids)}
-            w = np.zeros((len(graph.ids), len(graph.ids)))
-            for i, j, x in graph.edges:
-                w[index[i], index[j]] = x
-            doc["W"] = w.tolist()
+            doc["W"] = Graph.from_edges(graph.ids, graph.edges, {}).w.tolist()
         self._topology.log(doc, log_time=t_ns)
 
     def links(self, t_ns: int, stats: dict) -> None:
