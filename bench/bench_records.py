@@ -35,7 +35,7 @@ from gcs.mavlink.codec import MavCodec  # noqa: E402
 from gcs.report.mcap_export import write_run_mcap  # noqa: E402
 from gcs.scenario import load_scenario  # noqa: E402
 from gcs.sim.run import run_sim  # noqa: E402
-from simvehicle.vehicle import SimVehicle  # noqa: E402
+from simvehicle.host import VehicleHost  # noqa: E402
 from tests.integration.conftest import free_port_block  # noqa: E402
 from tests.integration.foxglove_client import _collect  # noqa: E402
 
@@ -47,11 +47,12 @@ def vehicle_cpu_s(flight_s: float, log_dir: Path | None) -> tuple[float, float]:
     """CPU seconds one vehicle takes to fly `flight_s` of fake time (armed, taking off), in-process, and the
     seconds of it spent on its flight log (timed around the one call that feeds it)."""
     sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
-    v = SimVehicle(sc, sc.agent(1), now=0.0, transports=lambda _ep: MemoryTransport(), wall=1.7e9,
-                   flight_log_dir=log_dir)
+    host = VehicleHost(sc, (1,), now=0.0, transports=lambda _ep: MemoryTransport(), wall=1.7e9,
+                       flight_log_dir=log_dir)
+    v = host.vehicles[0]
     codec = MavCodec(255, 190)
     t = 0.0
-    v.tick(t)
+    host.tick(t)
     v.server.transport.deliver(codec.encode(codec.mav.command_long_encode(
         1, 1, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)))
     v.server.transport.deliver(codec.encode(codec.mav.command_long_encode(
@@ -68,10 +69,10 @@ def vehicle_cpu_s(flight_s: float, log_dir: Path | None) -> tuple[float, float]:
     c0 = time.process_time()
     for _ in range(int(flight_s / WAKE_S)):
         t += WAKE_S
-        v.tick(t)
+        host.tick(t)
         v.server.transport.take_sent()
     took = time.process_time() - c0
-    v.close()
+    host.close()
     return took, logging_s[0]
 
 

@@ -46,6 +46,8 @@ PROFILE_S = 6.0
 
 def scenario(n: int, folder: Path) -> Path:
     path = folder / f"ring{n}.yaml"
+    if path.exists():  # the same size flown again (--repeat, --vs): the same file
+        return path
     pins = ",".join(str(i) for i in range(1, n + 1, 4))
     subprocess.run([sys.executable, "-m", "gcs", "scenario", "new", "--agents", str(n), "--topology",
                     "bidirectional-ring", "--pins", pins, "-o", str(path)], check=True, cwd=ROOT,
@@ -53,17 +55,18 @@ def scenario(n: int, folder: Path) -> Path:
     return path
 
 
-# The stages of a tick, by the frame that runs each (function, file), in the order they run: a sample holding the
-# GIL belongs to the stage whose frame is on its stack (Zenoh's callbacks run on their own threads).
+# The stages of a tick, by the frame that runs each (function, file; no function: any in the file): a sample holding
+# the GIL belongs to the first stage here whose frame is on its stack, so a stage that runs inside another comes
+# first (the MAVLink input is read inside the tick's preparation). Zenoh's callbacks run on their own threads.
 STAGES: tuple[tuple[str, str, str], ...] = (  # (stage, py-spy's qualified function name, file)
-    ("input (MAVLink in, safety)", "Agent.begin", "gcs/agent/loop.py"),
+    ("input (MAVLink in, the vehicle's state)", "Agent.serve", "gcs/agent/loop.py"),
     ("prediction and the law's inputs", "Agent.prepare", "gcs/agent/loop.py"),
     ("the law, all agents at once", "solve_many", "gcs/agent/batch.py"),
     ("output (setpoint, estimate)", "Agent.complete", "gcs/agent/loop.py"),
     ("records and status lines", "DeferredWork.run", "gcs/agent/deferred.py"),
-    ("link service between ticks", "Agent.serve", "gcs/agent/loop.py"),
+    ("tick bookkeeping (period, landing asked)", "Agent.begin", "gcs/agent/loop.py"),
     ("Zenoh callbacks (estimates in)", "", "gcs/bus/"),
-    ("vehicle physics", "PhysicsBatch.step", "simvehicle/host.py"),
+    ("vehicle physics", "", "simvehicle/physics.py"),
     ("vehicle: MAVLink in", "MavlinkServer.poll", "simvehicle/server.py"),
     ("vehicle: telemetry out", "MavlinkServer.send_due", "simvehicle/server.py"),
     ("vehicle: modes and commands", "SimVehicle.serve", "simvehicle/vehicle.py"),

@@ -1,9 +1,7 @@
-"""The vehicle loop: physics + attitude TSMC (`gcs.control.inner_loop.inner_step_c`, on plain floats) on fixed
-deadlines, the PX4 state machine, and the MAVLink server, all driven by one injected clock.
-
-Pacing: step deadlines advance by exactly dt (`next_t += dt`, never a variable dt). The loop wakes
-every `wake_period_s` and runs the steps that are due in a batch, then serves the socket and the
-telemetry. If it falls more than `max_lag_s` behind it logs and resynchronises instead of spiralling.
+"""One PX4-like vehicle (`SimVehicle`): its state machine, MAVLink servers, parameters, failsafes, the command its
+inner loop tracks and its telemetry, driven by the injected time of each wake (`serve(now)`); its body is stepped by
+its host's physics (`simvehicle.physics`) and handed back every wake (`adopt`). Also the loop's configuration and
+figures (`LoopConfig`, `LoopStats`) and PX4's UDP links (`udp_transports`).
 """
 from __future__ import annotations
 
@@ -17,20 +15,20 @@ from typing import Callable, Protocol
 import numpy as np
 
 from gcs.control.frames import enu_offset_to_geodetic
-from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, InnerLoopState, initial_state, inner_step_c
-from gcs.control.numerics import split3
+from gcs.control.inner_loop import InnerLoopState, initial_state
 from gcs.control.quadrotor import RigidBodyState
 from gcs.mavlink.endpoint import EndpointError, Transport
 from gcs.mavlink.px4 import Px4Mode, VehicleEndpoints
 from gcs.mavlink.signing import ReplayGuard, load_key, signing_timestamp
 from gcs.mavlink.udp import PeerPolicy, UdpTransport
-from gcs.scenario.model import AgentSpec, Scenario, VehicleSpec
+from gcs.scenario.model import AgentSpec, Scenario
 
 from .autopilot import AutopilotParams, InnerCommand, idle, mode_command
 from .flight_log import VehicleFlightLog, vehicle_logs
 from .mission import MissionStore
 from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
+from .physics import inner_loop_params
 from .server import MavlinkServer, VehicleContext
 from .snapshot import BodyView, VehicleSnapshot
 from .offboard import OffboardTracker
@@ -98,24 +96,8 @@ class LoopStats:
                 f"cpu {cpu:.2f} %")
 
 
-def paced_deadline(now: float, next_step: float, max_lag_s: float, stats: LoopStats) -> float:
-    """The next physics deadline, resynchronised to `now` (and counted) when the loop fell too far behind."""
-    lag = now - next_step
-    if lag > max_lag_s:
-        log.warning("fell %.3f s behind the physics deadline; resynchronising", lag)
-        stats.resyncs += 1
-        return now
-    return next_step
-
-
-def inner_loop_params(spec: VehicleSpec) -> InnerLoopParams:
-    """The inner loop a vehicle of this spec runs (eqs. 1-4, 20-23)."""
-    return InnerLoopParams.from_rates(spec.model, spec.attitude_gains, spec.command_filter, spec.physics_hz,
-                                      spec.attitude_hz)
-
-
 class SimVehicle:
-    """One PX4-like vehicle. Owns its socket; `tick(now)` does one wake's worth of work."""
+    """One PX4-like vehicle. Owns its sockets; `serve(now)` does one wake's worth of everything but the physics."""
 
     def __init__(self, scenario: Scenario, agent: AgentSpec, now: float, loop: LoopConfig = LoopConfig(),
                  transports: TransportFactory = udp_transport, wall: float | None = None,
@@ -129,11 +111,11 @@ class SimVehicle:
         self.spawn = np.asarray(agent.spawn_m, dtype=float)
         self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None
         self.rng = np.random.default_rng(spec.noise.seed + agent.id)
-        # The physics runs on floats (the fast path of the one inner-loop law); `body` and `on_ground` are what
-        # the autopilot and telemetry read of it, refreshed once per wake.
-        self._inner_c: InnerLoopComponents | None = InnerLoopComponents.from_state(initial_state(self.spawn.copy()))
-        self.body: RigidBodyState = self._inner_c.body.to_state()
-        self.on_ground = bool(self._inner_c.on_ground)
+        # The host's physics steps the body (`simvehicle.physics`); `body` and `on_ground` are what the autopilot
+        # and telemetry read of it, handed back once per wake (`adopt`).
+        start = self.initial_state()
+        self.body: RigidBodyState = start.body
+        self.on_ground = bool(start.on_ground)
         self.boot_s = now
         self.wall0 = time.time() if wall is None else wall
         self.endpoints = scenario.endpoints(agent.id)
@@ -176,9 +158,6 @@ class SimVehicle:
                                                   link_mode="normal", link_id=1, on_signing_key=self._use_signing_key))
         if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
             self._use_signing_key(load_key(m.signing))
-        self.stats = LoopStats(lateness_s=deque(maxlen=loop.stats_window),
-                               wake_late_s=deque(maxlen=loop.stats_window))
-        self.next_step = now
         self._now = now
         self._snapshot_cache: Snapshot | None = None
         self._load_mark = (now, time.process_time())
@@ -195,39 +174,12 @@ class SimVehicle:
     def contact(self) -> bool:
         return self.on_ground
 
-    def join_batch(self) -> InnerLoopState:
-        """Hand this vehicle's inner-loop state to a host's `PhysicsBatch`, which steps it from now on and hands
-        back its body every wake (`adopt`); the vehicle no longer steps itself."""
-        state, self._inner_c = self._inner_c.to_state(), None
-        return state
-
-    def tick(self, now: float) -> None:
-        """One wake of a vehicle alone: its physics steps due by `now`, then `serve`."""
-        self.step_physics(now)
-        self.serve(now)
-        self.stats.wakes += 1
-
-    def step_physics(self, now: float) -> None:
-        """The physics steps due by `now` on floats (the fast path of the one inner-loop law, eqs. 1-4, 20-23),
-        on fixed deadlines; a host batches vehicles instead (`simvehicle.host.PhysicsBatch`)."""
-        self.next_step = paced_deadline(now, self.next_step, self.loop.max_lag_s, self.stats)
-        dt = self.params.physics_dt
-        thrust = float(self.command.thrust_n)
-        eta_sp = split3(self.command.eta_sp_rad)
-        state = self._inner_c
-        if state is None:
-            raise RuntimeError(f"vehicle {self.agent.id} is stepped by a host's batch (join_batch)")
-        while self.next_step <= now:
-            state = inner_step_c(state, eta_sp, thrust, self.params, self.wind)
-            self.stats.lateness_s.append(now - self.next_step)
-            self.next_step += dt
-            self.stats.steps += 1
-        if state is not self._inner_c:
-            self._inner_c = state
-            self.adopt(state.body.to_state(), bool(state.on_ground))
+    def initial_state(self) -> InnerLoopState:
+        """The inner loop's state at power-on: at rest on its spawn point, level, heading east (yaw 0)."""
+        return initial_state(self.spawn.copy())
 
     def adopt(self, body: RigidBodyState, on_ground: bool) -> None:
-        """The body after this wake's physics (from `step_physics` or a host's batch)."""
+        """The body after this wake's physics steps (`simvehicle.physics`)."""
         self.body, self.on_ground = body, on_ground
 
     def serve(self, now: float, readable: "set[object] | None" = None) -> None:

@@ -312,7 +312,7 @@ def _mavlink_probes(tmp_path, probes: Probes) -> None:
     def accepted(link: int, frame: bytes) -> bool:
         v.servers[link].transport.deliver(frame)
         t[0] += 0.01
-        v.tick(t[0])
+        v.serve(t[0])
         msgs = [m for d in v.servers[link].transport.take_sent() for m in reader.decode(d).messages]
         return any(m.get_type() == "COMMAND_ACK" and m.command == mavlink2.MAV_CMD_REQUEST_MESSAGE for m in msgs)
     try:

@@ -10,7 +10,7 @@ from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, mavlink2
 from gcs.scenario import load_scenario
-from simvehicle.vehicle import SimVehicle
+from simvehicle.host import VehicleHost
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 WAKE_S = 0.005
@@ -23,14 +23,14 @@ class InProcessVehicle:
                  compid: int = MAV_COMP_ID_MISSIONPLANNER, flight_log_dir: Path | None = None) -> None:
         self.scenario = load_scenario(config, ["mavlink.gcs_link=false", *overrides])
         self.t = 0.0
-        self.vehicle = SimVehicle(self.scenario, self.scenario.agent(agent), now=0.0,
-                                  transports=lambda _ep: MemoryTransport(), wall=1.7e9,
-                                  flight_log_dir=flight_log_dir)
+        self.host = VehicleHost(self.scenario, (agent,), now=0.0, transports=lambda _ep: MemoryTransport(),
+                                wall=1.7e9, flight_log_dir=flight_log_dir)  # a host of one, as `simvehicle --id`
+        self.vehicle = self.host.vehicles[0]
         self.transport: MemoryTransport = self.vehicle.server.transport
         self.codec = MavCodec(sysid, compid)
         self.mav = self.codec.mav
         self.inbox: deque = deque()  # decoded messages from the vehicle, oldest first
-        self.vehicle.tick(0.0)
+        self.host.tick(0.0)
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
         self.transport.deliver(self.codec.encode(msg))
@@ -40,7 +40,7 @@ class InProcessVehicle:
 
     def step(self) -> None:
         self.t += WAKE_S
-        self.vehicle.tick(self.t)
+        self.host.tick(self.t)
         for data in self.transport.take_sent():
             self.inbox.extend(self.codec.decode(data).messages)
 
@@ -63,7 +63,7 @@ class InProcessVehicle:
         raise AssertionError(f"no {kind} within {timeout} s of fake time")
 
     def close(self) -> None:
-        self.vehicle.close()
+        self.host.close()
 
 
 def command(v: InProcessVehicle, cmd: int, *p: float) -> int:

@@ -14,8 +14,8 @@ from gcs.mavlink.px4 import Px4Mode
 from gcs.scenario import load_scenario
 from gcs.scenario.ids import id_list
 from simvehicle.host import VehicleHost, run
+from simvehicle.physics import ArrayPhysics, CompiledPhysics, FloatPhysics
 from simvehicle.setpoints import parse_attitude_target
-from simvehicle.vehicle import SimVehicle
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 
@@ -39,23 +39,26 @@ def _fly(vehicles, tick, t_end: float, q=(0.99904822, 0.04361939, 0.0, 0.0), thr
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
 def test_a_batch_flies_exactly_as_each_vehicle_alone(compiled):
+    """The three implementations of the physics are one law: a batch (compiled, or numpy) and each vehicle alone
+    on floats, in a host of its own, fly the same 2 s to 1e-9 m."""
     sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", "vehicle.wind_n=[0.2, 0.0, 0.0]",
                                 f"sim.compiled_physics={str(compiled).lower()}"])
-    alone = [SimVehicle(sc, sc.agent(i), now=0.0, transports=memory) for i in sc.ids]
+    alone = [VehicleHost(sc, (i,), now=0.0, transports=memory) for i in sc.ids]
     host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
     try:
-        assert len(host.batches) == 1 and not host.alone and host.batches[0].compiled == compiled
-        _fly(alone, lambda t: [v.tick(t) for v in alone], 2.0)
+        assert [type(p) for p in host.physics] == [CompiledPhysics if compiled else ArrayPhysics]
+        assert all([type(p) for p in h.physics] == [FloatPhysics] for h in alone)
+        _fly([h.vehicles[0] for h in alone], lambda t: [h.tick(t) for h in alone], 2.0)
         _fly(host.vehicles, host.tick, 2.0)
-        for a, b in zip(alone, host.vehicles):
+        for a, b in zip((h.vehicles[0] for h in alone), host.vehicles):
             assert a.body.p[2] > 0.5  # it flew
             for k in ("p", "v", "eta", "omega"):
                 np.testing.assert_allclose(getattr(b.body, k), getattr(a.body, k), rtol=0, atol=1e-9)
             assert b.fsm.mode == a.fsm.mode and b.snapshot().time_boot_ms == a.snapshot().time_boot_ms
         assert host.stats.steps == 2001 and host.stats.wakes == 400
     finally:
-        for v in alone:
-            v.close()
+        for h in alone:
+            h.close()
         host.close()
 
 
@@ -94,8 +97,8 @@ def test_different_airframes_are_batched_apart():
     sc = load_scenario(CONFIG, ["agents.1.vehicle.mass_kg=2.0", "mavlink.gcs_link=false"])
     host = VehicleHost(sc, sc.ids, now=0.0, transports=memory)
     try:
-        assert len(host.batches) == 1 and [v.agent.id for v in host.alone] == [2]
-        assert host.physics_groups == 2
+        assert [type(p) for p in host.physics] == [CompiledPhysics, FloatPhysics]  # 1, 3, 4 in a batch; 2 alone
+        assert [[v.agent.id for v in p.vehicles] for p in host.physics] == [[1, 3, 4], [2]]
     finally:
         host.close()
 

@@ -9,7 +9,7 @@ from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.memory import MemoryTransport
 from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, Px4Mode, mavlink2
 from gcs.scenario import load_scenario
-from simvehicle.vehicle import SimVehicle
+from simvehicle.host import VehicleHost
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "square4.yaml"
 WAKE_S = 0.005
@@ -24,7 +24,8 @@ class Bench:
         sc = load_scenario(CONFIG, ["mavlink.gcs_link=false", *overrides])
         self.transports: list[MemoryTransport] = []
         self.t = 0.0
-        self.vehicle = SimVehicle(sc, sc.agent(1), now=self.t, transports=self._transport, wall=1.7e9)
+        self.host = VehicleHost(sc, (1,), now=self.t, transports=self._transport, wall=1.7e9)
+        self.vehicle = self.host.vehicles[0]
         self.link = self.transports[0]
         self.gcs = MavCodec(245, 190)
         self.heard: list[tuple[float, object]] = []
@@ -40,7 +41,7 @@ class Bench:
         end = self.t + seconds
         while self.t < end - 1e-9:
             self.t += WAKE_S
-            self.vehicle.tick(self.t)
+            self.host.tick(self.t)
             for frame in self.link.take_sent():
                 self.heard += [(self.t, m) for m in self.gcs.decode(frame).messages]
 

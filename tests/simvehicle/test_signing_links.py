@@ -58,7 +58,7 @@ def _acks(v: SimVehicle, link: int, reader: MavCodec) -> list[int]:
 
 def _deliver(v: SimVehicle, link: int, frame: bytes, t: float) -> None:
     v.servers[link].transport.deliver(frame)
-    v.tick(t)
+    v.serve(t)  # its links and state machine (no physics: nothing here flies)
 
 
 def test_a_forged_future_timestamp_does_not_lock_the_genuine_sender_out(vehicle) -> None:

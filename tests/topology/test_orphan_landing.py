@@ -39,7 +39,7 @@ def _airborne() -> InProcessVehicle:
 def _fly(v: InProcessVehicle, landing: OrphanLanding, seconds: float):
     for _ in range(round(seconds / WAKE_S)):
         v.t += WAKE_S
-        v.vehicle.tick(v.t)
+        v.host.tick(v.t)
         out = landing.step(v.t)
         if out is not None:
             return out
