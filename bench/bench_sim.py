@@ -29,7 +29,7 @@ import yaml
 from gcs.control.graph import Graph
 from gcs.scenario import AgentSpec, Scenario, ScenarioError
 from gcs.scenario.loader import parse_scenario
-from gcs.sim.engine import LinkModel, simulate
+from gcs.sim.engine import simulate
 from gcs.sim.run import run_sim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,7 +113,7 @@ def main() -> None:
     sq = parse_scenario(square4_raw(), source=str(CONFIG))
     engine = [timed(lambda: simulate(sq, args.seconds)) for _ in range(args.repeats)]
     with tempfile.TemporaryDirectory() as tmp:
-        full = [timed(lambda: run_sim(sq, args.seconds, Path(tmp) / "run", LinkModel())) for _ in range(args.repeats)]
+        full = [timed(lambda: run_sim(sq, args.seconds, Path(tmp) / "run")) for _ in range(args.repeats)]
     print(f"square4, {args.seconds:.0f} s simulated, median of {args.repeats}:")
     for label, runs in (("engine (simulate)", engine), ("gcs sim (engine, CSV, summary)", full)):
         med = statistics.median(w for w, _ in runs)

@@ -1,9 +1,10 @@
 """The inner loop of a batch of vehicles, compiled: the float laws of `inner_step_c`, as written, compiled by
 numba and looped over the vehicles, several physics steps per call.
 
-Nothing here restates a law. The laws' float path (`numerics.SCALAR`) is registered with numba, which compiles
-those same functions for floats (`register_jitable`); the two dispatchers that pick a path by the type of a
-component (`ns`, and the per-axis helpers that stack a batch) are told which float function they stand for.
+Nothing here restates a law. Each law module lists its float laws (`FLOAT_LAWS`: the functions of components that
+`inner_step_c` calls), which are registered with numba and compiled as written for floats (`register_jitable`);
+`numerics.ns`, which picks the namespace of a component by its type, is told that a float's is `numerics.SCALAR`
+(compiled as `_ScalarMath`).
 A batch in numpy costs about the same per step whatever its size (the cost of each numpy call); compiled, it
 costs per vehicle and step, plus a little per call (figures: bench/bench_simvehicle.py, docs/benchmarks.md).
 Without numba (`available()`) the host steps its batch in numpy.
@@ -42,19 +43,9 @@ P, V, ETA, OMEGA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 ETA_F, ETA_F_DOT, TORQUE = slice(12, 15), slice(15, 18), slice(18, 21)
 STATE_WIDTH = 21
 
-# The laws compiled as written: every function the float path of `inner_step_c` calls.
-LAWS = (
-    frames.wrap_angle, numerics._clip, numerics._where, tsmc.sat, tsmc.surface, tsmc.tsmc_command,
-    quadrotor.cross_c, quadrotor.euler_trig, quadrotor.euler_rates_c, quadrotor.body_acceleration_for_c,
-    quadrotor.thrust_axis_c, quadrotor.step_c, attitude._filter_axis, attitude._filter_gain_edges,
-    attitude._command_filter_floats, attitude._attitude_axis, attitude._euler_accel_floats,
-    attitude.attitude_torque_c, inner_loop.inner_step_c,
-)
-# Dispatchers by component type, and the float function each stands for in compiled code.
-FLOAT_PATHS = (
-    (attitude.command_filter_step_c, attitude._command_filter_floats),
-    (attitude._euler_accel_c, attitude._euler_accel_floats),
-)
+# The laws compiled as written: every law module lists its float laws (`FLOAT_LAWS`), all that `inner_step_c` calls.
+LAW_MODULES = (numerics, frames, tsmc, quadrotor, attitude, inner_loop)
+LAWS = tuple(law for module in LAW_MODULES for law in module.FLOAT_LAWS)
 # Derived parameters the laws read, besides the dataclasses' fields.
 _DERIVED = {quadrotor.QuadrotorParams: ("max_thrust_n",), InnerLoopParams: ("attitude_dt",)}
 
@@ -91,8 +82,8 @@ if numba is not None:
         def abs(self, x): return abs(x)  # noqa: E704
         def minimum(self, a, b): return min(a, b)  # noqa: E704
         def maximum(self, a, b): return max(a, b)  # noqa: E704
-        def clip(self, x, lo, hi): return numerics._clip(x, lo, hi)  # noqa: E704
-        def where(self, c, a, b): return numerics._where(c, a, b)  # noqa: E704
+        def clip(self, x, lo, hi): return numerics.clip_scalar(x, lo, hi)  # noqa: E704
+        def where(self, c, a, b): return numerics.where_scalar(c, a, b)  # noqa: E704
         def any(self, x): return bool(x)  # noqa: E704
         def copysign(self, a, b): return math.copysign(a, b)  # noqa: E704
         def exp(self, x): return math.exp(x)  # noqa: E704
@@ -105,14 +96,6 @@ if numba is not None:
 
     for _law in LAWS:
         register_jitable(_law)
-
-    def _stands_for(floats):  # noqa: ANN001, ANN202
-        def typer(*args):  # noqa: ANN002, ANN202
-            return floats
-        return typer
-
-    for _dispatch, _floats in FLOAT_PATHS:
-        overload(_dispatch, strict=False)(_stands_for(_floats))
 
     def _step_row(r, on_ground, sp, thrust, wind, tick, steps, params):  # noqa: ANN001, ANN202
         """One vehicle's row, `steps` physics steps (compiled inline into the kernel below)."""

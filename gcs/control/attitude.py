@@ -5,8 +5,8 @@ We enforce the same sliding dynamics on the full body of eq. 1: the TSMC gives t
 acceleration eta''_des = eta_d'' + e1'', which is mapped exactly through the Euler kinematics to
 Omega'_des and then tau = I Omega'_des + Omega x I Omega.
 
-The laws are written over components (`*_c`, floats or arrays, see `numerics`); the functions of
-(..., 3) arrays are adapters.
+The laws are written over components (`*_c`, floats or arrays, see `numerics`), each axis called in turn: one
+body for one vehicle, a batch and the compiled kernel; the functions of (..., 3) arrays are adapters.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .frames import wrap_angle
-from .numerics import ARRAY, SCALAR, V3, Num, axiswise, ns, split3, vec3
+from .numerics import V3, Num, ns, split3, vec3
 from .quadrotor import QuadrotorParams, Trig, body_acceleration_for_c, cross_c, euler_rates_c, euler_trig
 from .tsmc import TsmcGains, tsmc_command
 
@@ -64,8 +64,8 @@ class CommandFilterParams:
         return replace(self, max_accel_rad_s2=accel)
 
 
-def _filter_axis(m: SimpleNamespace, x: Num, x_dot: Num, target: Num, gain: float, edge: float, max_rate: float,
-                 max_accel: float, dt: float) -> tuple[Num, Num, Num]:
+def filter_axis(m: SimpleNamespace, x: Num, x_dot: Num, target: Num, gain: float, edge: float, max_rate: float,
+                max_accel: float, dt: float) -> tuple[Num, Num, Num]:
     """One axis of the filter (namespace m): a rate command with a braking curve, tracked under the acceleration limit.
 
     The rate command is gain * e near the target (gain = wn/2: then x'' = wn^2 e - 2 wn x', the linear
@@ -83,38 +83,18 @@ def _filter_axis(m: SimpleNamespace, x: Num, x_dot: Num, target: Num, gain: floa
 
 def command_filter_step_c(x: V3, x_dot: V3, target: V3, params: CommandFilterParams, dt: float
                           ) -> tuple[V3, V3, V3]:
-    """Advance the filter by dt; returns (x, x', x''). `params.max_accel_rad_s2` must be set (`for_model`)."""
-    if params.max_accel_rad_s2 is None:
-        raise ValueError("command filter max_accel_rad_s2 is unset: derive it with CommandFilterParams.for_model")
-    if ns(x[0]) is SCALAR:
-        return _command_filter_floats(x, x_dot, target, params, dt)
-    gain, edges = _filter_gain_edges(params)
-    rates, accels = params.max_rate_rad_s, params.max_accel_rad_s2
-
-    def axis(x: Num, x_dot: Num, target: Num, edge: Num, max_rate: Num, max_accel: Num) -> tuple[Num, Num, Num]:
-        return _filter_axis(ARRAY, x, x_dot, target, gain, edge, max_rate, max_accel, dt)
-
-    f, d, a = axiswise(axis, x, x_dot, target, edges, rates, accels)  # a batch: once over the stacked axes
-    return f, d, a
-
-
-def _filter_gain_edges(params: CommandFilterParams) -> tuple[float, V3]:
-    """The filter's linear gain (wn / 2) and, per axis, the error beyond which it brakes (`_filter_axis`)."""
+    """Advance the filter by dt, each axis by `filter_axis`; returns (x, x', x''). `params.max_accel_rad_s2`
+    must be set (`for_model`)."""
     accels = params.max_accel_rad_s2
-    gain = 0.5 * params.natural_freq_rad_s
-    g2 = gain * gain
-    return gain, (accels[0] / g2, accels[1] / g2, accels[2] / g2)
-
-
-def _command_filter_floats(x: V3, x_dot: V3, target: V3, params: CommandFilterParams, dt: float
-                           ) -> tuple[V3, V3, V3]:
-    """`command_filter_step_c` for one vehicle: the one-axis law three times on floats (no stacking is cheaper)."""
+    if accels is None:
+        raise ValueError("command filter max_accel_rad_s2 is unset: derive it with CommandFilterParams.for_model")
     m = ns(x[0])
-    gain, edges = _filter_gain_edges(params)
-    rates, accels = params.max_rate_rad_s, params.max_accel_rad_s2
-    f0, d0, a0 = _filter_axis(m, x[0], x_dot[0], target[0], gain, edges[0], rates[0], accels[0], dt)
-    f1, d1, a1 = _filter_axis(m, x[1], x_dot[1], target[1], gain, edges[1], rates[1], accels[1], dt)
-    f2, d2, a2 = _filter_axis(m, x[2], x_dot[2], target[2], gain, edges[2], rates[2], accels[2], dt)
+    rates = params.max_rate_rad_s
+    gain = 0.5 * params.natural_freq_rad_s
+    g2 = gain * gain  # each axis brakes beyond the error accel / gain^2 (`filter_axis`)
+    f0, d0, a0 = filter_axis(m, x[0], x_dot[0], target[0], gain, accels[0] / g2, rates[0], accels[0], dt)
+    f1, d1, a1 = filter_axis(m, x[1], x_dot[1], target[1], gain, accels[1] / g2, rates[1], accels[1], dt)
+    f2, d2, a2 = filter_axis(m, x[2], x_dot[2], target[2], gain, accels[2] / g2, rates[2], accels[2], dt)
     return (f0, f1, f2), (d0, d1, d2), (a0, a1, a2)
 
 
@@ -125,8 +105,12 @@ def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: 
     if trig is None:
         trig = euler_trig(eta)
     eta_dot = euler_rates_c(trig, omega)
-    eta_ddot = _euler_accel_c(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains)
-    ax, ay, az = body_acceleration_for_c(trig, eta_dot, eta_ddot)
+    # eqs. 21-23 per axis: e1 = eta - eta_d (wrapped), e2 = eta' - eta_d'; eta''_des = eta_d'' + e1'', where e1''
+    # makes the surface obey s' = -k1 s - k2 sat(s) (`tsmc_command`)
+    eta_ddot = (eta_d_ddot[0] + tsmc_command(wrap_angle(eta[0] - eta_d[0]), eta_dot[0] - eta_d_dot[0], gains),
+                eta_d_ddot[1] + tsmc_command(wrap_angle(eta[1] - eta_d[1]), eta_dot[1] - eta_d_dot[1], gains),
+                eta_d_ddot[2] + tsmc_command(wrap_angle(eta[2] - eta_d[2]), eta_dot[2] - eta_d_dot[2], gains))
+    ax, ay, az = body_acceleration_for_c(trig, eta_dot, eta_ddot)  # Omega'_des through the Euler kinematics
     ix, iy, iz = params.inertia_kgm2
     wx, wy, wz = omega
     # eq. 1 solved for tau: tau = I Omega' + Omega x (I Omega)
@@ -134,29 +118,8 @@ def attitude_torque_c(eta: V3, omega: V3, eta_d: V3, eta_d_dot: V3, eta_d_ddot: 
     return ix * ax + gx, iy * ay + gy, iz * az + gz
 
 
-def _attitude_axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num, gains: TsmcGains) -> Num:
-    """One axis of eta''_des. eqs. 21, 23: e1 = eta - eta_d, e2 = eta' - eta_d', eta''_des = eta_d'' + e1''
-    with s' = -k1 s - k2 sat(s)."""
-    return eta_d_ddot + tsmc_command(wrap_angle(eta - eta_d), eta_dot - eta_d_dot, gains)
-
-
-def _euler_accel_floats(eta: V3, eta_d: V3, eta_dot: V3, eta_d_dot: V3, eta_d_ddot: V3, gains: TsmcGains) -> V3:
-    """`_euler_accel_c` for one vehicle: three calls on floats."""
-    return (_attitude_axis(eta[0], eta_d[0], eta_dot[0], eta_d_dot[0], eta_d_ddot[0], gains),
-            _attitude_axis(eta[1], eta_d[1], eta_dot[1], eta_d_dot[1], eta_d_ddot[1], gains),
-            _attitude_axis(eta[2], eta_d[2], eta_dot[2], eta_d_dot[2], eta_d_ddot[2], gains))
-
-
-def _euler_accel_c(eta: V3, eta_d: V3, eta_dot: V3, eta_d_dot: V3, eta_d_ddot: V3, gains: TsmcGains) -> V3:
-    """eta''_des per axis (`_attitude_axis`): on floats three calls, on a batch once over the stacked axes."""
-    if ns(eta[0]) is SCALAR:
-        return _euler_accel_floats(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains)
-
-    def axis(eta: Num, eta_d: Num, eta_dot: Num, eta_d_dot: Num, eta_d_ddot: Num) -> tuple[Num]:
-        return (_attitude_axis(eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot, gains),)
-
-    (eta_ddot,) = axiswise(axis, eta, eta_d, eta_dot, eta_d_dot, eta_d_ddot)
-    return eta_ddot
+# The float laws of this module, as `simvehicle.compiled` compiles them (with what they call of the other modules').
+FLOAT_LAWS = (filter_axis, command_filter_step_c, attitude_torque_c)
 
 
 def command_filter_step(

@@ -117,6 +117,10 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (a + _PI) % _TWO_PI - _PI
 
 
+# The float laws of this module, as `simvehicle.compiled` compiles them.
+FLOAT_LAWS = (wrap_angle,)
+
+
 def enu_offset_to_geodetic(
     offset_enu_m: np.ndarray, lat0_deg: float, lon0_deg: float, alt0_m: float
 ) -> tuple[float, float, float]:

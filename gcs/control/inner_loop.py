@@ -112,6 +112,10 @@ def inner_step_c(
     return InnerLoopComponents(body, eta_f, eta_f_dot, torque, on_ground, s.tick + 1)
 
 
+# The float laws of this module, as `simvehicle.compiled` compiles them.
+FLOAT_LAWS = (inner_step_c,)
+
+
 def inner_step(
     s: InnerLoopState,
     eta_sp: np.ndarray,

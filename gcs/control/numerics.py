@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Callable, Union
+from typing import Union
 
 import numpy as np
 
@@ -18,12 +18,16 @@ Num = Union[float, np.ndarray]  # a component: a float (one vehicle) or an array
 V3 = tuple[Num, Num, Num]  # a 3-vector by components
 
 
-def _clip(x: float, lo: float, hi: float) -> float:
+def clip_scalar(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
-def _where(cond: bool, a: float, b: float) -> float:
+def where_scalar(cond: bool, a: float, b: float) -> float:
     return a if cond else b
+
+
+# The float laws of this module, as `simvehicle.compiled` compiles them (`SCALAR.clip`, `SCALAR.where`).
+FLOAT_LAWS = (clip_scalar, where_scalar)
 
 
 def _clip_array(x: np.ndarray, lo: Num, hi: Num) -> np.ndarray:
@@ -36,7 +40,7 @@ def _any_array(x: np.ndarray) -> bool:
 
 SCALAR = SimpleNamespace(
     sin=math.sin, cos=math.cos, tan=math.tan, sqrt=math.sqrt, asin=math.asin, atan2=math.atan2,
-    abs=abs, minimum=min, maximum=max, clip=_clip, where=_where, any=bool, copysign=math.copysign, exp=math.exp,
+    abs=abs, minimum=min, maximum=max, clip=clip_scalar, where=where_scalar, any=bool, copysign=math.copysign, exp=math.exp,
 )
 ARRAY = SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, asin=np.arcsin, atan2=np.arctan2,
@@ -48,25 +52,6 @@ ARRAY = SimpleNamespace(
 def ns(x: Num) -> SimpleNamespace:
     """The namespace for a component: numpy for arrays, `math` and builtins for floats."""
     return ARRAY if isinstance(x, np.ndarray) else SCALAR
-
-
-def axiswise(law: Callable[..., tuple[Num, ...]], *vectors: V3) -> tuple[V3, ...]:
-    """`law`, written for one axis, applied to each axis of 3-vectors; returns one 3-vector per value it returns.
-
-    Each argument is a V3 of one kind: three floats (a per-axis gain, or one vehicle) or three arrays of one
-    shape (a batch). On a batch the law runs once over the three axes stacked, (3, ...), with per-axis floats
-    broadcast along the axis, so its cost is that of one axis. The law must be element-wise (no reduction across
-    the batch); then it gives the numbers of three calls. On floats it makes those three calls, but this dispatch
-    costs more than the law: the hot laws call the law directly on floats and this for a batch.
-    """
-    arrays = [np.array(v) if isinstance(v[0], np.ndarray) else None for v in vectors]
-    shaped = next((a for a in arrays if a is not None), None)
-    if shaped is None:
-        per_axis = [law(*(v[k] for v in vectors)) for k in range(3)]
-        return tuple(tuple(out) for out in zip(*per_axis))  # type: ignore[misc]
-    column = (3,) + (1,) * (shaped.ndim - 1)
-    outs = law(*(a if a is not None else np.array(v).reshape(column) for a, v in zip(arrays, vectors)))
-    return tuple((o[0], o[1], o[2]) for o in outs)
 
 
 def split_last(a: np.ndarray) -> tuple[Num, ...]:

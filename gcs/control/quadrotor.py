@@ -178,6 +178,10 @@ def step_c(
     return RigidBodyComponents((px, py, pz), (vx, vy, vz), (phi, theta, psi), (wx, wy, wz)), on_ground
 
 
+# The float laws of this module, as `simvehicle.compiled` compiles them.
+FLOAT_LAWS = (cross_c, euler_trig, euler_rates_c, body_acceleration_for_c, thrust_axis_c, step_c)
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (np.cross is slow on 3-vectors)."""
     return vec3(*cross_c(split3(a), split3(b)))

@@ -53,3 +53,7 @@ def tsmc_command(e1: Num, e2: Num, g: TsmcGains) -> Num:
     """The error acceleration e1'' that enforces ds/dt = -k1 s - k2 sat(s) (eqs. 15, 23)."""
     s, dsigma = surface(e1, e2, g)
     return -dsigma * e2 - g.k1 * s - g.k2 * sat(s)
+
+
+# The float laws of this module, as `simvehicle.compiled` compiles them.
+FLOAT_LAWS = (sat, surface, tsmc_command)

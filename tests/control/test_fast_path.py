@@ -24,7 +24,7 @@ from gcs.control.frames import (
     quat_to_euler,
 )
 from gcs.control.inner_loop import InnerLoopComponents, InnerLoopParams, initial_state, inner_step, inner_step_c
-from gcs.control.numerics import ARRAY, SCALAR, axiswise, ns
+from gcs.control.numerics import ARRAY, SCALAR, ns
 from gcs.control.quadrotor import (
     QuadrotorParams,
     RigidBodyComponents,
@@ -108,40 +108,11 @@ def test_namespace_follows_the_component_type() -> None:
         assert hasattr(SCALAR, name) and hasattr(ARRAY, name)
 
 
-def _axis_law(x: Any, gain: Any, limit: Any) -> tuple[Any, Any]:
-    m = ns(x)
-    return m.clip(gain * x, -limit, limit), m.abs(x) + gain
-
-
-def test_axiswise_runs_a_one_axis_law_on_every_axis_with_its_own_gains() -> None:
-    """Floats: three calls; a batch: one call on the stacked axes, a per-axis gain broadcast as a column.
-    Both give what three calls of the one-axis law give."""
-    rng = _rng(7)
-    x, gains, limits = _v3(rng, -3, 3), (0.5, 2.0, -1.0), (1.0, 0.25, 10.0)
-    clipped, shifted = axiswise(_axis_law, x, gains, limits)
-    for k in range(3):
-        want = _axis_law(x[k], gains[k], limits[k])
-        assert clipped[k].shape == (N,) and shifted[k].shape == (N,)
-        np.testing.assert_array_equal(clipped[k], want[0])
-        np.testing.assert_array_equal(shifted[k], want[1])
-    _same_on_both_paths(lambda a: axiswise(_axis_law, a, gains, limits), x)
-    floats = axiswise(_axis_law, (0.5, -4.0, 2.0), gains, limits)
-    assert floats == ((0.25, -0.25, -2.0), (1.0, 6.0, 1.0))
-
-
-def test_axiswise_broadcasts_per_axis_floats_along_components_of_any_shape() -> None:
-    rng = _rng(8)
-    x = tuple(rng.uniform(-3, 3, (4, 5)) for _ in range(3))  # e.g. T samples of N agents
-    clipped, _ = axiswise(_axis_law, x, (0.5, 2.0, -1.0), (1.0, 0.25, 10.0))
-    for k, (gain, limit) in enumerate(((0.5, 1.0), (2.0, 0.25), (-1.0, 10.0))):
-        np.testing.assert_array_equal(clipped[k], np.clip(gain * x[k], -limit, limit))
-
-
 @pytest.mark.parametrize("seed", [0, 1])
-def test_stacked_axes_give_the_per_axis_laws_numbers_exactly(seed: int) -> None:
-    """The command filter and the attitude TSMC run once over the three stacked axes of a batch: the numbers
-    are those of the one-axis laws called axis by axis, to the last bit."""
-    from gcs.control.attitude import _filter_axis
+def test_a_batch_gives_the_per_axis_laws_numbers_exactly(seed: int) -> None:
+    """The command filter and the attitude TSMC of a batch are the one-axis laws called axis by axis (eqs. 21-23
+    written out here a second time, term by term), to the last bit."""
+    from gcs.control.attitude import filter_axis
     from gcs.control.frames import wrap_angle
 
     rng = _rng(20 + seed)
@@ -151,7 +122,7 @@ def test_stacked_axes_give_the_per_axis_laws_numbers_exactly(seed: int) -> None:
     got = command_filter_step_c(x, x_dot, target, FILTER, dt)
     for k in range(3):
         accel = FILTER.max_accel_rad_s2[k]
-        want = _filter_axis(ARRAY, x[k], x_dot[k], target[k], gain, accel / (gain * gain),
+        want = filter_axis(ARRAY, x[k], x_dot[k], target[k], gain, accel / (gain * gain),
                             FILTER.max_rate_rad_s[k], accel, dt)
         for out, w in zip(got, want):
             np.testing.assert_array_equal(out[k], w)
