@@ -18,7 +18,7 @@ from gcs.control.formation import FormationParams, Setpoint, formation_tick
 
 from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, ESTIMATE_VALUES
 
-from .neighbours import CarryLimits, NeighbourInputs, carry_estimates
+from .neighbours import ExtrapolationLimits, NeighbourInputs, extrapolate_estimates
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,7 +31,7 @@ class LawInputs:
     offset: np.ndarray  # (3,) f_i
     nbr: NeighbourInputs  # (K, 12) the in-neighbours' estimates as received, (K,) weights and stamps
     now_wall: float  # the estimates are carried to this wall time ...
-    carry_limits: CarryLimits  # ... as far as delay compensation carries them
+    extrapolation: ExtrapolationLimits  # ... as far as delay compensation carries them
     b: float  # b_i (0 when the leader's sample is stale or the agent is not pinned)
     p0: np.ndarray
     v0: np.ndarray
@@ -65,8 +65,8 @@ class PendingTick:
 
 def solve(law: LawInputs) -> LawOutputs:
     """One agent's law."""
-    n, c = law.nbr, law.carry_limits
-    x = carry_estimates(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
+    n, c = law.nbr, law.extrapolation
+    x = extrapolate_estimates(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
     p_hat, v_hat, a_hat, sp = formation_tick(
         law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, ESTIMATE_P], x[:, ESTIMATE_V], x[:, ESTIMATE_F], n.w,
         np.array(law.b), law.p0, law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat,
@@ -101,8 +101,8 @@ def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutp
     def rows(field: Callable[[LawInputs], object]) -> np.ndarray:
         return np.array([field(law) for law in laws], dtype=float)
 
-    x = carry_estimates(x, t, rows(lambda law: law.now_wall)[:, None], rows(lambda law: law.carry_limits.back_s)[:, None],
-                        rows(lambda law: law.carry_limits.covered_s)[:, None])
+    x = extrapolate_estimates(x, t, rows(lambda law: law.now_wall)[:, None], rows(lambda law: law.extrapolation.back_s)[:, None],
+                        rows(lambda law: law.extrapolation.covered_s)[:, None])
     p_hat, v_hat, a_hat, sp = formation_tick(
         rows(lambda law: law.p), rows(lambda law: law.v), rows(lambda law: law.p_hat), rows(lambda law: law.v_hat),
         rows(lambda law: law.offset), x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_F], w,

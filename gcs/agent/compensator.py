@@ -15,13 +15,13 @@ import numpy as np
 
 from gcs.bus.messages import LeaderState
 from gcs.control.numerics import split3
-from gcs.control.predictor import Command, FilterState, PredictorParams, advance, at_rest, carried, gain_scale, predict
+from gcs.control.predictor import Command, FilterState, PredictorParams, advance, at_rest, extrapolated, gain_scale, predict
 from gcs.control.predictor import commanded_accel_c, sample_age
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.control.tsmc import TsmcGains
 from gcs.scenario.model import DelayCompensation, VehicleSpec
 
-from .neighbours import CarryLimits
+from .neighbours import ExtrapolationLimits
 
 MAX_COMMANDS = 512  # setpoints remembered (5 s at 100 Hz: far beyond any horizon we predict over)
 
@@ -37,15 +37,15 @@ class Compensated:
 
 class Compensator:
     def __init__(self, spec: DelayCompensation, model: QuadrotorParams, period_s: float = 0.0) -> None:
-        """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours.CarryLimits`)."""
+        """`period_s`: the control period, by which a neighbour's estimate may be early (see `neighbours.ExtrapolationLimits`)."""
         self.spec, self.model = spec, model
         self.params = PredictorParams(spec.bandwidth_rad_s)
         self.commands: deque[Command] = deque(maxlen=MAX_COMMANDS)
         self.filter: FilterState | None = None
         self.horizons_ms: deque[float] = deque(maxlen=360_000)
         self.degraded_ticks = 0
-        # how far the neighbours' estimates are carried to this agent's tick (see `neighbours.carry_estimates`)
-        self.carry_limits = CarryLimits(period_s, spec.covered_s) if spec.enabled else CarryLimits()
+        # how far the neighbours' estimates are carried to this agent's tick (see `neighbours.extrapolate_estimates`)
+        self.extrapolation = ExtrapolationLimits(period_s, spec.covered_s) if spec.enabled else ExtrapolationLimits()
 
     @classmethod
     def for_vehicle(cls, spec: DelayCompensation, vehicle: VehicleSpec, period_s: float) -> "Compensator":
@@ -91,7 +91,7 @@ class Compensator:
         """The same for a leader sample (p0, v0, u0) taken at wall time `stamp` (gcs sim keeps its own)."""
         if not self.spec.enabled:
             return p0, v0
-        return carried(p0, v0, u0, float(sample_age(now_wall, stamp, 0.0, self.spec.covered_s)))
+        return extrapolated(p0, v0, u0, float(sample_age(now_wall, stamp, 0.0, self.spec.covered_s)))
 
     @staticmethod
     def scaled(gains: TsmcGains, scale: float) -> TsmcGains:

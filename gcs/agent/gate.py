@@ -11,7 +11,7 @@ import numpy as np
 
 from gcs.bus.start_messages import GateCheck
 from gcs.mavlink.px4 import mavlink2
-from gcs.scenario.model import Scenario
+from gcs.scenario.model import AgentSpec, Scenario
 
 OFFBOARD_LOSS_ACTIONS = {"land": 4, "hold": 5}  # COM_OBL_RC_ACT: 4 Land, 5 Hold
 RC_IN_MODE_NONE = 4  # COM_RC_IN_MODE 4: no manual control expected (a swarm flown without RC)
@@ -53,9 +53,9 @@ class GateNeeds:
     engage_s: float  # from arming to the synchronised start, about: a shorter COM_DISARM_PRFLT is a warning
 
     @classmethod
-    def of(cls, scenario: Scenario, agent_id: int, target_system: int, target_component: int) -> "GateNeeds":
-        spec, c, pf = scenario.agent(agent_id), scenario.control, scenario.preflight
-        horizontal, up = flight_reach(scenario, agent_id)
+    def of(cls, scenario: Scenario, spec: AgentSpec, target_system: int, target_component: int) -> "GateNeeds":
+        c, pf = scenario.control, scenario.preflight
+        horizontal, up = flight_reach(scenario, spec)
         return cls(system_id=target_system, component_id=target_component, frame=c.frame,
                    position_rate_hz=c.telemetry_hz, min_position_rate_hz=pf.min_position_rate_hz,
                    min_battery=pf.min_battery, hover_thrust=spec.vehicle.model.hover_thrust,
@@ -83,10 +83,9 @@ class GateFacts:
     heartbeat_problem: str = ""  # why no HEARTBEAT came (what the link saw instead)
 
 
-def flight_reach(scenario: Scenario, agent_id: int) -> tuple[float, float]:
+def flight_reach(scenario: Scenario, spec: AgentSpec) -> tuple[float, float]:
     """(horizontal, up): how far from its spawn point the flight takes the agent's slot f_i + p0(t), as PX4's
     geofence measures it from home."""
-    spec = scenario.agent(agent_id)
     t = np.arange(0.0, scenario.duration_s + REACH_SAMPLE_S, REACH_SAMPLE_S)
     traj = scenario.leader.trajectory
     slots = np.array([traj.sample(float(x))[0] for x in t]) + np.asarray(spec.offset_m)

@@ -44,10 +44,10 @@ class AgentHost:
         self.pacer = Pacer(agents[0].params.dt, phase_lock=phase_lock and agents[0].pacer.phase_lock)
         # a lone agent in real time ticks on its vehicle's samples; a host (or lockstep) on its fixed grid
         self.on_samples = len(self.agents) == 1 and phase_lock
-        self.later = DeferredWork()
+        self.deferred = DeferredWork()
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
-            a.report.later = self.later  # and their records and status lines wait for the host's slack
+            a.report.deferred = self.deferred  # and their records and status lines wait for the host's slack
 
     def each(self, fn: Callable[[Agent], None]) -> None:
         """Run `fn` for every agent, its log lines tagged with its id."""
@@ -62,7 +62,7 @@ class AgentHost:
         try:
             self._fly(stopping, None if duration_s is None else now + duration_s)
         finally:
-            self.later.drain()  # the records of every tick flown, even when one failed
+            self.deferred.drain()  # the records of every tick flown, even when one failed
         codes = []
         self.each(lambda a: codes.append(a.finish()))
         return max(codes)
@@ -96,6 +96,6 @@ class AgentHost:
             # every setpoint and estimate is out: the records and status lines, while the next tick is not near
             # (alone: all of them now, a tick's worth, before it waits for the next sample)
             if self.on_samples:
-                self.later.run()
+                self.deferred.run()
             else:
-                self.later.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)
+                self.deferred.run(self.clock.now, self.pacer.next_t + AFTER_TELEMETRY_S - SLACK_MARGIN_S)

@@ -19,7 +19,7 @@ from gcs.bus.messages import Estimate
 from gcs.control.formation import FormationParams, Setpoint
 from gcs.mavlink.px4 import Px4Mode, mavlink2
 from gcs.runtime import WARNINGS, Clock
-from gcs.scenario.model import Scenario
+from gcs.scenario.model import AgentSpec, Scenario
 from gcs.scenario.records import AgentRow
 from gcs.scenario.topology import TopologyDoc
 
@@ -44,11 +44,11 @@ NO_SETPOINT = (np.full(3, np.nan), float("nan"))
 
 
 class Agent:
-    def __init__(self, scenario: Scenario, agent_id: int, link: VehicleLink, bus: SwarmBus, recorder: Recorder,
+    def __init__(self, *, scenario: Scenario, spec: AgentSpec, link: VehicleLink, bus: SwarmBus, recorder: Recorder,
                  clock: Clock) -> None:
-        self.sc, self.id, self.clock = scenario, agent_id, clock
+        """`spec`: this agent's resolved section of `scenario` (`scenario.agent(id)`, looked up once by the builder)."""
+        self.sc, self.spec, self.id, self.clock = scenario, spec, spec.id, clock
         self.link, self.bus = link, bus
-        self.spec = scenario.agent(agent_id)
         c = scenario.control
         self.params = FormationParams(self.spec.vehicle.model, c.observer, c.position_gains, c.limits, c.yaw_rad,
                                       1.0 / c.rate_hz, c.observer_order, c.feedforward)
@@ -59,13 +59,13 @@ class Agent:
         self.client = VehicleClient(link, clock.now())
         self.seq = OffboardSequencer(prestream_s=c.offboard_prestream_s, land_timeout_s=c.land_timeout_s,
                                      resume=c.resume)
-        self.prearm = PreArm.of(GateNeeds.of(scenario, agent_id, link.target_system, link.target_component),
+        self.prearm = PreArm.of(GateNeeds.of(scenario, self.spec, link.target_system, link.target_component),
                                 scenario.preflight.timeout_s, start_hint=f"gcs start {scenario.source}")
         self.waiting_ticks = 0
         self.comp = Compensator.for_vehicle(c.delay_compensation, self.spec.vehicle, self.params.dt)
         self.neighbours = NeighbourTable({}, c.neighbour_timeout_s)
         self.pacer = Pacer(self.params.dt, phase_lock=abs(c.telemetry_hz - c.rate_hz) <= RATE_MATCH_TOL_HZ)
-        self.report = AgentReports(agent_id=agent_id, recorder=recorder, snapshot=self.status_snapshot,
+        self.report = AgentReports(agent_id=spec.id, recorder=recorder, snapshot=self.status_snapshot,
                                    publish=bus.publish_status)
         self.guard = SetpointGuard((np.array([0.0, 0.0, c.yaw_rad]), c.limits.min_thrust_fraction))
         self.p_hat, self.v_hat, self.a_hat = np.zeros(3), np.zeros(3), np.zeros(3)
@@ -116,7 +116,7 @@ class Agent:
         pending = self.prepare(now, period_ms)
         if pending is not None:
             self.complete(pending, solve(pending.law))
-        self.report.later.run()
+        self.report.deferred.run()
 
     def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
         """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
@@ -151,7 +151,7 @@ class Agent:
         params = self.params if own.gain_scale >= 1.0 else replace(
             self.params, position_gains=self.comp.scaled(self.params.position_gains, own.gain_scale))
         law = LawInputs(p=own.p, v=own.v, p_hat=self.p_hat, v_hat=self.v_hat, a_hat=self.a_hat, offset=self.offset,
-                        nbr=nbr, now_wall=wall, carry_limits=self.comp.carry_limits, b=b, p0=p0, v0=v0, u0=u0,
+                        nbr=nbr, now_wall=wall, extrapolation=self.comp.extrapolation, b=b, p0=p0, v0=v0, u0=u0,
                         engaged=self.engaged_wall is not None, lead_s=own.lead_s, params=params)
         return PendingTick(now=now, period_ms=period_ms, wall=wall, engaged=engaged, leader_fresh=leader_fresh,
                            gain_scale=own.gain_scale, n_fresh=nbr.n_fresh, law=law)
@@ -236,7 +236,7 @@ class Agent:
 
     def finish(self) -> int:
         """0: landed and disarmed; 1: the flight failed; 2: the preflight gate refused the vehicle."""
-        self.report.later.drain()  # every record and status line of the flight, then the last status
+        self.report.deferred.drain()  # every record and status line of the flight, then the last status
         self.report.publish_now(self.clock.wall())
         if self.seq.refused:
             return 2

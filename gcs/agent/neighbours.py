@@ -9,7 +9,7 @@ import numpy as np
 
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V, ESTIMATE_VALUES, Estimate
-from gcs.control.predictor import carried, sample_age
+from gcs.control.predictor import extrapolated, sample_age
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class NeighbourInputs:
 
 
 @dataclass(frozen=True)
-class CarryLimits:
+class ExtrapolationLimits:
     """How far the in-neighbours' estimates are carried to the receiver's tick (delay compensation; the default
     leaves them as they are). An estimate is stamped with the time it is valid for, one period after its sender's
     tick, so a receiver whose tick falls within that period uses it early: it is carried back, by at most
@@ -41,13 +41,13 @@ class CarryLimits:
     covered_s: float = 0.0  # carried forward by at most this
 
 
-def carry_estimates(x: np.ndarray, t: np.ndarray, now_wall: np.ndarray | float, back_s: np.ndarray | float,
+def extrapolate_estimates(x: np.ndarray, t: np.ndarray, now_wall: np.ndarray | float, back_s: np.ndarray | float,
           covered_s: np.ndarray | float) -> np.ndarray:
     """(..., K, 12) estimate rows stamped t (..., K), each carried to now_wall by its age: the estimated leader
     moves at vhat and accelerates at ahat. One agent's rows, or a host's agents' stacked with (..., 1) limits."""
     age = sample_age(now_wall, t, back_s, covered_s)[..., None]
     out = x.copy()
-    out[..., ESTIMATE_P], out[..., ESTIMATE_V] = carried(x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_A], age)
+    out[..., ESTIMATE_P], out[..., ESTIMATE_V] = extrapolated(x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_A], age)
     return out
 
 

@@ -18,7 +18,7 @@ from gcs.mavlink.signing import load_key, new_signing
 from gcs.mavlink.transport import open_transport
 from gcs.lockstep import LockstepClock, member_name
 from gcs.runtime import Clock, StopFlag, SystemClock, settle_heap
-from gcs.scenario.model import Scenario, ScenarioError
+from gcs.scenario.model import AgentSpec, Scenario, ScenarioError
 from gcs.scenario.topology import TopologyReader
 
 from .host import AgentHost, AgentTag
@@ -31,10 +31,10 @@ log = logging.getLogger(__name__)
 DEPART_AFTER_PERIODS = 0.5  # lockstep: a finished host departs half a period after its last tick
 
 
-def open_vehicle_link(scenario: Scenario, agent_id: int, run_dir: Path | None) -> MavlinkLink:
+def open_vehicle_link(scenario: Scenario, spec: AgentSpec, run_dir: Path | None) -> MavlinkLink:
     """The agent's MAVLink endpoint: the scenario's connection string, or PX4 SITL's ports."""
-    spec = scenario.agent(agent_id)
     m = scenario.mavlink
+    agent_id = spec.id
     ep = scenario.endpoints(agent_id)
     endpoint = parse_endpoint(spec.link.connection) if spec.link.connection else Endpoint("udpin", m.host, ep.gcs_port)
     default_remote = None if spec.link.connection else (m.host, ep.vehicle_port)
@@ -56,8 +56,9 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         raise ScenarioError(f"{scenario.source}: zenoh: gcs agent --ids hosts agents {list(ids)} on one Zenoh "
                             "session, which logs in once; with zenoh.credentials_file or zenoh.tls_cert (one login "
                             "or certificate per agent) run one agent per process (gcs agent --id)")
+    specs = [scenario.agent(i) for i in ids]  # each agent's resolved section, looked up once and passed on
     session_spec = session_spec_for(z, role=f"agent{ids[0]}", mode=zenoh_mode,
-                                    connect=zenoh_connect or scenario.agent(ids[0]).zenoh_connect)
+                                    connect=zenoh_connect or specs[0].zenoh_connect)
     with AgentTag.installed(len(ids) > 1), ExitStack() as stack:
         session = stack.enter_context(open_session(session_spec))
         clock: Clock = SystemClock()
@@ -71,14 +72,15 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         agents = []
         # one decode per sample for the whole host (alone, nothing to share)
         bounds, shared = bounds_for(scenario), SharedDecoding() if len(ids) > 1 else None
-        for i in ids:
-            link = stack.enter_context(open_vehicle_link(scenario, i, run_dir))
+        for spec in specs:
+            i = spec.id
+            link = stack.enter_context(open_vehicle_link(scenario, spec, run_dir))
             bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds,
                            clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None, shared=shared)
             stack.callback(bus.close)
             recorder = Recorder(run_dir, i)
             stack.callback(recorder.close)
-            agent = Agent(scenario, i, link, bus, recorder, clock)
+            agent = Agent(scenario=scenario, spec=spec, link=link, bus=bus, recorder=recorder, clock=clock)
             stack.callback(lambda a=agent, r=recorder: r.facts(a.facts()))
             agents.append(agent)
         host = AgentHost(agents, phase_lock=not scenario.sim.lockstep)

@@ -121,13 +121,13 @@ class Recorder:
 class AgentReports:
     """One agent's records and status lines. `snapshot` reads the agent when a status line is made (in the
     slack, so it reports the latest completed tick); `publish` puts the line on the bus. A host hands its
-    agents its own `later` so their reports wait for the host's slack (see host.py)."""
+    agents its own `deferred` so their reports wait for the host's slack (see host.py)."""
 
     def __init__(self, *, agent_id: int, recorder: Recorder, snapshot: Callable[[], StatusSnapshot],
                  publish: Callable[[AgentStatus], None]) -> None:
         self.agent_id, self.rec, self._snapshot, self._publish = agent_id, recorder, snapshot, publish
         self.stats = LoopStats()
-        self.later = DeferredWork()
+        self.deferred = DeferredWork()
         self.queued = False  # a status line waits in the slack (one at a time: a backlog never bursts stale copies)
         self._t_wall, self._gain_scale = 0.0, 1.0  # the latest completed tick's, for the next status line
 
@@ -137,8 +137,8 @@ class AgentReports:
         self._t_wall, self._gain_scale = t_wall, gain_scale
         if (tick_number + self.agent_id) % STATUS_EVERY_TICKS == 0 and not self.queued:  # hosted agents take turns
             self.queued = True
-            self.later.add(self._publish_queued)
-        self.later.add(self.rec.row, row)
+            self.deferred.add(self._publish_queued)
+        self.deferred.add(self.rec.row, row)
 
     def _publish_queued(self) -> None:
         self.queued = False

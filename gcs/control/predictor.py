@@ -129,7 +129,7 @@ def gain_scale(horizon_s: float, covered_s: float, floor: float) -> float:
     return max(floor, covered_s / horizon_s)
 
 
-def carried(p: Num, v: Num, a: Num, age: Num) -> tuple[Num, Num]:
+def extrapolated(p: Num, v: Num, a: Num, age: Num) -> tuple[Num, Num]:
     """A sample (p, v) carried by `age` (s; < 0 carries it back) at its constant acceleration a: how the leader's
     sample moves along u0 (eq. 5) and a neighbour's estimate along its ahat. Any shape that broadcasts."""
     a_age = a * age

@@ -8,9 +8,9 @@ import math
 import numpy as np
 
 from gcs.agent.compensator import Compensator
-from gcs.agent.neighbours import CarryLimits
+from gcs.agent.neighbours import ExtrapolationLimits
 from gcs.control.graph import Graph
-from gcs.control.predictor import carried, sample_age
+from gcs.control.predictor import extrapolated, sample_age
 from gcs.control.trajectory import Trajectory
 from gcs.scenario.links import LEADER
 from gcs.scenario.model import Scenario
@@ -114,9 +114,9 @@ class _Impaired:
                     w[i, slot] = 0.0
                     continue
                 stamp, p_hat, v_hat, a_hat = line.latest[1]
-                c = comp.carry_limits if comp is not None else CarryLimits()
+                c = comp.extrapolation if comp is not None else ExtrapolationLimits()
                 # carried as the agent's law carries it (a_hat = 0 for order 2)
-                nb_p[i, slot], nb_v[i, slot] = carried(p_hat, v_hat, a_hat, sample_age(t, stamp, c.back_s, c.covered_s))
+                nb_p[i, slot], nb_v[i, slot] = extrapolated(p_hat, v_hat, a_hat, sample_age(t, stamp, c.back_s, c.covered_s))
                 nb_a[i, slot] = a_hat
 
     def publish(self, t: float, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, graph: Graph) -> None:

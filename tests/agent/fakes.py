@@ -257,7 +257,7 @@ def hosted(ids=(1, 2, 3), past_gate: bool = False):
                               landed_state=mavlink2.MAV_LANDED_STATE_IN_AIR)
         link, bus = FakeLink(clock, vehicle, sysid=i), FakeBus(clock)
         bus.t0 = clock.wall()
-        agents.append(Agent(sc, i, link, bus, Recorder(None, i), clock))
+        agents.append(Agent(scenario=sc, spec=sc.agent(i), link=link, bus=bus, recorder=Recorder(None, i), clock=clock))
         if past_gate:
             agents[-1].seq.phase = Phase.PRESTREAM
         links.append(link)

@@ -30,7 +30,8 @@ def _agent(agent_id: int = 1, airborne: bool = True):
     p = spawn + np.array([0.1, -0.2, 2.9 if airborne else 0.0])
     vehicle = FakeVehicle(spawn=spawn, p=p, v=np.array([0.2, 0.0, 0.1]))
     link, bus = FakeLink(clock, vehicle), FakeBus(clock)
-    agent = Agent(sc, agent_id, link, bus, Recorder(None, agent_id), clock)
+    agent = Agent(scenario=sc, spec=sc.agent(agent_id), link=link, bus=bus, recorder=Recorder(None, agent_id),
+                  clock=clock)
     return sc, clock, vehicle, link, bus, agent
 
 
@@ -90,7 +91,7 @@ def test_an_old_neighbour_estimate_enters_the_law_carried_to_the_agents_tick():
     p0, v0 = np.array([0.0, 1.0, 3.0]), np.array([0.5, 0.0, 0.0])
     bus.hear_leader(p0, v0)
     pending = agent.prepare(clock.now(), 10.0)
-    assert pending.law.now_wall == clock.wall() and pending.law.carry_limits == agent.comp.carry_limits
+    assert pending.law.now_wall == clock.wall() and pending.law.extrapolation == agent.comp.extrapolation
     law = pending.law
     want_p, _, _, want = formation_tick(
         law.p, law.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), (nbr.p_hat + nbr.v_hat * age)[None],

@@ -28,7 +28,7 @@ def test_leader_acceleration_and_neighbour_ahat_drive_the_tick_and_ahat_is_publi
     spawn = np.array(sc.agent(1).spawn_m)
     vehicle = FakeVehicle(spawn=spawn, p=spawn + np.array([0.1, -0.2, 2.9]), v=np.array([0.2, 0.0, 0.1]))
     link, bus = FakeLink(clock, vehicle), FakeBus(clock)
-    agent = Agent(sc, 1, link, bus, Recorder(None, 1), clock)
+    agent = Agent(scenario=sc, spec=sc.agent(1), link=link, bus=bus, recorder=Recorder(None, 1), clock=clock)
     assert agent.params.observer_order == order and agent.params.feedforward
     _engage(agent, clock, bus, vehicle)
     p_hat, v_hat, a_hat = agent.p_hat.copy(), agent.v_hat.copy(), agent.a_hat.copy()

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.agent.batch import LawInputs, solve, solve_many
-from gcs.agent.neighbours import CarryLimits, NeighbourInputs
+from gcs.agent.neighbours import ExtrapolationLimits, NeighbourInputs
 from gcs.control.formation import FormationParams
 from gcs.scenario import load_scenario
 
@@ -27,9 +27,9 @@ def _law(rng: np.random.Generator, k: int, params: FormationParams) -> LawInputs
     w = rng.uniform(0.5, 2.0, m) * (rng.random(m) > 0.3) if k else np.zeros(1)
     nbr = NeighbourInputs.of(rng.normal(0, 3, (m, 3)), rng.normal(0, 1, (m, 3)), rng.normal(0, 0.5, (m, 3)),
                              rng.normal(0, 3, (m, 3)), w, 100.0 - rng.uniform(-0.01, 0.05, m), int(np.count_nonzero(w)))
-    carry = CarryLimits(0.01, 0.04) if rng.random() > 0.3 else CarryLimits()  # with delay compensation and without
+    carry = ExtrapolationLimits(0.01, 0.04) if rng.random() > 0.3 else ExtrapolationLimits()  # with delay compensation and without
     return LawInputs(p=v3(3) + [0, 0, 3], v=v3(), p_hat=v3(3), v_hat=v3(), a_hat=v3(0.3), offset=v3(2), nbr=nbr,
-                     now_wall=100.0 + rng.uniform(0, 0.002), carry_limits=carry, b=float(rng.choice([0.0, 1.0])),
+                     now_wall=100.0 + rng.uniform(0, 0.002), extrapolation=carry, b=float(rng.choice([0.0, 1.0])),
                      p0=v3(3), v0=v3(), u0=v3(0.3), engaged=bool(rng.random() > 0.2),
                      lead_s=float(rng.uniform(0, 0.05)), params=params)
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from gcs.agent.compensator import Compensator
-from gcs.agent.neighbours import CarryLimits, NeighbourInputs, carry_estimates
+from gcs.agent.neighbours import ExtrapolationLimits, NeighbourInputs, extrapolate_estimates
 from gcs.bus.messages import ESTIMATE_A, ESTIMATE_F, ESTIMATE_P, ESTIMATE_V
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.scenario.model import DelayCompensation
@@ -22,8 +22,8 @@ class Carried:
 
 def carried_by(comp: Compensator, stamp: float, now_wall: float) -> Carried:
     nbr = NeighbourInputs.of(P, V, A, F, np.ones(1), np.array([stamp]), 1)
-    c = comp.carry_limits
-    return Carried(carry_estimates(nbr.x, nbr.t, now_wall, c.back_s, c.covered_s))
+    c = comp.extrapolation
+    return Carried(extrapolate_estimates(nbr.x, nbr.t, now_wall, c.back_s, c.covered_s))
 
 
 def compensator(enabled: bool = True) -> Compensator:
@@ -53,7 +53,7 @@ def test_an_old_estimate_is_carried_forward_by_at_most_the_covered_delay():
 
 def test_without_compensation_estimates_pass_unchanged():
     comp = compensator(enabled=False)
-    assert comp.carry_limits == CarryLimits()
+    assert comp.extrapolation == ExtrapolationLimits()
     out = carried_by(comp, 99.9, 100.0)
     np.testing.assert_array_equal(out.p_hat, P)
     np.testing.assert_array_equal(out.v_hat, V)
@@ -64,6 +64,6 @@ def test_a_hosts_agents_are_carried_in_one_call_as_each_alone():
     x, t = rng.normal(0, 2, (4, 3, 12)), 100.0 - rng.uniform(-0.02, 0.2, (4, 3))
     now = 100.0 + rng.uniform(0, 0.002, 4)
     back, covered = np.array([0.01, 0.0, 0.01, 0.02]), np.array([0.06, 0.0, 0.1, 0.06])
-    together = carry_estimates(x, t, now[:, None], back[:, None], covered[:, None])
+    together = extrapolate_estimates(x, t, now[:, None], back[:, None], covered[:, None])
     for i in range(4):
-        np.testing.assert_array_equal(together[i], carry_estimates(x[i], t[i], now[i], back[i], covered[i]))
+        np.testing.assert_array_equal(together[i], extrapolate_estimates(x[i], t[i], now[i], back[i], covered[i]))

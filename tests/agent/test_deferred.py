@@ -123,7 +123,7 @@ def test_a_host_writes_each_ticks_records_after_all_its_setpoints_and_loses_none
         assert runs[k + 1][1] == 3 or k == streaming[-1]
     for a in agents:
         assert len(a.report.rec.rows) == len(a.report.stats.periods_ms) + 1  # one row per tick, every one written
-    assert len(host.later) == 0
+    assert len(host.deferred) == 0
 
 
 def test_a_host_behind_its_deadlines_postpones_the_records_to_its_slack():
@@ -165,7 +165,7 @@ def test_a_tick_that_fails_still_leaves_every_queued_record_written():
     host = AgentHost(agents)
     with pytest.raises(OSError, match="disk full"):
         host.run(lambda: False, duration_s=3.0)
-    assert len(host.later) == 0
+    assert len(host.deferred) == 0
     rows = {a.id: len(a.report.rec.rows) for a in agents}
     assert rows[1] == 120 and rows[2] == rows[3] == 121  # that tick's rows of agents 2 and 3 were drained
 
@@ -176,7 +176,7 @@ def test_an_agent_alone_writes_its_record_at_the_end_of_its_tick():
     a = agents[0]
     for k in range(300):
         a.tick(clock.now(), 10.0)
-        assert len(a.report.later) == 0 and len(a.report.rec.rows) == k + 1
+        assert len(a.report.deferred) == 0 and len(a.report.rec.rows) == k + 1
         clock.sleep_until(clock.now() + a.params.dt)
 
 
@@ -188,7 +188,7 @@ def test_one_status_line_waits_at_a_time_and_reports_the_latest_tick():
     for k in range(3):  # three status ticks while the slack never comes
         a.tx_seq = STATUS_EVERY_TICKS * (k + 1) - a.id
         a.report.after_tick(tick_number=a.tx_seq, t_wall=clock.wall() + k, gain_scale=1.0 - 0.1 * k, row=object())
-    assert len(a.report.later) == 1 + 3  # one status line and three rows
-    a.report.later.run()
+    assert len(a.report.deferred) == 1 + 3  # one status line and three rows
+    a.report.deferred.run()
     [st] = bus.statuses
     assert st.t == clock.wall() + 2 and st.gain_scale == pytest.approx(0.8) and not a.report.queued

@@ -11,7 +11,7 @@ from gcs.mavlink.px4 import mavlink2 as m
 from gcs.scenario.loader import load_scenario
 
 SC = load_scenario("configs/square4.yaml")
-NEEDS = GateNeeds.of(SC, 1, target_system=1, target_component=1)
+NEEDS = GateNeeds.of(SC, SC.agent(1), target_system=1, target_component=1)
 SENSORS = m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL | m.MAV_SYS_STATUS_PREARM_CHECK
 GOOD = GateFacts(heartbeat=True, autopilot=m.MAV_AUTOPILOT_PX4, vehicle_type=m.MAV_TYPE_QUADROTOR,
                  flight_sw_version=(1 << 24) | (14 << 16), position_rate_hz=100.0,
@@ -93,7 +93,7 @@ def test_the_global_frame_needs_a_3d_fix_and_a_global_estimate() -> None:
 
 
 def test_the_flights_reach_is_the_slot_farthest_from_the_spawn_point() -> None:
-    horizontal, up = flight_reach(SC, 1)
+    horizontal, up = flight_reach(SC, SC.agent(1))
     # square4: agent 1 spawns under its slot f_1 + p0(0) = (4, 1); p0 is a 1 m circle at 3 m: at most 2 m away
     assert 1.9 < horizontal <= 2.0 + 1e-9 and up == pytest.approx(3.0)
 
