@@ -33,6 +33,7 @@ NEVER: frozenset[tuple[str, str]] = frozenset({
     *(("Platform", p) for p in ("Math", "Wire", "Scenario", "Bus")),
 })
 MAX_MODULE_LINES = 400  # a smell, not a design: a module this long usually holds two jobs
+MAX_POSITIONAL = 8  # more values than this go by keyword (a swapped pair of positional arrays passes silently)
 
 
 def part_of(rel: str) -> str | None:
@@ -111,3 +112,26 @@ def test_each_module_says_what_it_owns(path: Path) -> None:
     if not text.strip():
         pytest.skip("an empty package marker")
     assert ast.get_docstring(ast.parse(text)), "start it with a docstring: what this module owns"
+
+
+def positional_parameters(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> list[str]:
+    """The values a function takes by position: not self or cls, nor `m`, the namespace a law written over
+    components computes with (`gcs.control.numerics.ns`)."""
+    return [a.arg for a in fn.args.posonlyargs + fn.args.args if a.arg not in ("self", "cls", "m")]
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=IDS)
+def test_long_signatures_take_keywords(path: Path) -> None:
+    """A function of more than MAX_POSITIONAL values takes them by keyword (`*,`): `formation_tick(p=..., v=...,
+    p_hat=...)`, never 15 arrays in a row (records of many fields are keyword-only dataclasses likewise)."""
+    long = [f"{fn.name} (line {fn.lineno}): {len(positional_parameters(fn))} positional"
+            for fn in ast.walk(ast.parse(path.read_text())) if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and len(positional_parameters(fn)) > MAX_POSITIONAL]
+    assert not long, f"{path.relative_to(ROOT)}: {long}: make the values keyword-only"
+
+
+def test_the_signature_check_counts_what_goes_by_position() -> None:
+    fn = ast.parse("def f(self, a, b, /, c, *, d, e): pass").body[0]
+    assert positional_parameters(fn) == ["a", "b", "c"]
+    law = ast.parse("def formation_tick(*, p, v, p_hat): pass").body[0]
+    assert positional_parameters(law) == []

@@ -68,8 +68,9 @@ def solve(law: LawInputs) -> LawOutputs:
     n, c = law.nbr, law.extrapolation
     x = extrapolate_estimates(n.x, n.t, law.now_wall, c.back_s, c.covered_s)
     p_hat, v_hat, a_hat, sp = formation_tick(
-        law.p, law.v, law.p_hat, law.v_hat, law.offset, x[:, ESTIMATE_P], x[:, ESTIMATE_V], x[:, ESTIMATE_F], n.w,
-        np.array(law.b), law.p0, law.v0, np.array(law.engaged), law.params, law.lead_s, a_hat=law.a_hat,
+        p=law.p, v=law.v, p_hat=law.p_hat, v_hat=law.v_hat, offset=law.offset, nbr_p_hat=x[:, ESTIMATE_P],
+        nbr_v_hat=x[:, ESTIMATE_V], nbr_offset=x[:, ESTIMATE_F], w_nbrs=n.w, b=np.array(law.b), p0=law.p0,
+        v0=law.v0, engaged=np.array(law.engaged), params=law.params, lead_s=law.lead_s, a_hat=law.a_hat,
         nbr_a_hat=x[:, ESTIMATE_A], u0=law.u0)
     _read_only(p_hat, v_hat, a_hat, sp)
     return LawOutputs(p_hat, v_hat, a_hat, sp)
@@ -104,11 +105,12 @@ def _solve_group(laws: list[LawInputs], params: FormationParams) -> list[LawOutp
     x = extrapolate_estimates(x, t, rows(lambda law: law.now_wall)[:, None], rows(lambda law: law.extrapolation.back_s)[:, None],
                         rows(lambda law: law.extrapolation.covered_s)[:, None])
     p_hat, v_hat, a_hat, sp = formation_tick(
-        rows(lambda law: law.p), rows(lambda law: law.v), rows(lambda law: law.p_hat), rows(lambda law: law.v_hat),
-        rows(lambda law: law.offset), x[..., ESTIMATE_P], x[..., ESTIMATE_V], x[..., ESTIMATE_F], w,
-        rows(lambda law: law.b), rows(lambda law: law.p0), rows(lambda law: law.v0),
-        np.array([law.engaged for law in laws]), params, rows(lambda law: law.lead_s),
-        a_hat=rows(lambda law: law.a_hat), nbr_a_hat=x[..., ESTIMATE_A], u0=rows(lambda law: law.u0))
+        p=rows(lambda law: law.p), v=rows(lambda law: law.v), p_hat=rows(lambda law: law.p_hat),
+        v_hat=rows(lambda law: law.v_hat), offset=rows(lambda law: law.offset), nbr_p_hat=x[..., ESTIMATE_P],
+        nbr_v_hat=x[..., ESTIMATE_V], nbr_offset=x[..., ESTIMATE_F], w_nbrs=w, b=rows(lambda law: law.b),
+        p0=rows(lambda law: law.p0), v0=rows(lambda law: law.v0), engaged=np.array([law.engaged for law in laws]),
+        params=params, lead_s=rows(lambda law: law.lead_s), a_hat=rows(lambda law: law.a_hat),
+        nbr_a_hat=x[..., ESTIMATE_A], u0=rows(lambda law: law.u0))
     _read_only(p_hat, v_hat, a_hat, sp)  # each agent's outputs are views of these: none can change another's
     return [LawOutputs(p_hat[i], v_hat[i], a_hat[i], Setpoint(sp.eta_d[i], sp.thrust[i], sp.force_n[i]))
             for i in range(n)]

@@ -75,7 +75,7 @@ def run_agents(scenario: Scenario, ids: tuple[int, ...], run_dir: Path | None, s
         for spec in specs:
             i = spec.id
             link = stack.enter_context(open_vehicle_link(scenario, spec, run_dir))
-            bus = AgentBus(session, scenario.swarm_id, i, topology, scenario.links, bounds,
+            bus = AgentBus(session, scenario.swarm_id, i, topology, links=scenario.links, bounds=bounds,
                            clock=clock.now, valid_by=clock.wall if scenario.sim.lockstep else None, shared=shared)
             stack.callback(bus.close)
             recorder = Recorder(run_dir, i)

@@ -33,7 +33,7 @@ STAGE_MAX_BYTES = 4096  # a swarm stage lists the agents the coordinator waits f
 
 
 class AgentBus:
-    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader,
+    def __init__(self, session: zenoh.Session, swarm_id: str, agent_id: int, topology: TopologyReader, *,
                  links: LinksSpec | None = None, bounds: Bounds | None = None,
                  clock: Callable[[], float] = time.monotonic, direct: bool = True,
                  valid_by: Callable[[], float] | None = None, shared: SharedDecoding | None = None) -> None:

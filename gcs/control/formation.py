@@ -38,6 +38,7 @@ class Setpoint:
 
 
 def formation_tick(
+    *,
     p: np.ndarray,
     v: np.ndarray,
     p_hat: np.ndarray,
@@ -53,7 +54,6 @@ def formation_tick(
     engaged: np.ndarray,
     params: FormationParams,
     lead_s: np.ndarray | float = 0.0,
-    *,
     a_hat: np.ndarray,
     nbr_a_hat: np.ndarray,
     u0: np.ndarray,
@@ -72,8 +72,10 @@ def formation_tick(
     v_hat = np.where(engaged & ~isolated, v_hat, 0.0)
     a_hat = np.where(engaged & ~isolated, a_hat, 0.0) if order == 3 else np.zeros(np.shape(p_hat))
     lead = np.asarray(lead_s, dtype=float)[..., None]
-    rates = observer_rates(p_hat, v_hat, a_hat, offset, nbr_p_hat, nbr_v_hat, nbr_a_hat, nbr_offset, w_nbrs, b,
-                           p0, v0, u0, params.observer, order)
+    rates = observer_rates(
+        p_hat=p_hat, v_hat=v_hat, a_hat=a_hat, offset=offset, nbr_p_hat=nbr_p_hat, nbr_v_hat=nbr_v_hat,
+        nbr_a_hat=nbr_a_hat, nbr_offset=nbr_offset, w_nbrs=w_nbrs, b=b, p0=p0, v0=v0, u0=u0, gains=params.observer,
+        order=order)
     # The control law uses the estimate at this tick (eq. 13), then the observer advances (eq. 8).
     p_ref, v_ref = p_hat + lead * v_hat, v_hat
     if order == 3:

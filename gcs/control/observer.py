@@ -72,7 +72,7 @@ def disagreement(
 
 
 def observer_rates(
-    p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
+    *, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
     nbr_p_hat: np.ndarray, nbr_v_hat: np.ndarray, nbr_a_hat: np.ndarray, nbr_offset: np.ndarray,
     w_nbrs: np.ndarray, b: np.ndarray, p0: np.ndarray, v0: np.ndarray, u0: np.ndarray,
     gains: ObserverGains, order: int = 2,
@@ -98,14 +98,16 @@ def observer_advance(
 
 
 def observer_step(
-    p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
+    *, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
     nbr_p_hat: np.ndarray, nbr_v_hat: np.ndarray, nbr_a_hat: np.ndarray, nbr_offset: np.ndarray,
     w_nbrs: np.ndarray, b: np.ndarray, p0: np.ndarray, v0: np.ndarray, u0: np.ndarray,
     gains: ObserverGains, dt: float, order: int = 2,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One step of the observer. Returns (phat, vhat, ahat) at t + dt (ahat = 0 for order 2)."""
-    rates = observer_rates(p_hat, v_hat, a_hat, offset, nbr_p_hat, nbr_v_hat, nbr_a_hat, nbr_offset, w_nbrs, b,
-                           p0, v0, u0, gains, order)
+    rates = observer_rates(
+        p_hat=p_hat, v_hat=v_hat, a_hat=a_hat, offset=offset, nbr_p_hat=nbr_p_hat, nbr_v_hat=nbr_v_hat,
+        nbr_a_hat=nbr_a_hat, nbr_offset=nbr_offset, w_nbrs=w_nbrs, b=b, p0=p0, v0=v0, u0=u0, gains=gains,
+        order=order)
     return observer_advance(p_hat, v_hat, a_hat, rates, dt, order)
 
 

@@ -35,8 +35,9 @@ def _law_ticks(sc: Scenario, n: int) -> None:
     p_hat, v_hat = p.copy(), np.zeros(3)
     nbr, w, z = np.zeros((1, 3)), np.ones(1), np.zeros(3)
     for _ in range(n):
-        p_hat, v_hat, _, _ = formation_tick(p, v, p_hat, v_hat, f, nbr, nbr, nbr, w, np.array(1.0), z, z,
-                                            np.array(True), fp, a_hat=z, nbr_a_hat=nbr, u0=z)
+        p_hat, v_hat, _, _ = formation_tick(
+            p=p, v=v, p_hat=p_hat, v_hat=v_hat, offset=f, nbr_p_hat=nbr, nbr_v_hat=nbr, nbr_offset=nbr, w_nbrs=w,
+            b=np.array(1.0), p0=z, v0=z, engaged=np.array(True), params=fp, a_hat=z, nbr_a_hat=nbr, u0=z)
 
 
 def _python(n: int) -> int:

@@ -165,14 +165,16 @@ def simulate(scenario: Scenario, duration_s: float) -> SimResult:
         p_in, v_in, t_state, lead = p_seen.copy(), v_seen.copy(), np.full(n, t), np.zeros(n)
         nb_p, nb_v, nb_a = pub_p_hat[nbr_idx], pub_v_hat[nbr_idx], pub_a_hat[nbr_idx]
         b, lp0, lv0, lu0 = graph.b.copy(), np.tile(p0, (n, 1)), np.tile(v0, (n, 1)), np.tile(u0, (n, 1))
-        w = impaired.observe(t, p_seen, v_seen, p_in, v_in, t_state, lead, nb_p, nb_v, nb_a, nbr_idx, nbr_w, b, lp0,
-                             lv0, lu0, graph, traj)
+        w = impaired.observe(t, p_seen=p_seen, v_seen=v_seen, p_in=p_in, v_in=v_in, t_state=t_state, lead=lead,
+                             nb_p=nb_p, nb_v=nb_v, nb_a=nb_a, nbr_idx=nbr_idx, nbr_w=nbr_w, b=b, lp0=lp0, lv0=lv0,
+                             lu0=lu0, graph=graph, traj=traj)
         new_p_hat, new_v_hat, new_a_hat = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
         new_eta, new_thrust, force = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
         for (ix, _), fp in zip(groups, form):
             ph, vh, new_a_hat[ix], sp = formation_tick(
-                p_in[ix], v_in[ix], p_hat[ix], v_hat[ix], f[ix], nb_p[ix], nb_v[ix], f[nbr_idx[ix]], w[ix], b[ix],
-                lp0[ix], lv0[ix], engaged[ix], fp, lead[ix], a_hat=a_hat[ix], nbr_a_hat=nb_a[ix], u0=lu0[ix])
+                p=p_in[ix], v=v_in[ix], p_hat=p_hat[ix], v_hat=v_hat[ix], offset=f[ix], nbr_p_hat=nb_p[ix],
+                nbr_v_hat=nb_v[ix], nbr_offset=f[nbr_idx[ix]], w_nbrs=w[ix], b=b[ix], p0=lp0[ix], v0=lv0[ix],
+                engaged=engaged[ix], params=fp, lead_s=lead[ix], a_hat=a_hat[ix], nbr_a_hat=nb_a[ix], u0=lu0[ix])
             new_p_hat[ix], new_v_hat[ix], new_eta[ix], new_thrust[ix], force[ix] = ph, vh, sp.eta_d, sp.thrust, sp.force_n
         # the agents record the sample they used (the delayed one on an emulated link)
         p_rec, v_rec = (impaired.p_view, impaired.v_view) if impaired.mav else (p_seen, v_seen)

@@ -50,7 +50,7 @@ class _Impaired:
             self._edge_active[key] = self.sc.links.zenoh(receiver, sender).active
         return self._edge_active[key]
 
-    def observe(self, t: float, p_seen: np.ndarray, v_seen: np.ndarray, p_in: np.ndarray, v_in: np.ndarray,
+    def observe(self, t: float, *, p_seen: np.ndarray, v_seen: np.ndarray, p_in: np.ndarray, v_in: np.ndarray,
                 t_state: np.ndarray, lead: np.ndarray, nb_p: np.ndarray, nb_v: np.ndarray, nb_a: np.ndarray,
                 nbr_idx: np.ndarray, nbr_w: np.ndarray, b: np.ndarray, lp0: np.ndarray, lv0: np.ndarray,
                 lu0: np.ndarray, graph: Graph, traj: Trajectory) -> np.ndarray:

@@ -47,8 +47,10 @@ class OrphanLanding:
         self.outcome: LandingOutcome | None = None
 
     def _send_land(self, now: float) -> None:
-        m = self.codec.mav.command_long_encode(self.ep.system_id, self.ep.component_id, mavlink2.MAV_CMD_NAV_LAND,
-                                               0, 0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan"))
+        nan = float("nan")  # PX4's "use the current value" for the position and yaw of MAV_CMD_NAV_LAND
+        m = self.codec.mav.command_long_encode(
+            target_system=self.ep.system_id, target_component=self.ep.component_id, command=mavlink2.MAV_CMD_NAV_LAND,
+            confirmation=0, param1=0, param2=0, param3=0, param4=nan, param5=nan, param6=nan, param7=nan)
         self.link.send(self.codec.encode(m))
         self._sent_at = now
 

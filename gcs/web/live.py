@@ -121,9 +121,10 @@ class LiveSource:
             self.latest[aid] = st
             form, obs = errors(st.p, st.p_hat, self.offsets[aid], self._p0_at(st.t))
             self.tracks[aid].append((st.t - self.epoch, form, obs, tuple(st.p)))
-            self._views[aid] = AgentView(aid, st.seq, st.t - self.epoch, st.p, st.p_hat, None, form, obs, st.mode,
-                                         st.armed, st.phase, st.loop_hz, st.topology_version,
-                                         st.stale_neighbours).as_dict()
+            self._views[aid] = AgentView(
+                id=aid, seq=st.seq, t=st.t - self.epoch, p=st.p, p_hat=st.p_hat, slot=None, form_m=form, obs_m=obs,
+                mode=st.mode, armed=st.armed, phase=st.phase, loop_hz=st.loop_hz, topology_version=st.topology_version,
+                stale=st.stale_neighbours).as_dict()
 
     def _p0_at(self, wall: float) -> np.ndarray:
         """p0 at a wall time, as the launcher's table computes it (the trajectory at the flight time)."""

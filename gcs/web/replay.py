@@ -26,7 +26,7 @@ GONE_S = 1.0  # an agent whose records stopped this long ago is drawn as gone
 RATE_WINDOW = 100  # control periods averaged for the loop-rate badge
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Series:
     """One agent's records on the flight clock (s since the synchronised start)."""
 
@@ -64,8 +64,9 @@ def _series(scenario, agent_id: int, d: AgentTable, t0_wall: float) -> Series:
     t = d.t_state - t0_wall
     offset = np.array(scenario.agent(agent_id).offset_m, dtype=float)
     p0 = leader_path(scenario, t)
-    return Series(agent_id, offset, t, d.p, d.p_hat, np.linalg.norm(d.p - offset - p0, axis=1),
-                  np.linalg.norm(d.p_hat - offset - p0, axis=1), d.mode, d.armed, d.phase, loop_rate(d.period_ms))
+    return Series(id=agent_id, offset=offset, t=t, p=d.p, p_hat=d.p_hat,
+                  form=np.linalg.norm(d.p - offset - p0, axis=1), obs=np.linalg.norm(d.p_hat - offset - p0, axis=1),
+                  mode=d.mode, armed=d.armed, phase=d.phase, loop_hz=loop_rate(d.period_ms))
 
 
 @dataclass(frozen=True)
@@ -162,9 +163,10 @@ class ReplaySource:
             k = s.row_at(t)
             if k is None:
                 continue
-            agents.append(AgentView(aid, k, float(s.t[k]), s.p[k], s.p_hat[k], s.offset + p0, float(s.form[k]),
-                                    float(s.obs[k]), str(s.mode[k]), bool(s.armed[k]), str(s.phase[k]),
-                                    float(s.loop_hz[k]), self._runs(aid, t)).as_dict())
+            agents.append(AgentView(
+                id=aid, seq=k, t=float(s.t[k]), p=s.p[k], p_hat=s.p_hat[k], slot=s.offset + p0, form_m=float(s.form[k]),
+                obs_m=float(s.obs[k]), mode=str(s.mode[k]), armed=bool(s.armed[k]), phase=str(s.phase[k]),
+                loop_hz=float(s.loop_hz[k]), topology_version=self._runs(aid, t)).as_dict())
         return Frame(seq, t, t if self.has_start else None, p0, tuple(agents), state.playing).encode()
 
     def history(self, state: Playback) -> str:

@@ -43,7 +43,7 @@ def _r3(v: Iterable[float] | None) -> list[float | None] | None:
     return None if v is None else [_r(x) for x in v]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class AgentView:
     """One agent as the page draws it: its vehicle, its slot f_i + p0, its estimate, errors and badges."""
 

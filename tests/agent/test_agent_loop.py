@@ -65,9 +65,10 @@ def test_one_tick_sends_the_setpoint_the_paper_gives_for_a_known_state():
     [sp_msg] = link.setpoints()[sent_before:]
     view = agent.view
     want_p, want_v, _, want = formation_tick(
-        view.p, view.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), nbr.p_hat[None], nbr.v_hat[None],
-        nbr.offset[None], np.array([1.0]), np.array(1.0), p0, v0, np.array(True), agent.params,
-        a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
+        p=view.p, v=view.v, p_hat=p_hat, v_hat=v_hat, offset=np.array(sc.agent(1).offset_m),
+        nbr_p_hat=nbr.p_hat[None], nbr_v_hat=nbr.v_hat[None], nbr_offset=nbr.offset[None], w_nbrs=np.array([1.0]),
+        b=np.array(1.0), p0=p0, v0=v0, engaged=np.array(True), params=agent.params, a_hat=np.zeros(3),
+        nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
     np.testing.assert_allclose(quat_to_euler(quat_ned_frd_to_enu_flu(np.array(sp_msg.q))), want.eta_d, atol=1e-6)
     assert sp_msg.thrust == pytest.approx(float(want.thrust), abs=1e-6)
     assert sp_msg.type_mask == 7 and sp_msg.target_system == 1
@@ -94,9 +95,10 @@ def test_an_old_neighbour_estimate_enters_the_law_carried_to_the_agents_tick():
     assert pending.law.now_wall == clock.wall() and pending.law.extrapolation == agent.comp.extrapolation
     law = pending.law
     want_p, _, _, want = formation_tick(
-        law.p, law.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), (nbr.p_hat + nbr.v_hat * age)[None],
-        nbr.v_hat[None], nbr.offset[None], np.array([1.0]), np.array(1.0), law.p0, law.v0, np.array(True),
-        agent.params, law.lead_s, a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
+        p=law.p, v=law.v, p_hat=p_hat, v_hat=v_hat, offset=np.array(sc.agent(1).offset_m),
+        nbr_p_hat=(nbr.p_hat + nbr.v_hat * age)[None], nbr_v_hat=nbr.v_hat[None], nbr_offset=nbr.offset[None],
+        w_nbrs=np.array([1.0]), b=np.array(1.0), p0=law.p0, v0=law.v0, engaged=np.array(True), params=agent.params,
+        lead_s=law.lead_s, a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
     out = solve(law)
     np.testing.assert_allclose(out.setpoint.eta_d, want.eta_d, atol=1e-12)
     np.testing.assert_allclose(out.p_hat, want_p, atol=1e-12)
@@ -111,10 +113,11 @@ def test_a_stale_neighbour_is_left_out_of_the_observer():
     p_hat, v_hat = agent.p_hat.copy(), agent.v_hat.copy()
     agent.tick(clock.now(), 10.0)
     view = agent.view
-    want_p, _, _, _ = formation_tick(view.p, view.v, p_hat, v_hat, np.array(sc.agent(2).offset_m), np.zeros((1, 3)),
-                                     np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.array(0.0), np.zeros(3),
-                                     np.zeros(3), np.array(True), agent.params, a_hat=np.zeros(3),
-                                     nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
+    want_p, _, _, _ = formation_tick(
+        p=view.p, v=view.v, p_hat=p_hat, v_hat=v_hat, offset=np.array(sc.agent(2).offset_m),
+        nbr_p_hat=np.zeros((1, 3)), nbr_v_hat=np.zeros((1, 3)), nbr_offset=np.zeros((1, 3)), w_nbrs=np.zeros(1),
+        b=np.array(0.0), p0=np.zeros(3), v0=np.zeros(3), engaged=np.array(True), params=agent.params,
+        a_hat=np.zeros(3), nbr_a_hat=np.zeros((1, 3)), u0=np.zeros(3))
     np.testing.assert_allclose(agent.p_hat, want_p)  # weight 0: as if agent 3 were silent
     assert agent.neighbours.reported == [3] and agent.neighbours.events == 1
     bus.hear(3, est)  # fresh again

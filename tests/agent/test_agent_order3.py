@@ -42,9 +42,10 @@ def test_leader_acceleration_and_neighbour_ahat_drive_the_tick_and_ahat_is_publi
     [sp_msg] = link.setpoints()[sent_before:]
     view = agent.view
     want_p, want_v, want_a, want = formation_tick(
-        view.p, view.v, p_hat, v_hat, np.array(sc.agent(1).offset_m), nbr.p_hat[None], nbr.v_hat[None],
-        nbr.offset[None], np.array([1.0]), np.array(1.0), p0, v0, np.array(True), agent.params,
-        a_hat=a_hat, nbr_a_hat=nbr.a_hat[None], u0=u0)
+        p=view.p, v=view.v, p_hat=p_hat, v_hat=v_hat, offset=np.array(sc.agent(1).offset_m),
+        nbr_p_hat=nbr.p_hat[None], nbr_v_hat=nbr.v_hat[None], nbr_offset=nbr.offset[None], w_nbrs=np.array([1.0]),
+        b=np.array(1.0), p0=p0, v0=v0, engaged=np.array(True), params=agent.params, a_hat=a_hat,
+        nbr_a_hat=nbr.a_hat[None], u0=u0)
     np.testing.assert_allclose(quat_to_euler(quat_ned_frd_to_enu_flu(np.array(sp_msg.q))), want.eta_d, atol=1e-6)
     np.testing.assert_allclose(agent.a_hat, want_a)
     published = Estimate.decode(bus.published[-1].encode())  # through the binary layout

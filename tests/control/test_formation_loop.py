@@ -26,9 +26,10 @@ def test_square4_closed_loop_converges():
         if k % per_ctrl == 0:
             p0, v0, _ = traj.sample(t)
             errs.append(np.linalg.norm(st.body.p - f - p0, axis=1))
-            p_hat, v_hat, _, sp = formation_tick(st.body.p, st.body.v, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr],
-                                                 w, s.topology.b, p0, v0, np.ones(4, bool), fp, a_hat=ZERO,
-                                                 nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
+            p_hat, v_hat, _, sp = formation_tick(
+                p=st.body.p, v=st.body.v, p_hat=p_hat, v_hat=v_hat, offset=f, nbr_p_hat=p_hat[nbr],
+                nbr_v_hat=v_hat[nbr], nbr_offset=f[nbr], w_nbrs=w, b=s.topology.b, p0=p0, v0=v0,
+                engaged=np.ones(4, bool), params=fp, a_hat=ZERO, nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
         st = inner_step(st, sp.eta_d, sp.thrust * veh.model.max_thrust_n, ip)
     e = np.array(errs)
     assert len(e) == 800
@@ -43,8 +44,9 @@ def test_not_engaged_holds_observer_at_own_position():
     fp = FormationParams(veh.model, s.control.observer, s.control.position_gains, s.control.limits, 0.0, 0.01)
     p = np.array([4.0, 1.0, 0.0])
     p_hat, v_hat, a_hat, sp = formation_tick(
-        p, np.zeros(3), np.full(3, 9.0), np.ones(3), np.array(s.agents[0].offset_m), np.zeros((1, 3)), np.zeros((1, 3)),
-        np.zeros((1, 3)), np.ones(1), np.array(1.0), np.array([0, 1, 3.0]), np.zeros(3), np.array(False), fp,
+        p=p, v=np.zeros(3), p_hat=np.full(3, 9.0), v_hat=np.ones(3), offset=np.array(s.agents[0].offset_m),
+        nbr_p_hat=np.zeros((1, 3)), nbr_v_hat=np.zeros((1, 3)), nbr_offset=np.zeros((1, 3)), w_nbrs=np.ones(1),
+        b=np.array(1.0), p0=np.array([0, 1, 3.0]), v0=np.zeros(3), engaged=np.array(False), params=fp,
         a_hat=np.ones(3), nbr_a_hat=np.ones((1, 3)), u0=np.ones(3))
     np.testing.assert_allclose(p_hat, p)
     np.testing.assert_allclose(v_hat, 0)
@@ -66,8 +68,10 @@ def test_an_agent_that_hears_no_one_holds_its_slot_estimate_and_the_others_keep_
     b = np.array([1.0, 0.0, 0.0, 0.0])
     nbr = np.array([[1], [2], [3], [0]])
     p0, v0, _ = s.leader.trajectory.sample(0.0)
-    p_next, v_next, _, _ = formation_tick(p_hat, v_hat, p_hat, v_hat, f, p_hat[nbr], v_hat[nbr], f[nbr], w, b, p0, v0,
-                                          np.ones(4, bool), fp, a_hat=ZERO, nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
+    p_next, v_next, _, _ = formation_tick(
+        p=p_hat, v=v_hat, p_hat=p_hat, v_hat=v_hat, offset=f, nbr_p_hat=p_hat[nbr], nbr_v_hat=v_hat[nbr],
+        nbr_offset=f[nbr], w_nbrs=w, b=b, p0=p0, v0=v0, engaged=np.ones(4, bool), params=fp, a_hat=ZERO,
+        nbr_a_hat=ZERO[nbr], u0=np.zeros(3))
     np.testing.assert_allclose(p_next[1], p_hat[1])  # held: no drift at its last velocity
     np.testing.assert_allclose(v_next[1], 0.0)
     assert np.linalg.norm(p_next[2] - p_hat[2]) > 1e-4  # the others still move with their estimates

@@ -13,8 +13,10 @@ def run_ring(p_hat, v_hat, p0_fn, gains, t_end, dt=0.01):
     w = np.ones((4, 1))
     for k in range(int(round(t_end / dt))):
         p0, v0 = p0_fn(k * dt)
-        p_hat, v_hat, _ = observer_step(p_hat, v_hat, ZERO, F, p_hat[RING_NBR], v_hat[RING_NBR], ZERO[RING_NBR],
-                                        F[RING_NBR], w, B, p0, v0, np.zeros(3), gains, dt)
+        p_hat, v_hat, _ = observer_step(
+            p_hat=p_hat, v_hat=v_hat, a_hat=ZERO, offset=F, nbr_p_hat=p_hat[RING_NBR], nbr_v_hat=v_hat[RING_NBR],
+            nbr_a_hat=ZERO[RING_NBR], nbr_offset=F[RING_NBR], w_nbrs=w, b=B, p0=p0, v0=v0, u0=np.zeros(3),
+            gains=gains, dt=dt)
     return p_hat, v_hat
 
 

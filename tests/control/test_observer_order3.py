@@ -31,7 +31,9 @@ def run(n, leader, gains, order, t_end, dt=0.01, start_off=0.0):
     p, v, a = f + p0 + start_off, np.zeros((n, 3)), np.zeros((n, 3))
     for k in range(int(round(t_end / dt))):
         p0, v0, u0 = leader(k * dt)
-        p, v, a = observer_step(p, v, a, f, p[nbr], v[nbr], a[nbr], f[nbr], wk, b, p0, v0, u0, gains, dt, order)
+        p, v, a = observer_step(
+            p_hat=p, v_hat=v, a_hat=a, offset=f, nbr_p_hat=p[nbr], nbr_v_hat=v[nbr], nbr_a_hat=a[nbr],
+            nbr_offset=f[nbr], w_nbrs=wk, b=b, p0=p0, v0=v0, u0=u0, gains=gains, dt=dt, order=order)
     return p - f, v, a, messaging_matrix(w, b)
 
 
@@ -126,8 +128,10 @@ def test_error_dynamics_are_block_triangular_with_eigenvalues_minus_k_lambda():
     zp, zv, za = rng.normal(size=(3, 4, 3))
     p0, v0, u0 = rng.normal(size=(3, 3))
     nbr = ((np.arange(4) + 1) % 4)[:, None]
-    rates = observer_rates(zp + p0, zv + v0, za + u0, np.zeros((4, 3)), (zp + p0)[nbr], (zv + v0)[nbr], (za + u0)[nbr],
-                           np.zeros((4, 1, 3)), np.ones((4, 1)), b, p0, v0, u0, ObserverGains(k1, k2, k3), 3)
+    rates = observer_rates(
+        p_hat=zp + p0, v_hat=zv + v0, a_hat=za + u0, offset=np.zeros((4, 3)), nbr_p_hat=(zp + p0)[nbr],
+        nbr_v_hat=(zv + v0)[nbr], nbr_a_hat=(za + u0)[nbr], nbr_offset=np.zeros((4, 1, 3)), w_nbrs=np.ones((4, 1)),
+        b=b, p0=p0, v0=v0, u0=u0, gains=ObserverGains(k1, k2, k3), order=3)
     want = a @ np.concatenate([zp, zv, za])
     np.testing.assert_allclose(rates.p_dot - v0, want[:4], atol=1e-12)  # d/dt (phat - p0) = phat' - v0
     np.testing.assert_allclose(rates.v_dot - u0, want[4:8], atol=1e-12)
@@ -202,9 +206,11 @@ def inputs(n, seed=1):
 
 
 def tick(x, fp):
-    return formation_tick(x["p"], x["v"], x["p_hat"], x["v_hat"], x["offset"], x["nbr_p_hat"], x["nbr_v_hat"],
-                          x["nbr_offset"], x["w_nbrs"], x["b"], x["p0"], x["v0"], x["engaged"], fp, x["lead_s"],
-                          a_hat=x["a_hat"], nbr_a_hat=x["nbr_a_hat"], u0=x["u0"])
+    return formation_tick(
+        p=x["p"], v=x["v"], p_hat=x["p_hat"], v_hat=x["v_hat"], offset=x["offset"], nbr_p_hat=x["nbr_p_hat"],
+        nbr_v_hat=x["nbr_v_hat"], nbr_offset=x["nbr_offset"], w_nbrs=x["w_nbrs"], b=x["b"], p0=x["p0"], v0=x["v0"],
+        engaged=x["engaged"], params=fp, lead_s=x["lead_s"], a_hat=x["a_hat"], nbr_a_hat=x["nbr_a_hat"],
+        u0=x["u0"])
 
 
 @pytest.mark.parametrize("order, feedforward", [(2, False), (2, True), (3, False), (3, True)])
@@ -234,9 +240,10 @@ def test_feedforward_is_vhat_dot_for_order_2_and_ahat_for_order_3_within_the_sam
         _, _, _, off = tick(x, params(order, False, wide))
         _, _, _, on = tick(x, params(order, True, wide))
         if order == 2:
-            want = observer_rates(x["p_hat"], x["v_hat"], x["a_hat"], x["offset"], x["nbr_p_hat"], x["nbr_v_hat"],
-                                  x["nbr_a_hat"], x["nbr_offset"], x["w_nbrs"], x["b"], x["p0"], x["v0"], x["u0"],
-                                  ObserverGains(30, 30, 30), 2).v_dot
+            want = observer_rates(
+                p_hat=x["p_hat"], v_hat=x["v_hat"], a_hat=x["a_hat"], offset=x["offset"], nbr_p_hat=x["nbr_p_hat"],
+                nbr_v_hat=x["nbr_v_hat"], nbr_a_hat=x["nbr_a_hat"], nbr_offset=x["nbr_offset"], w_nbrs=x["w_nbrs"],
+                b=x["b"], p0=x["p0"], v0=x["v0"], u0=x["u0"], gains=ObserverGains(30, 30, 30), order=2).v_dot
         else:
             want = x["a_hat"]
         np.testing.assert_allclose(on.force_n - off.force_n, MODEL.mass_kg * want, atol=1e-9)

@@ -72,8 +72,9 @@ def test_topology_message_lists_edges_as_receiver_sender_weight_and_the_pins():
 
 
 def test_frames_round_to_millimetres_and_carry_no_nan():
-    a = AgentView(1, 7, 1.23456, [1.00049, 2.0, float("nan")], [0, 0, 0], np.array([4.0, 0.0, 3.0]), 0.012345,
-                  float("inf"), "OFFBOARD", True, "flying", 99.96, 2)
+    a = AgentView(id=1, seq=7, t=1.23456, p=[1.00049, 2.0, float("nan")], p_hat=[0, 0, 0],
+                  slot=np.array([4.0, 0.0, 3.0]), form_m=0.012345, obs_m=float("inf"), mode="OFFBOARD", armed=True,
+                  phase="flying", loop_hz=99.96, topology_version=2)
     d = json.loads(Frame(3, 1.5, None, [0.1234, 0, 3], (a.as_dict(),)).encode())
     assert d["agents"][0]["p"] == [1.0, 2.0, None] and d["agents"][0]["obs"] is None
     assert d["agents"][0]["form"] == 0.0123 and d["agents"][0]["hz"] == 100.0 and d["flight_t"] is None
