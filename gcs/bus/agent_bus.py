@@ -14,7 +14,7 @@ import zenoh
 
 from gcs.bus.link_channel import Channel, link_seed
 from gcs.bus.delay_line import DelayLine
-from gcs.scenario.links import LEADER, LinksSpec
+from gcs.scenario.impairments import LEADER, LinksSpec
 from gcs.scenario.topology import TopologyDoc, TopologyError, TopologyReader
 
 from . import keys

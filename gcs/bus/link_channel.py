@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.scenario.links import Impairment
+from gcs.scenario.impairments import Impairment
 
 MS = 1e-3
 

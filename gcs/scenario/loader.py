@@ -11,8 +11,8 @@ import yaml
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.mavlink.px4 import MAX_VEHICLE_SYSTEM_ID, swarm_wire_problems
 
-from . import graph_sections, instances, run_sections, sections
-from .link_reader import parse_links
+from . import instances, read_graph, read_run, read_swarm
+from .read_links import parse_links
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node, Source
 
@@ -44,24 +44,24 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     top = Node(raw, "", source)
     name = top.string("name")
     gravity = top.number("gravity_mps2", 9.8, positive=True)
-    base_vehicle = sections.vehicle(top.node("vehicle"), VehicleSpec(model=QuadrotorParams(gravity_mps2=gravity)))
+    base_vehicle = read_swarm.vehicle(top.node("vehicle"), VehicleSpec(model=QuadrotorParams(gravity_mps2=gravity)))
     leader_n = top.node("leader", required=True)
-    leader = LeaderSpec(trajectory=sections.trajectory(leader_n.node("trajectory", required=True)),
+    leader = LeaderSpec(trajectory=read_swarm.trajectory(leader_n.node("trajectory", required=True)),
                         rate_hz=leader_n.number("rate_hz", 50.0, positive=True))
     leader_n.finish()
     p0_start, _, _ = leader.trajectory.sample(0.0)
-    base_safety = sections.safety(top.node("safety"), SafetyLimits())
-    agents = sections.agents(top, base_vehicle, base_safety, p0_start)
-    graph_sections.check_separation(top, agents, base_safety.min_separation_m)
-    control = sections.control(top.node("control"))
-    topology = graph_sections.topology_from_mapping(top.raw("topology"), tuple(a.id for a in agents), source,
+    base_safety = read_swarm.safety(top.node("safety"), SafetyLimits())
+    agents = read_swarm.agents(top, base_vehicle, base_safety, p0_start)
+    read_graph.check_separation(top, agents, base_safety.min_separation_m)
+    control = read_swarm.control(top.node("control"))
+    topology = read_graph.topology_from_mapping(top.raw("topology"), tuple(a.id for a in agents), source,
                                               offsets=np.array([a.offset_m for a in agents], dtype=float))
-    graph_sections.check_observer_stable(top, topology, control)
-    mavlink = sections.mavlink(top.node("mavlink"))
-    zenoh = sections.zenoh(top.node("zenoh"), agents)
-    criteria = sections.criteria(top.node("criteria"))
-    home = sections.home(top.node("home"))
-    schedule = graph_sections.schedule(top, topology, control)
+    read_graph.check_observer_stable(top, topology, control)
+    mavlink = read_swarm.mavlink(top.node("mavlink"))
+    zenoh = read_swarm.zenoh(top.node("zenoh"), agents)
+    criteria = read_swarm.criteria(top.node("criteria"))
+    home = read_swarm.home(top.node("home"))
+    schedule = read_graph.schedule(top, topology, control)
     links = parse_links(top.node("links"), topology.ids)
     instance = top.integer("instance", 0, min_value=0, max_value=instances.MAX_INSTANCE)
     if instance:
@@ -73,9 +73,9 @@ def parse_scenario(raw: Any, source: str) -> Scenario:
     scenario = Scenario(
         name=name, source=source, swarm_id=swarm_id, duration_s=top.number("duration_s", 30.0, positive=True),
         agents=tuple(agents), topology=topology, leader=leader, control=control, mavlink=mavlink, zenoh=zenoh,
-        criteria=criteria, home=home, topology_schedule=schedule, links=links, sim=run_sections.sim(top.node("sim")),
-        preflight=run_sections.preflight(top.node("preflight")), start=run_sections.start(top.node("start")),
-        supervision=run_sections.supervision(top.node("supervision")),
+        criteria=criteria, home=home, topology_schedule=schedule, links=links, sim=read_run.sim(top.node("sim")),
+        preflight=read_run.preflight(top.node("preflight")), start=read_run.start(top.node("start")),
+        supervision=read_run.supervision(top.node("supervision")),
         swarm_instance=instance)
     top.finish()
     return scenario

@@ -25,7 +25,7 @@ from gcs.mavlink.px4 import (
 from gcs.errors import InputError
 from gcs.mavlink.signing import SigningSpec
 
-from .links import LinksSpec
+from .impairments import LinksSpec
 
 ZENOH_DEFAULT_PORT = 7447  # Zenoh's conventional port
 RELAY_BASE_PORT = 15540  # free of PX4 SITL's ranges (14540+, 14580+, 18570+, 14550, 14030+, 13030+, 14280+)

@@ -1,6 +1,6 @@
 """A typed reader of YAML mappings: every read names the file and key path, and `finish` refuses the keys
-nobody read (naming the closest known one). Generic; the scenario's sections are read with it in `sections`.
-Under `read_log.recording()` every read is logged too: the scenario reference is built from that log."""
+nobody read (naming the closest known one). Generic; the scenario's sections are read with it in `read_swarm`,
+`read_graph`, `read_links` and `read_run`. Under `read_events.recording()` every read is logged too: the scenario reference is built from that log."""
 from __future__ import annotations
 
 import difflib
@@ -10,7 +10,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from .model import ScenarioError
-from .read_log import REQUIRED, Finished, Opened, Read, active_log
+from .read_events import REQUIRED, Finished, Opened, Read, active_log
 
 _MISSING = REQUIRED
 
@@ -49,7 +49,7 @@ class Node:
             self.fail(f"expected a mapping, got {type(data).__name__}")
         self.data: dict = data
         self.used: set[str] = set()
-        self._log = active_log()  # recording for the reference (read_log); None otherwise
+        self._log = active_log()  # recording for the reference (read_events); None otherwise
         if self._log is not None:
             self._mapping, self._logged = len(self._log), set()
             self._log.append(Opened(mapping=self._mapping, path=path, keys=tuple(data)))

@@ -1,5 +1,5 @@
 """The scenario reference, recorded from the readers themselves: they read the samples (and configs/*.yaml)
-under `read_log.recording()`, each read is placed at its key path (`agents[].vehicle.mass_kg`: `[]` each item
+under `read_events.recording()`, each read is placed at its key path (`agents[].vehicle.mass_kg`: `[]` each item
 of a list, `<id>` any agent id) and the reads of one path merge into one `KeyRef`: type, default, unit, range
 or choices, when it is read and a one-line description. docs/scenario.md (`reference_doc`) and the JSON
 Schema (`schema`) are rendered from these, so neither can drift from the reader. `python -m
@@ -16,7 +16,7 @@ import yaml
 
 from . import reference_notes as notes
 from .loader import parse_scenario
-from .read_log import REQUIRED, Event, Finished, Opened, Read, recording
+from .read_events import REQUIRED, Event, Finished, Opened, Read, recording
 from .samples import samples
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"  # the bundled scenarios, where this is a checkout

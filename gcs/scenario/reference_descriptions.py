@@ -7,7 +7,7 @@ import inspect
 
 from gcs.mavlink.px4 import INSTANCE_PORT_STRIDE
 
-from .graph_sections import topology_from_mapping
+from .read_graph import topology_from_mapping
 
 
 def _one_line(doc: str | None) -> str:

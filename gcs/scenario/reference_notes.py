@@ -24,8 +24,8 @@ from gcs.control.tsmc import TsmcGains
 from gcs.mavlink.signing import SigningSpec
 
 from . import model as m
-from .link_reader import IMPAIRMENT_KEYS
-from .links import Blackout, Burst, Impairment, LinksSpec
+from .read_links import IMPAIRMENT_KEYS
+from .impairments import Blackout, Burst, Impairment, LinksSpec
 from .reference_descriptions import DESCRIPTIONS
 
 

@@ -7,7 +7,7 @@ import json
 from collections import defaultdict
 from typing import Any
 
-from .read_log import REQUIRED
+from .read_events import REQUIRED
 from .reference import KeyRef
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"

@@ -12,7 +12,7 @@ from gcs.agent.neighbours import ExtrapolationLimits
 from gcs.control.graph import Graph
 from gcs.control.predictor import extrapolated, sample_age
 from gcs.control.trajectory import Trajectory
-from gcs.scenario.links import LEADER
+from gcs.scenario.impairments import LEADER
 from gcs.scenario.model import Scenario
 
 from .wire import SimLinks

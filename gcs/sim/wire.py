@@ -8,7 +8,7 @@ import heapq
 from typing import Any
 
 from gcs.bus.link_channel import Channel, link_seed
-from gcs.scenario.links import LEADER, LinksSpec
+from gcs.scenario.impairments import LEADER, LinksSpec
 from gcs.scenario.model import Scenario, ScenarioError
 
 

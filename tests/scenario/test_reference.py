@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.scenario import ScenarioError, load_scenario, run_sections
+from gcs.scenario import ScenarioError, load_scenario, read_run
 from gcs.scenario import reference_notes as notes
 from gcs.scenario.reference import ReferenceError, scenario_reference
 from gcs.scenario.reference_descriptions import DESCRIPTIONS
@@ -77,13 +77,13 @@ def test_the_samples_alone_reach_every_key_the_bundled_scenarios_use(refs):
 
 
 def test_a_key_a_reader_starts_to_read_appears_in_the_reference(monkeypatch):
-    original = run_sections.start
+    original = read_run.start
 
     def start(sn):
         sn.number("drift_probe_s", 2.5, positive=True)
         return original(sn)
 
-    monkeypatch.setattr(run_sections, "start", start)
+    monkeypatch.setattr(read_run, "start", start)
     refs = scenario_reference(configs=None)
     probe = next(r for r in refs if r.path == "start.drift_probe_s")
     assert (probe.kind, probe.default, probe.unit, probe.minimum, probe.exclusive_minimum) == ("number", 2.5, "s", 0.0,
@@ -93,8 +93,8 @@ def test_a_key_a_reader_starts_to_read_appears_in_the_reference(monkeypatch):
 
 
 def test_a_key_read_as_it_is_needs_its_type_noted(monkeypatch):
-    original = run_sections.start
-    monkeypatch.setattr(run_sections, "start", lambda sn: (sn.raw("mystery", None), original(sn))[1])
+    original = read_run.start
+    monkeypatch.setattr(read_run, "start", lambda sn: (sn.raw("mystery", None), original(sn))[1])
     with pytest.raises(ReferenceError, match=r"start\.mystery: read as it is .*RAW_TYPES"):
         scenario_reference(configs=None)
 

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from gcs.scenario import ScenarioError, load_scenario, parse_scenario
-from gcs.scenario.read_log import REQUIRED, Finished, Opened, Read, recording
+from gcs.scenario.read_events import REQUIRED, Finished, Opened, Read, recording
 from gcs.scenario.reader import Node, did_you_mean
 from gcs.scenario.template import scenario_text
 from gcs.scenario.generate import TopologyRule

@@ -1,10 +1,10 @@
-"""Reading the `links:` section (see `links` for its meaning) with the located errors of `reader`."""
+"""Reading the `links:` section (see `impairments` for its meaning) with the located errors of `reader`."""
 from __future__ import annotations
 
 from dataclasses import replace
 from typing import Any
 
-from .links import JITTER_KINDS, LEADER, Blackout, Burst, Impairment, LinksSpec, MavlinkImpairment
+from .impairments import JITTER_KINDS, LEADER, Blackout, Burst, Impairment, LinksSpec, MavlinkImpairment
 from .reader import Node
 
 IMPAIRMENT_KEYS = ("delay_ms", "jitter_ms", "jitter", "loss", "burst", "duplicate", "reorder", "blackouts")

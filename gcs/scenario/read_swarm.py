@@ -1,4 +1,6 @@
-"""The sections of a scenario file, each read into its typed spec (see `model`) with the reader's located errors."""
+"""The sections of a scenario file that say what the swarm is and flies (vehicles, agents, safety, leader, control,
+MAVLink, Zenoh, criteria, home), each read into its typed spec (see `model`) with the reader's located errors. The
+graph is read in `read_graph`, the links in `read_links`, how the swarm is run in `read_run`."""
 from __future__ import annotations
 
 import math
@@ -29,7 +31,7 @@ from .model import (
     VehicleSpec,
     ZenohSpec,
 )
-from .read_log import active_log
+from .read_events import active_log
 from .reader import Node, boolean, build, endpoints, path
 
 def _read_gains(parent: Node, key: str, n: Node, default: TsmcGains) -> TsmcGains:

@@ -1,7 +1,7 @@
 """The `links:` section: what each link of the swarm suffers (delay, jitter, loss, bursts, duplication,
 reordering, blackouts), for the MAVLink link of every agent (each direction) and every Zenoh edge
 (agent i hearing j, and hearing the leader). Defaults for every link, overrides per agent and per edge.
-Typed here, read by `link_reader`; applied by `gcs up` (a UDP relay, and the receiving agent's bus) and
+Typed here, read by `read_links`; applied by `gcs up` (a UDP relay, and the receiving agent's bus) and
 by `gcs sim`, both through `gcs.bus.link_channel`.
 
   links:
