@@ -20,6 +20,7 @@ from gcs.runtime import Clock, HostedTag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario
 
 from .physics import FloatPhysics, PhysicsChoice, choose_physics, physics_for
+from .telemetry_batch import MIN_VEHICLES, TelemetryBatch
 from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, udp_transport, udp_transports
 
 log = logging.getLogger(__name__)
@@ -52,6 +53,8 @@ class VehicleHost:
         choice = choose_physics(scenario, ids) if physics is None else physics
         self.physics = physics_for(self.vehicles, choice, now=now, max_lag_s=loop.max_lag_s, stats=self.stats)
         self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
+        # the fixed-rate streams of all the vehicles, encoded together at each wake (alone: frame by frame)
+        self.telemetry = TelemetryBatch() if len(self.vehicles) >= MIN_VEHICLES else None
 
     def tick(self, now: float) -> None:
         for physics in self.physics:
@@ -59,7 +62,9 @@ class VehicleHost:
         # one readiness check for every link of every vehicle, then reads only where datagrams wait
         readable = None if self._selector is None else {key.data for key, _ in self._selector.select(0)}
         for v in self.vehicles:
-            VehicleTag.run(v.agent.id, v.serve, now, readable)
+            VehicleTag.run(v.agent.id, v.serve, now, readable, self.telemetry)
+        if self.telemetry is not None:
+            self.telemetry.send()
         self.stats.wakes += 1
 
     def close(self) -> None:

@@ -12,7 +12,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from .setpoints import SetpointRejected, parse_attitude_target, parse_body_rates
 from .state import FlightState
 from .streams import ENCODERS, LINK_MODES, StreamScheduler
 from .telemetry import POSITION_STREAMS, Identity, Snapshot
+
+if TYPE_CHECKING:
+    from .telemetry_batch import TelemetryBatch
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +156,10 @@ class MavlinkServer:
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
         self.transport.send(self.codec.encode(msg))
+
+    def send_frame(self, frame: bytes) -> None:
+        """A frame packed elsewhere with this link's next sequence number (`telemetry_batch`)."""
+        self.transport.send(frame)
 
     def _dispatch(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         kind = msg.get_type()
@@ -346,9 +353,10 @@ class MavlinkServer:
 
     # --- writer ---------------------------------------------------------------------------------
     def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = (),
-                 reached: tuple[int, ...] = ()) -> None:
+                 reached: tuple[int, ...] = (), batch: "TelemetryBatch | None" = None) -> None:
         """Streams whose deadline has passed, the STATUSTEXTs the vehicle has to say and the mission items it
-        reached (on every link), and this link's pending protocol traffic (a parameter list, re-requests)."""
+        reached (on every link), and this link's pending protocol traffic (a parameter list, re-requests). With
+        `batch` (a host's), the streams it takes are left to it: encoded with the other vehicles', sent after."""
         for severity, text in (*texts, *self.mission.outbox):
             self.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
         self.mission.outbox.clear()
@@ -364,7 +372,10 @@ class MavlinkServer:
             snap = self.snapshot()
             for msg_id in due:
                 if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
-                    self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
+                    if batch is not None and batch.takes(msg_id, self):
+                        batch.take(msg_id, self, snap)
+                    else:
+                        self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
 
     def _send_now(self, msg_id: int) -> None:
         if self.identity.position_estimate or msg_id not in POSITION_STREAMS:

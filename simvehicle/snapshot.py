@@ -94,6 +94,23 @@ class VehicleSnapshot:
         eta, noise = self._v.body.eta, self._v.noise
         return eta + self._v.rng.normal(0.0, noise.attitude_rad, 3) if noise.attitude_rad > 0 else eta
 
+    # what a batch of vehicles' telemetry reads (`telemetry_batch`): the same noisy values, drawn on first use
+    def position_enu(self) -> np.ndarray:
+        return self._p_enu
+
+    def velocity_enu(self) -> np.ndarray:
+        return self._v_enu
+
+    def attitude_enu(self) -> np.ndarray:
+        return self._eta_enu
+
+    def rates_flu(self) -> np.ndarray:
+        return self._v.body.omega
+
+    @property
+    def spawn_m(self) -> np.ndarray:
+        return self._v.spawn
+
     @lazy
     def _geodetic(self) -> tuple[float, float, float]:
         h = self._v.home

@@ -10,7 +10,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import TYPE_CHECKING, Callable, Protocol
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from .offboard import OffboardTracker
 from .setpoints import AttitudeSetpoint, RateSetpoint, TrajectoryCommand
 from .state import Behaviour, FlightState
 from .telemetry import Identity, Snapshot
+
+if TYPE_CHECKING:
+    from .telemetry_batch import TelemetryBatch
 
 log = logging.getLogger(__name__)
 
@@ -182,9 +185,11 @@ class SimVehicle:
         """The body after this wake's physics steps (`simvehicle.physics`)."""
         self.body, self.on_ground = body, on_ground
 
-    def serve(self, now: float, readable: "set[object] | None" = None) -> None:
+    def serve(self, now: float, readable: "set[object] | None" = None, batch: "TelemetryBatch | None" = None
+              ) -> None:
         """Everything but the physics: MAVLink in (from the servers in `readable`, or all), the state machine,
-        the command the inner loop tracks, telemetry out on its deadlines."""
+        the command the inner loop tracks, telemetry out on its deadlines (the streams `batch` takes: by the host,
+        with the other vehicles')."""
         self._now = now
         self._snapshot_cache = None  # one telemetry snapshot per wake, shared by every link
         for server in self.servers:
@@ -204,7 +209,7 @@ class SimVehicle:
         for seq in reached:
             log.info("mission item %d reached", seq)
         for server in self.servers:
-            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached)
+            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached, batch=batch)
         self._log_flight(now, texts)
 
     def _log_flight(self, now: float, texts: tuple[tuple[int, str], ...]) -> None:

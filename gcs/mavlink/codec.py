@@ -93,9 +93,15 @@ class MavCodec:
             guard = self.signing.guard  # its stamp is past our clock, every stamp sent and every one accepted
             signer = Signer(self.signing.key, self.signing.link_id, guard.timestamp)
             guard.timestamp += 1
-        out = frame(msg, mav.seq, mav.srcSystem, mav.srcComponent, signer)
-        mav.seq = (mav.seq + 1) % 256
-        return out
+        return frame(msg, self.next_seq(), mav.srcSystem, mav.srcComponent, signer)
+
+    def next_seq(self) -> int:
+        """The sequence number of the next frame sent (taken: the one after it is next), for `encode` and for frames
+        packed elsewhere (`fixed_frames`)."""
+        mav = self.mav
+        seq = mav.seq
+        mav.seq = (seq + 1) % 256
+        return seq
 
     # -- in ----------------------------------------------------------------------------------------
     def decode(self, data: bytes) -> Decoded:
