@@ -149,7 +149,7 @@ class MavlinkServer:
             if decoded.messages:
                 self.transport.reply_to(addr)  # PX4 answers whoever sent the last valid frame
             for msg in decoded.messages:
-                self.uplink.see(msg)
+                self.uplink.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
                 self._dispatch(now, msg)
         self._maybe_log_rejects(now)
         return len(reads)

@@ -21,6 +21,7 @@ from gcs.runtime import HostedTag
 
 from .batch import PendingTick, solve_many
 from .deferred import DeferredWork
+from .intake import HostIntake
 from .loop import Agent
 from .pacer import Pacer
 
@@ -45,6 +46,7 @@ class AgentHost:
         # a lone agent in real time ticks on its vehicle's samples; a host (or lockstep) on its fixed grid
         self.on_samples = len(self.agents) == 1 and phase_lock
         self.deferred = DeferredWork()
+        self.intake = HostIntake()  # on the grid: every agent's MAVLink input of a tick, read in one pass
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
             a.report.deferred = self.deferred  # and their records and status lines wait for the host's slack
@@ -79,8 +81,12 @@ class AgentHost:
                 now = self.clock.now()
             stop = stopping() or (end_at is not None and now >= end_at)
             # every agent's input, then the law for all of them at once, then every agent's output
+            drained = not self.on_samples  # (alone, it has read its link while waiting for the sample)
+            if drained:
+                self.intake.drain(flying)
+
             def gather(a: Agent) -> PendingTick | None:
-                return a.prepare(now, a.begin(now, last, stop))
+                return a.prepare(now, a.begin(now, last, stop), drained)
 
             ticks = [(a, AgentTag.run(a.id, gather, a)) for a in flying]
             pending = [(a, t) for a, t in ticks if t is not None]

@@ -118,9 +118,11 @@ class Agent:
             self.complete(pending, solve(pending.law))
         self.report.deferred.run()
 
-    def prepare(self, now: float, period_ms: float) -> "PendingTick | None":
-        """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet."""
-        self.serve(now)
+    def prepare(self, now: float, period_ms: float, drained: bool = False) -> "PendingTick | None":
+        """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet.
+        `drained`: this tick's MAVLink input is in already (a host's `HostIntake`)."""
+        if not drained:
+            self.serve(now)
         self.client.send_periodic(now, self.view)  # HEARTBEAT, TIMESYNC, stream requests awaiting their ACK
         if self.t0_wall is None:
             self.t0_wall = self.bus.start_time()

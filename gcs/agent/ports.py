@@ -3,7 +3,7 @@ and a swarm bus. The processes pass `gcs.mavlink.link.MavlinkLink` and `gcs.bus.
 tests pass in-memory fakes, with a fake clock."""
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Mapping, Protocol
 
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import AgentStatus, Estimate, LeaderState, SwarmCommand
@@ -22,6 +22,7 @@ class VehicleLink(Protocol):
     def mav(self) -> "mavlink2.MAVLink": ...
     def send(self, msg: "mavlink2.MAVLink_message") -> None: ...
     def poll(self) -> list["mavlink2.MAVLink_message"]: ...
+    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], list[bytes]]: ...
     def wait(self, timeout_s: float) -> bool: ...
 
 

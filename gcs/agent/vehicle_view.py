@@ -91,6 +91,21 @@ class VehicleView:
         if handler is not None:
             handler(self, msg, now)
 
+    # what LOCAL_POSITION_NED and ATTITUDE_QUATERNION say, decoded here or for a host's agents at once (`intake`)
+    def take_local_position(self, now: float, time_boot_ms: int, p: np.ndarray, v: np.ndarray, finite: bool) -> None:
+        """A position sample, already in the swarm frame (`local_ned_to_world`); `finite`: all six values were."""
+        self.frame_at = now
+        if self.frame != "origin" or not finite or not _newer(self, time_boot_ms):
+            return
+        self.p, self.v = p, v
+        _new_state(self, now, time_boot_ms)
+
+    def take_attitude(self, now: float, eta: np.ndarray, finite: bool) -> None:
+        """An attitude sample, already world ENU / body FLU Euler angles; `finite`: its quaternion was."""
+        self.frame_at = now
+        if finite:
+            self.eta = eta
+
 
 def _heartbeat(v: VehicleView, m, now: float) -> None:
     if m.get_srcComponent() != v.component_id:
@@ -110,10 +125,11 @@ def _heartbeat(v: VehicleView, m, now: float) -> None:
 
 def _local_position(v: VehicleView, m, now: float) -> None:
     vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-    if v.frame != "origin" or not all(map(math.isfinite, vals)) or not _newer(v, m.time_boot_ms):
+    if v.frame != "origin" or not all(map(math.isfinite, vals)):
+        v.take_local_position(now, m.time_boot_ms, v.p, v.v, False)
         return
-    v.p, v.v = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
-    _new_state(v, now, m.time_boot_ms)
+    p, vel = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
+    v.take_local_position(now, m.time_boot_ms, p, vel, True)
 
 
 def _global_position(v: VehicleView, m, now: float) -> None:
@@ -138,8 +154,8 @@ def _new_state(v: VehicleView, now: float, time_boot_ms: int) -> None:
 
 def _attitude_quaternion(v: VehicleView, m, now: float) -> None:
     q = (m.q1, m.q2, m.q3, m.q4)
-    if all(map(math.isfinite, q)):  # on floats: 50 a second per vehicle
-        v.eta = quat_to_euler(quat_ned_frd_to_enu_flu(np.array(q)))
+    finite = all(map(math.isfinite, q))  # on floats: 50 a second per vehicle
+    v.take_attitude(now, quat_to_euler(quat_ned_frd_to_enu_flu(np.array(q))) if finite else v.eta, finite)
 
 
 def _extended_sys_state(v: VehicleView, m, now: float) -> None:

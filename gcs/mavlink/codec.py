@@ -188,8 +188,9 @@ class SequenceLoss:
     expected: int = 0
     received: int = 0
 
-    def see(self, msg: "mavlink2.MAVLink_message") -> None:
-        source, seq = (msg.get_srcSystem(), msg.get_srcComponent()), msg.get_seq()
+    def see(self, system: int, component: int, seq: int) -> None:
+        """A frame of this sender (system, component) with this sequence number has arrived."""
+        source = (system, component)
         last = self.last.get(source)
         gap = 1 if last is None else (seq - last) % 256
         if 0 < gap <= 128:

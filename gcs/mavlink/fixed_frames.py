@@ -1,17 +1,21 @@
-"""MAVLink 2 frames of one fixed-layout message for many senders at once (a vehicle host's telemetry of a wake).
+"""MAVLink 2 frames of one fixed-layout message for many senders at once: packed (a vehicle host's telemetry of a
+wake) and unpacked (an agent host's intake of a tick).
 
 The payloads are one numpy structured array in the message's wire order (its struct format read field by field:
 numbers and arrays of numbers, no strings), converted to the wire types in one pass and laid out with one
 `tobytes`; each frame then gets its header, its payload with the trailing zeros trimmed (at least one byte kept,
 as pymavlink does) and its CRC-16/MCRF4XX with the message's CRC extra. Unsigned only: a signed link encodes
 frame by frame (`MavCodec.encode`). One datagram per frame stays the caller's (PX4 sends one per message).
-Byte for byte what pymavlink's `msg.pack(mav)` gives: tests/mavlink/test_fixed_frames.py. Sans-IO.
+Byte for byte what pymavlink's `msg.pack(mav)` gives: tests/mavlink/test_fixed_frames.py. The other way,
+`plain_frame_id` recognises a datagram that is one whole, unsigned frame of a wanted message with a valid CRC (any
+other datagram is left to `MavCodec.decode`, which counts what is wrong with it), and `rows` unpacks the payloads of
+many such frames into one structured array, the trimmed zeros restored. Sans-IO.
 """
 from __future__ import annotations
 
 import re
 import struct
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -23,6 +27,9 @@ _CRC = struct.Struct("<H")
 _NUMPY_OF_STRUCT = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "Q": "<u8", "q": "<i8",
                     "f": "<f4", "d": "<f8"}
 _TOKEN = re.compile(r"(\d*)([A-Za-z])")
+
+
+HEADER_LEN, CRC_LEN = 10, 2
 
 
 class NotFixedLayout(ValueError):
@@ -60,6 +67,12 @@ class FixedFrames:
         """(n,) rows to fill, field by field (`rows["x"] = ...`), in the wire types."""
         return np.zeros(n, dtype=self.dtype)
 
+    def rows(self, frames: Sequence[bytes]) -> np.ndarray:
+        """The payloads of these frames (each a whole unsigned frame of this message) as (n,) rows."""
+        size = self.dtype.itemsize
+        raw = b"".join(f[HEADER_LEN:-CRC_LEN].ljust(size, b"\x00")[:size] for f in frames)
+        return np.frombuffer(raw, dtype=self.dtype)
+
     def frames(self, rows: np.ndarray, seq: Sequence[int], system_id: Sequence[int], component_id: Sequence[int]
                ) -> list[bytes]:
         """Row i as the frame of sender (system_id[i], component_id[i]) with sequence number seq[i]."""
@@ -72,3 +85,18 @@ class FixedFrames:
                                 component_id[i], msg_id & 0xFFFF, msg_id >> 16) + payload
             out.append(body + _CRC.pack(crc16(body[1:], extra)))
         return out
+
+
+def plain_frame_id(data: bytes, crc_extras: Mapping[int, int]) -> int | None:
+    """The message id of a datagram that is exactly one unsigned MAVLink 2 frame of one of `crc_extras`' ids
+    ({id: CRC extra}) with a valid CRC; None for anything else."""
+    n = len(data)
+    if n < HEADER_LEN + CRC_LEN or data[0] != mavlink2.PROTOCOL_MARKER_V2 or data[2] != 0:  # not v2, or signed
+        return None
+    if n != HEADER_LEN + data[1] + CRC_LEN:  # more than one frame, or a cut one
+        return None
+    msg_id = data[7] | data[8] << 8 | data[9] << 16
+    extra = crc_extras.get(msg_id)
+    if extra is None or crc16(data[1:-CRC_LEN], extra) != data[-2] | data[-1] << 8:
+        return None
+    return msg_id

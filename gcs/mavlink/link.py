@@ -18,10 +18,11 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Callable
+from typing import IO, Callable, Mapping
 
 from .codec import DropReason, MavCodec, SequenceLoss
 from .endpoint import Transport
+from .fixed_frames import plain_frame_id
 from .px4 import mavlink2
 
 log = logging.getLogger(__name__)
@@ -123,16 +124,16 @@ class MavlinkLink:
         if self.tlog is not None:
             self.tlog.write(frame)
 
-    def _from_vehicle(self, msg: "mavlink2.MAVLink_message", source: object, now: float) -> bool:
-        if msg.get_srcSystem() != self.target_system:
+    def _from_vehicle(self, system: int, component: int, msg_id: int, source: object, now: float) -> bool:
+        if system != self.target_system:
             self.counters.foreign += 1
             if len(self.counters.foreign_systems) < FOREIGN_SYSTEMS_KEPT:
-                self.counters.foreign_systems.add(msg.get_srcSystem())
+                self.counters.foreign_systems.add(system)
             return False
         if source is None or source == self.source:
             self._source_seen = now
             return True
-        heartbeat = msg.get_msgId() == mavlink2.MAVLINK_MSG_ID_HEARTBEAT and msg.get_srcComponent() == self.target_component
+        heartbeat = msg_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT and component == self.target_component
         if heartbeat and (self.source is None or now - self._source_seen > RELOCK_AFTER_S):
             if self.source is not None:
                 log.warning("vehicle %d now speaks from %s (was %s, silent for %.1f s)", self.target_system, source,
@@ -143,25 +144,56 @@ class MavlinkLink:
         return False
 
     def poll(self) -> list["mavlink2.MAVLink_message"]:
-        out: list[mavlink2.MAVLink_message] = []
+        """Every message waiting from our vehicle."""
+        return self.drain({})[0]
+
+    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], list[bytes]]:
+        """Everything waiting: the messages from our vehicle, and apart, the datagrams that are one plain frame
+        (`fixed_frames.plain_frame_id`) of a `plain` id ({id: CRC extra}), checked and counted as messages are, for
+        the caller to unpack (a link that verifies signatures, or a byte stream, puts none apart)."""
         now = self.clock()
+        msgs: list[mavlink2.MAVLink_message] = []
+        frames: list[bytes] = []
+        apart = plain if self.codec.signing is None and not self.codec.stream else {}
         for data, source in self.transport.recv():
-            decoded = self.codec.decode(data)
-            if decoded.dropped:
-                self.counters.dropped_by.update(decoded.dropped)
-            valid = False
-            for msg in decoded.messages:
-                if not self._from_vehicle(msg, source, now):
-                    continue
-                self.counters.received += 1
-                self.counters.sequence.see(msg)
-                if self.tlog is not None:
-                    self.tlog.write(bytes(msg.get_msgbuf()))
-                out.append(msg)
-                valid = True
-            if valid:  # only a valid frame from our vehicle may move where we send
-                self.transport.reply_to(source)
+            msg_id = plain_frame_id(data, apart) if apart else None
+            if msg_id is None:
+                msgs.extend(self.accept(data, source, now))
+            elif self.accept_frame(data, source, now):
+                frames.append(data)
+        return msgs, frames
+
+    def accept(self, data: bytes, source: object, now: float) -> list["mavlink2.MAVLink_message"]:
+        """What one datagram (or a stream's chunk) holds from our vehicle; everything else counted and dropped."""
+        decoded = self.codec.decode(data)
+        if decoded.dropped:
+            self.counters.dropped_by.update(decoded.dropped)
+        out = []
+        for msg in decoded.messages:
+            if not self._from_vehicle(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_msgId(), source, now):
+                continue
+            self.counters.received += 1
+            self.counters.sequence.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
+            if self.tlog is not None:
+                self.tlog.write(bytes(msg.get_msgbuf()))
+            out.append(msg)
+        if out:  # only a valid frame from our vehicle may move where we send
+            self.transport.reply_to(source)
         return out
+
+    def accept_frame(self, frame: bytes, source: object, now: float) -> bool:
+        """A datagram that is one whole, unsigned MAVLink 2 frame whose CRC the caller has checked and whose payload
+        it unpacks itself (`fixed_frames.plain_frame_id`): counted, recorded and held to the vehicle's system and
+        address as `accept` holds a message; True if it is our vehicle's."""
+        system, component = frame[5], frame[6]
+        if not self._from_vehicle(system, component, frame[7] | frame[8] << 8 | frame[9] << 16, source, now):
+            return False
+        self.counters.received += 1
+        self.counters.sequence.see(system, component, frame[4])
+        if self.tlog is not None:
+            self.tlog.write(frame)
+        self.transport.reply_to(source)
+        return True
 
     def wait(self, timeout_s: float) -> bool:
         """Block until input is waiting or the timeout passes (the loop's only sleep)."""

@@ -14,6 +14,7 @@ from gcs.bus.latest import Fresh
 from gcs.bus.messages import AgentStatus, Estimate, LeaderState
 from gcs.bus.start_messages import PreflightReport, SwarmStage
 from gcs.control.frames import euler_to_quat, quat_enu_flu_to_ned_frd
+from gcs.mavlink.fixed_frames import plain_frame_id
 from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.link import LinkCounters
 from gcs.mavlink.px4 import Px4Mode, mavlink2
@@ -155,12 +156,21 @@ class FakeLink:
         return bool(self._inbox)
 
     def poll(self) -> list:
+        return self.drain({})[0]
+
+    def drain(self, plain) -> tuple[list, list[bytes]]:
+        """As `MavlinkLink.drain`: through the real codec, as the wire would carry them, plain frames apart."""
         self._produce(self.clock.now())
         out, self._inbox = self._inbox, []
-        # through the real codec, as the wire would carry them
-        msgs = [m for raw in out for m in self._ours.decode(self._theirs.encode(raw)).messages]
-        self.counters.received += len(msgs)
-        return msgs
+        msgs, frames = [], []
+        for raw in out:
+            data = self._theirs.encode(raw)
+            if plain_frame_id(data, plain) is not None:
+                frames.append(data)
+            else:
+                msgs.extend(self._ours.decode(data).messages)
+        self.counters.received += len(msgs) + len(frames)
+        return msgs, frames
 
 
 @dataclass
