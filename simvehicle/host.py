@@ -61,10 +61,13 @@ class VehicleHost:
             physics.step(now)
         # one readiness check for every link of every vehicle, then reads only where datagrams wait
         readable = None if self._selector is None else {key.data for key, _ in self._selector.select(0)}
-        for v in self.vehicles:
-            VehicleTag.run(v.agent.id, v.serve, now, readable, self.telemetry)
-        if self.telemetry is not None:
+        if self.telemetry is not None:  # the fixed-rate streams of every vehicle first, encoded together
+            for v in self.vehicles:
+                v.begin_wake(now)
+                v.send_fixed_rate(self.telemetry)
             self.telemetry.send()
+        for v in self.vehicles:
+            VehicleTag.run(v.agent.id, v.serve, now, readable)
         self.stats.wakes += 1
 
     def close(self) -> None:

@@ -352,11 +352,20 @@ class MavlinkServer:
             self._on_signing_key(key)
 
     # --- writer ---------------------------------------------------------------------------------
+    def send_fixed_rate(self, now: float, early_s: float, batch: "TelemetryBatch") -> None:
+        """This link's streams of `batch`'s kinds due by `now + early_s`: taken by the batch (encoded with the
+        other vehicles'), or, on a signing link, encoded here; before everything else this wake sends."""
+        for msg_id in self.streams.due(now, early_s, among=batch.kinds):
+            if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
+                if batch.takes(msg_id, self):
+                    batch.take(msg_id, self, self.snapshot())
+                else:
+                    self.send(ENCODERS[msg_id](self.mav, self.snapshot(), self.identity))
+
     def send_due(self, now: float, early_s: float = 0.0, texts: tuple[tuple[int, str], ...] = (),
-                 reached: tuple[int, ...] = (), batch: "TelemetryBatch | None" = None) -> None:
+                 reached: tuple[int, ...] = ()) -> None:
         """Streams whose deadline has passed, the STATUSTEXTs the vehicle has to say and the mission items it
-        reached (on every link), and this link's pending protocol traffic (a parameter list, re-requests). With
-        `batch` (a host's), the streams it takes are left to it: encoded with the other vehicles', sent after."""
+        reached (on every link), and this link's pending protocol traffic (a parameter list, re-requests)."""
         for severity, text in (*texts, *self.mission.outbox):
             self.send(self.mav.statustext_encode(severity=severity, text=text.encode()[:STATUSTEXT_LEN]))
         self.mission.outbox.clear()
@@ -372,10 +381,7 @@ class MavlinkServer:
             snap = self.snapshot()
             for msg_id in due:
                 if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
-                    if batch is not None and batch.takes(msg_id, self):
-                        batch.take(msg_id, self, snap)
-                    else:
-                        self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
+                    self.send(ENCODERS[msg_id](self.mav, snap, self.identity))
 
     def _send_now(self, msg_id: int) -> None:
         if self.identity.position_estimate or msg_id not in POSITION_STREAMS:

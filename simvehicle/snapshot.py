@@ -1,6 +1,6 @@
 """The vehicle's telemetry at one wake (`telemetry.Snapshot`), each field converted to its wire frame on first
 use: most wakes send one or two streams (LOCAL_POSITION_NED, ATTITUDE_QUATERNION), which need four fields
-of the thirty. Local NED about the spawn point, FRD body, optional sensor noise (drawn once per wake)."""
+of the thirty. Local NED about the spawn point, FRD body, optional sensor noise (drawn once per wake, `WakeNoise`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -50,6 +50,28 @@ class lazy(Generic[T]):
         return value
 
 
+class WakeNoise:
+    """A vehicle's sensor noise, one draw per wake: the position, velocity and attitude offsets drawn together, in
+    that order, by the first snapshot of the wake that reads any of them, and shared by every snapshot of the wake
+    (a host sends the fixed-rate streams before the vehicle's other traffic: `telemetry_batch`)."""
+
+    def __init__(self, spec: "NoiseSpec", rng: np.random.Generator) -> None:
+        self.spec, self.rng = spec, rng
+        self._drawn: tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None] | None = None
+
+    def new_wake(self) -> None:
+        self._drawn = None
+
+    def offsets(self) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """(position m, velocity m/s, attitude rad) offsets of this wake; None where that noise is off."""
+        if self._drawn is None:
+            s, r = self.spec, self.rng
+            self._drawn = (r.normal(0.0, s.position_m, 3) if s.position_m > 0 else None,
+                           r.normal(0.0, s.velocity_mps, 3) if s.velocity_mps > 0 else None,
+                           r.normal(0.0, s.attitude_rad, 3) if s.attitude_rad > 0 else None)
+        return self._drawn
+
+
 @dataclass(frozen=True, kw_only=True)
 class BodyView:
     """What telemetry reads of a vehicle at one wake: its true body and what acts on it, its modes, where it
@@ -60,8 +82,7 @@ class BodyView:
     command: "InnerCommand"
     model: "QuadrotorParams"
     fsm: "FlightState"
-    noise: "NoiseSpec"
-    rng: np.random.Generator
+    noise: WakeNoise
     home: "Home"
     spawn: np.ndarray
     wall0: float
@@ -81,18 +102,18 @@ class VehicleSnapshot:
     # --- the body, with sensor noise ---------------------------------------------------------
     @lazy
     def _p_enu(self) -> np.ndarray:
-        p, noise = self._v.body.p, self._v.noise
-        return p + self._v.rng.normal(0.0, noise.position_m, 3) if noise.position_m > 0 else p
+        dp = self._v.noise.offsets()[0]
+        return self._v.body.p if dp is None else self._v.body.p + dp
 
     @lazy
     def _v_enu(self) -> np.ndarray:
-        v, noise = self._v.body.v, self._v.noise
-        return v + self._v.rng.normal(0.0, noise.velocity_mps, 3) if noise.velocity_mps > 0 else v
+        dv = self._v.noise.offsets()[1]
+        return self._v.body.v if dv is None else self._v.body.v + dv
 
     @lazy
     def _eta_enu(self) -> np.ndarray:
-        eta, noise = self._v.body.eta, self._v.noise
-        return eta + self._v.rng.normal(0.0, noise.attitude_rad, 3) if noise.attitude_rad > 0 else eta
+        de = self._v.noise.offsets()[2]
+        return self._v.body.eta if de is None else self._v.body.eta + de
 
     # what a batch of vehicles' telemetry reads (`telemetry_batch`): the same noisy values, drawn on first use
     def position_enu(self) -> np.ndarray:

@@ -3,6 +3,7 @@ MAV_CMD_SET_MESSAGE_INTERVAL adjusts. Default rates are PX4's, per link mode (`g
 from __future__ import annotations
 
 import math
+from typing import Collection
 
 from gcs.mavlink.px4 import NORMAL_STREAM_RATES_HZ, ONBOARD_STREAM_RATES_HZ
 
@@ -45,16 +46,17 @@ class StreamScheduler:
         iv = self._interval.get(msg_id)
         return -1 if iv is None else round(iv * 1e6)
 
-    def due(self, now: float, early_s: float = 0.0) -> list[int]:
-        """Streams due by `now + early_s`: a loop that wakes every W seconds passes W / 2, so each
-        message goes out at the wake nearest its deadline (not the next one: a 10 ms stream on a 5 ms
-        wake grid would otherwise flip between 5 and 15 ms intervals on the slightest jitter)."""
+    def due(self, now: float, early_s: float = 0.0, among: Collection[int] | None = None) -> list[int]:
+        """Streams due by `now + early_s` (of `among` only, if given; the others stay due): a loop that wakes every
+        W seconds passes W / 2, so each message goes out at the wake nearest its deadline (not the next one: a
+        10 ms stream on a 5 ms wake grid would otherwise flip between 5 and 15 ms intervals on the slightest
+        jitter)."""
         limit = now + early_s
         if limit < self._soonest:  # most wakes: nothing due (a vehicle host asks 200 times a second per link)
             return []
         out = []
         for msg_id, t in self._next.items():
-            if t <= limit:
+            if t <= limit and (among is None or msg_id in among):
                 out.append(msg_id)
                 iv = self._interval[msg_id]
                 t += iv

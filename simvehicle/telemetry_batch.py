@@ -7,9 +7,10 @@ conversions (ENU -> NED, FLU -> FRD, Euler -> quaternion) on (N, 3) arrays, the 
 array in the wire types, header and CRC per frame (`gcs.mavlink.fixed_frames`). The bytes are the per-vehicle
 encoders' (`telemetry.local_position_ned`, `telemetry.attitude_quaternion`): tests/simvehicle/test_telemetry_batch.py.
 
-A link that signs is left to its own encoders (`takes`), as is a vehicle alone (nothing to share). The sensor
-noise of a wake is drawn when a message is taken, in the order its own encoder would draw it, so a noisy
-vehicle's telemetry is the same whether batched or not.
+They are the first thing a wake sends, right after the physics (`SimVehicle.send_fixed_rate`), before the
+vehicles' input is read: an agent host that ticks just after the samples finds every vehicle's. A link that signs
+is left to its own encoders (`takes`), as is a vehicle alone (nothing to share). The sensor noise of a wake is one
+draw shared by every message (`snapshot.WakeNoise`), so a noisy vehicle's telemetry is the same batched or not.
 """
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ class TelemetryBatch:
     def __init__(self) -> None:
         self._frames = {LOCAL_POSITION_NED: FixedFrames(mavlink2.MAVLink_local_position_ned_message),
                         ATTITUDE_QUATERNION: FixedFrames(mavlink2.MAVLink_attitude_quaternion_message)}
+        self.kinds = frozenset(self._frames)
         self._due: dict[int, list[tuple[MavlinkServer, VehicleSnapshot]]] = {m: [] for m in self._frames}
 
     def takes(self, msg_id: int, server: "MavlinkServer") -> bool:
@@ -44,11 +46,7 @@ class TelemetryBatch:
         return msg_id in self._due and server.codec.signing is None
 
     def take(self, msg_id: int, server: "MavlinkServer", snap: "VehicleSnapshot") -> None:
-        """`msg_id` is due on `server`'s link at this wake, from `snap`; its noise is drawn now."""
-        if msg_id == LOCAL_POSITION_NED:
-            snap.position_enu(), snap.velocity_enu()  # the encoder's order: position, then velocity
-        else:
-            snap.attitude_enu()
+        """`msg_id` is due on `server`'s link at this wake, from `snap` (the wake's noise: `snapshot.WakeNoise`)."""
         self._due[msg_id].append((server, snap))
 
     def send(self) -> int:

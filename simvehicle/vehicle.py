@@ -30,7 +30,7 @@ from .mission_flight import Geo, MissionRunner
 from .params import BootValues, ParamStore
 from .physics import inner_loop_params
 from .server import MavlinkServer, VehicleContext
-from .snapshot import BodyView, VehicleSnapshot
+from .snapshot import BodyView, VehicleSnapshot, WakeNoise
 from .offboard import OffboardTracker
 from .setpoints import AttitudeSetpoint, RateSetpoint, TrajectoryCommand
 from .state import Behaviour, FlightState
@@ -114,6 +114,7 @@ class SimVehicle:
         self.spawn = np.asarray(agent.spawn_m, dtype=float)
         self.wind = tuple(float(w) for w in spec.wind_n) if any(spec.wind_n) else None
         self.rng = np.random.default_rng(spec.noise.seed + agent.id)
+        self.noise = WakeNoise(spec.noise, self.rng)
         # The host's physics steps the body (`simvehicle.physics`); `body` and `on_ground` are what the autopilot
         # and telemetry read of it, handed back once per wake (`adopt`).
         start = self.initial_state()
@@ -162,6 +163,7 @@ class SimVehicle:
         if m.signing.enabled:  # a key provisioned before boot, like PX4's on the SD card
             self._use_signing_key(load_key(m.signing))
         self._now = now
+        self._wake_at: float | None = None
         self._snapshot_cache: Snapshot | None = None
         self._load_mark = (now, time.process_time())
         self.load_permille = 0
@@ -185,13 +187,25 @@ class SimVehicle:
         """The body after this wake's physics steps (`simvehicle.physics`)."""
         self.body, self.on_ground = body, on_ground
 
-    def serve(self, now: float, readable: "set[object] | None" = None, batch: "TelemetryBatch | None" = None
-              ) -> None:
+    def begin_wake(self, now: float) -> None:
+        """A new wake at `now`: the time its telemetry carries, and its sensor noise (one draw, shared by every
+        message of the wake)."""
+        self._now = self._wake_at = now
+        self._snapshot_cache = None
+        self.noise.new_wake()
+
+    def send_fixed_rate(self, batch: "TelemetryBatch") -> None:
+        """This wake's fixed-rate streams that `batch` takes, first of everything the wake sends (as PX4 publishes
+        its estimate as soon as it has it); `serve` sends the rest. After `begin_wake`."""
+        for server in self.servers:
+            server.send_fixed_rate(self._now, 0.5 * self.loop.wake_period_s, batch)
+
+    def serve(self, now: float, readable: "set[object] | None" = None) -> None:
         """Everything but the physics: MAVLink in (from the servers in `readable`, or all), the state machine,
-        the command the inner loop tracks, telemetry out on its deadlines (the streams `batch` takes: by the host,
-        with the other vehicles')."""
-        self._now = now
-        self._snapshot_cache = None  # one telemetry snapshot per wake, shared by every link
+        the command the inner loop tracks, telemetry out on its deadlines."""
+        if self._wake_at != now:
+            self.begin_wake(now)
+        self._snapshot_cache = None  # one snapshot per wake for every link, taken after the commands below
         for server in self.servers:
             if readable is None or server in readable:
                 server.poll(now)
@@ -209,7 +223,7 @@ class SimVehicle:
         for seq in reached:
             log.info("mission item %d reached", seq)
         for server in self.servers:
-            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached, batch=batch)
+            server.send_due(now, early_s=0.5 * self.loop.wake_period_s, texts=texts, reached=reached)
         self._log_flight(now, texts)
 
     def _log_flight(self, now: float, texts: tuple[tuple[int, str], ...]) -> None:
@@ -262,7 +276,7 @@ class SimVehicle:
     def body_view(self) -> BodyView:
         """This wake's body, command and modes, as telemetry reads them (`VehicleSnapshot`)."""
         return BodyView(body=self.body, contact=self.contact, command=self.command, model=self.model, fsm=self.fsm,
-                        noise=self.spec.noise, rng=self.rng, home=self.home, spawn=self.spawn, wall0=self.wall0,
+                        noise=self.noise, home=self.home, spawn=self.spawn, wall0=self.wall0,
                         elapsed_s=self._now - self.boot_s, load_permille=self.load_permille,
                         link_errors=self._link_errors, uplink_loss=self._uplink_loss)
 
