@@ -22,6 +22,7 @@ from gcs.runtime import HostedTag
 from .batch import PendingTick, solve_many
 from .deferred import DeferredWork
 from .intake import HostIntake
+from .outbox import SetpointOutbox
 from .loop import Agent
 from .pacer import Pacer
 
@@ -47,6 +48,7 @@ class AgentHost:
         self.on_samples = len(self.agents) == 1 and phase_lock
         self.deferred = DeferredWork()
         self.intake = HostIntake()  # on the grid: every agent's MAVLink input of a tick, read in one pass
+        self.outbox = SetpointOutbox()  # and their setpoints, encoded in one
         for a in self.agents:  # they tick on the host's deadlines: its late and skipped ticks are theirs
             a.pacer = self.pacer
             a.report.deferred = self.deferred  # and their records and status lines wait for the host's slack
@@ -90,8 +92,12 @@ class AgentHost:
 
             ticks = [(a, AgentTag.run(a.id, gather, a)) for a in flying]
             pending = [(a, t) for a, t in ticks if t is not None]
-            for (a, t), out in zip(pending, solve_many([t.law for _, t in pending])):
-                AgentTag.run(a.id, a.complete, t, out)
+            # every setpoint out (encoded together) before any estimate is published
+            steered = [AgentTag.run(a.id, a.steer, t, out, self.outbox)
+                       for (a, t), out in zip(pending, solve_many([t.law for _, t in pending]))]
+            self.outbox.send()
+            for (a, t), s in zip(pending, steered):
+                AgentTag.run(a.id, a.publish, t, s)
             flying = [a for a in flying if not a.done]
             last = now
             # lock onto when the vehicle took its samples (TIMESYNC), not when this loop drained them; alone, onto

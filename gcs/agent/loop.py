@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import logging
 from dataclasses import replace
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -36,11 +37,22 @@ from .safety import HOLD_AFTER_S, SetpointGuard, check_limits, hover_thrust_upda
 from .vehicle_client import VehicleClient
 from .vehicle_view import VehicleView
 
+if TYPE_CHECKING:
+    from .outbox import SetpointOutbox
+
 log = logging.getLogger(__name__)
 
 RATE_MATCH_TOL_HZ = 1e-9
 VEHICLE_LINK_TIMEOUT_S = 3.0  # no vehicle HEARTBEAT for this long: the vehicle-link token is dropped
 NO_SETPOINT = (np.full(3, np.nan), float("nan"))
+
+
+class Steered(NamedTuple):
+    """What a tick steered with, for its record: the estimate that drove the law and the setpoint sent."""
+
+    p_hat: np.ndarray
+    eta_d: np.ndarray
+    thrust: float
 
 
 class Agent:
@@ -118,6 +130,10 @@ class Agent:
             self.complete(pending, solve(pending.law))
         self.report.deferred.run()
 
+    def complete(self, t: "PendingTick", out: LawOutputs) -> None:
+        """The law's outputs: the observer advances, the setpoint goes, the estimate and the record follow."""
+        self.publish(t, self.steer(t, out))
+
     def prepare(self, now: float, period_ms: float, drained: bool = False) -> "PendingTick | None":
         """Everything up to the law: input, handshake, neighbours, leader, the prediction. None: no state yet.
         `drained`: this tick's MAVLink input is in already (a host's `HostIntake`)."""
@@ -158,15 +174,22 @@ class Agent:
         return PendingTick(now=now, period_ms=period_ms, wall=wall, engaged=engaged, leader_fresh=leader_fresh,
                            gain_scale=own.gain_scale, n_fresh=nbr.n_fresh, law=law)
 
-    def complete(self, t: "PendingTick", out: LawOutputs) -> None:
-        """The law's outputs: the observer advances, the setpoint goes, the estimate and the record follow."""
-        now, wall, v = t.now, t.wall, self.view
+    def steer(self, t: "PendingTick", out: LawOutputs, outbox: "SetpointOutbox | None" = None) -> Steered:
+        """The observer advances and the setpoint goes (to a host's `outbox`, sent with the others' before any
+        estimate is published)."""
+        now = t.now
         p_hat_now = self.p_hat
         # the estimate at this tick drove the law (eq. 13); the observer has advanced one period (eq. 8)
         self.p_hat, self.v_hat, self.a_hat = out.p_hat, out.v_hat, out.a_hat
         if t.engaged:
-            check_limits(self.seq, self.spec.safety, v, now)
-        eta_d, thrust = self._send_setpoint(now, out.setpoint, t.engaged)
+            check_limits(self.seq, self.spec.safety, self.view, now)
+        eta_d, thrust = self._send_setpoint(now, out.setpoint, t.engaged, outbox)
+        return Steered(p_hat=p_hat_now, eta_d=eta_d, thrust=thrust)
+
+    def publish(self, t: "PendingTick", steered: Steered) -> None:
+        """After the setpoint: the estimate for the out-neighbours, the record and the status line."""
+        now, wall, v = t.now, t.wall, self.view
+        p_hat_now, eta_d, thrust = steered.p_hat, steered.eta_d, steered.thrust
         age_s = self._state_age(now)
         self.tx_seq += 1
         # the estimate has advanced one period: it is stamped with the time it is valid for
@@ -195,7 +218,8 @@ class Agent:
             log.info("OFFBOARD and synchronised start: formation control engaged, observer starts at own position")
         return self.engaged_wall is not None and self.seq.engaged
 
-    def _send_setpoint(self, now: float, sp: Setpoint, engaged: bool) -> tuple[np.ndarray, float]:
+    def _send_setpoint(self, now: float, sp: Setpoint, engaged: bool, outbox: "SetpointOutbox | None" = None
+                       ) -> tuple[np.ndarray, float]:
         """Stream the setpoint while the sequencer wants it; returns what was sent (NaN: nothing)."""
         if not self.seq.streaming:
             return NO_SETPOINT
@@ -210,7 +234,7 @@ class Agent:
         if sent.bad_s > HOLD_AFTER_S:
             self.seq.request_safety(now, Px4Mode.HOLD, f"no valid setpoint for {sent.bad_s:.2f} s")
         eta_d, thrust = sent.eta_d, sent.thrust
-        self.client.setpoint(now, sent.q, thrust)
+        self.client.setpoint(now, sent.q, thrust, outbox)
         self.comp.sent(now, self._uplink_delay(), sp.force_n, v.v)
         self.report.stats.state_age_ms.append(self._state_age(now) * 1000.0)
         if engaged:

@@ -3,6 +3,7 @@ constants, the one ENU/FLU -> NED/FRD conversion of a setpoint."""
 from __future__ import annotations
 
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,6 +14,9 @@ from .offboard import Command
 from .ports import VehicleLink
 from .timesync import NS_PER_S
 from .vehicle_view import VehicleView
+
+if TYPE_CHECKING:
+    from .outbox import SetpointOutbox
 
 HEARTBEAT_PERIOD_S = 1.0
 US_PER_S = 1e6
@@ -128,11 +132,17 @@ class VehicleClient:
             self.link.send(self.link.mav.timesync_encode(tc1=now_ns, ts1=ts1))
         view.timesync_requests.clear()
 
-    def setpoint(self, now: float, q_enu_flu: np.ndarray, thrust: float) -> None:
-        """SET_ATTITUDE_TARGET: attitude (unit quaternion w, x, y, z, ENU/FLU) and normalised thrust."""
+    def setpoint(self, now: float, q_enu_flu: np.ndarray, thrust: float, outbox: "SetpointOutbox | None" = None
+                 ) -> None:
+        """SET_ATTITUDE_TARGET: attitude (unit quaternion w, x, y, z, ENU/FLU) and normalised thrust; with `outbox`
+        (a host's), handed to it to be encoded with the other agents' (a link it takes)."""
+        time_boot_ms = int((now - self._boot_s) * MS_PER_S) & 0xFFFFFFFF
+        if outbox is not None and outbox.takes(self.link):
+            outbox.add(self.link, time_boot_ms, q_enu_flu, float(thrust))
+            return
         q = quat_enu_flu_to_ned_frd(q_enu_flu)  # the one ENU/FLU -> NED/FRD conversion
         self.link.send(self.link.mav.set_attitude_target_encode(
-            time_boot_ms=int((now - self._boot_s) * MS_PER_S) & 0xFFFFFFFF, target_system=self.link.target_system,
+            time_boot_ms=time_boot_ms, target_system=self.link.target_system,
             target_component=self.link.target_component, type_mask=ATTITUDE_THRUST_TYPE_MASK,
             q=q.tolist(), body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0,
             thrust=float(thrust)))

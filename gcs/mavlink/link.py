@@ -118,7 +118,10 @@ class MavlinkLink:
         return self.codec.mav
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
-        frame = self.codec.encode(msg)
+        self.send_frame(self.codec.encode(msg))
+
+    def send_frame(self, frame: bytes) -> None:
+        """A frame of this link's codec (its next sequence number: `MavCodec.next_seq`), sent and recorded."""
         self.transport.send(frame)
         self.counters.sent += 1
         if self.tlog is not None:
