@@ -57,16 +57,22 @@ def scenario(n: int, folder: Path) -> Path:
 
 # The stages of a tick, by the frame that runs each (function, file; no function: any in the file): a sample holding
 # the GIL belongs to the first stage here whose frame is on its stack, so a stage that runs inside another comes
-# first (the MAVLink input is read inside the tick's preparation). Zenoh's callbacks run on their own threads.
+# first (an agent alone reads its MAVLink input inside the tick's preparation). Zenoh's callbacks run on their own
+# threads.
 STAGES: tuple[tuple[str, str, str], ...] = (  # (stage, py-spy's qualified function name, file)
-    ("input (MAVLink in, the vehicle's state)", "Agent.serve", "gcs/agent/loop.py"),
+    ("input (MAVLink in, the vehicle's state)", "HostIntake.drain", "gcs/agent/intake.py"),
+    ("input (MAVLink in, the vehicle's state)", "Agent.serve", "gcs/agent/loop.py"),  # an agent alone
     ("prediction and the law's inputs", "Agent.prepare", "gcs/agent/loop.py"),
     ("the law, all agents at once", "solve_many", "gcs/agent/batch.py"),
-    ("output (setpoint, estimate)", "Agent.complete", "gcs/agent/loop.py"),
+    ("setpoints out", "Agent.steer", "gcs/agent/loop.py"),
+    ("setpoints out", "SetpointOutbox.send", "gcs/agent/outbox.py"),
+    ("estimates out, status", "Agent.publish", "gcs/agent/loop.py"),
     ("records and status lines", "DeferredWork.run", "gcs/agent/deferred.py"),
     ("tick bookkeeping (period, landing asked)", "Agent.begin", "gcs/agent/loop.py"),
     ("Zenoh callbacks (estimates in)", "", "gcs/bus/"),
     ("vehicle physics", "", "simvehicle/physics.py"),
+    ("vehicle: telemetry out", "SimVehicle.send_fixed_rate", "simvehicle/vehicle.py"),
+    ("vehicle: telemetry out", "TelemetryBatch.send", "simvehicle/telemetry_batch.py"),
     ("vehicle: MAVLink in", "MavlinkServer.poll", "simvehicle/server.py"),
     ("vehicle: telemetry out", "MavlinkServer.send_due", "simvehicle/server.py"),
     ("vehicle: modes and commands", "SimVehicle.serve", "simvehicle/vehicle.py"),
