@@ -354,7 +354,11 @@ class MavlinkServer:
     # --- writer ---------------------------------------------------------------------------------
     def send_fixed_rate(self, now: float, early_s: float, batch: "TelemetryBatch") -> None:
         """This link's streams of `batch`'s kinds due by `now + early_s`: taken by the batch (encoded with the
-        other vehicles'), or, on a signing link, encoded here; before everything else this wake sends."""
+        other vehicles'), or, on a signing link, encoded here; before everything else this wake sends. Not in a
+        wake whose HEARTBEAT is due: that wake sends in the scheduler's order, the HEARTBEAT first (a ground station
+        locks onto a vehicle's address at its first HEARTBEAT: a position before it is not the vehicle's yet)."""
+        if self.streams.is_due(mavlink2.MAVLINK_MSG_ID_HEARTBEAT, now, early_s):
+            return
         for msg_id in self.streams.due(now, early_s, among=batch.kinds):
             if self.identity.position_estimate or msg_id not in POSITION_STREAMS:
                 if batch.takes(msg_id, self):

@@ -46,6 +46,11 @@ class StreamScheduler:
         iv = self._interval.get(msg_id)
         return -1 if iv is None else round(iv * 1e6)
 
+    def is_due(self, msg_id: int, now: float, early_s: float = 0.0) -> bool:
+        """Whether `msg_id` would be due by `now + early_s` (nothing is taken)."""
+        t = self._next.get(msg_id)
+        return t is not None and t <= now + early_s
+
     def due(self, now: float, early_s: float = 0.0, among: Collection[int] | None = None) -> list[int]:
         """Streams due by `now + early_s` (of `among` only, if given; the others stay due): a loop that wakes every
         W seconds passes W / 2, so each message goes out at the wake nearest its deadline (not the next one: a

@@ -98,3 +98,24 @@ def test_a_host_of_one_encodes_frame_by_frame_and_a_signing_link_is_not_taken() 
     finally:
         one.close()
         many.close()
+
+
+def test_a_wake_that_sends_the_heartbeat_sends_it_first() -> None:
+    """A ground station locks onto a vehicle's address at its first HEARTBEAT: the first wake (every stream due)
+    sends it before any position, as the vehicle's own scheduler orders them; later wakes send positions first."""
+    sc = load_scenario(CONFIG, ["mavlink.gcs_link=false"])
+    host = VehicleHost(sc, sc.ids, now=0.0, transports=lambda _ep: MemoryTransport(), wall=1.7e9)
+    try:
+        host.tick(0.0)
+        ids = [f[7] | f[8] << 8 for f in host.vehicles[0].server.transport.take_sent()]
+        assert ids[0] == mavlink2.MAVLINK_MSG_ID_HEARTBEAT and LOCAL_POSITION_NED in ids
+        for k in range(1, 8):  # the next wakes with a position due and no heartbeat: the position goes first
+            host.tick(k * WAKE_S)
+            ids = [f[7] | f[8] << 8 for f in host.vehicles[0].server.transport.take_sent()]
+            if LOCAL_POSITION_NED in ids and mavlink2.MAVLINK_MSG_ID_HEARTBEAT not in ids:
+                assert ids[0] in (LOCAL_POSITION_NED, ATTITUDE_QUATERNION)
+                break
+        else:
+            raise AssertionError("no wake sent a position without a heartbeat")
+    finally:
+        host.close()
