@@ -14,22 +14,31 @@ draw shared by every message (`snapshot.WakeNoise`), so a noisy vehicle's teleme
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from gcs.control.frames import enu_to_ned, euler_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd
+from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.fixed_frames import FixedFrames
 from gcs.mavlink.px4 import mavlink2
 
 if TYPE_CHECKING:
-    from .server import MavlinkServer
     from .snapshot import VehicleSnapshot
 
 LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 REPR_OFFSET_Q = (1.0, 0.0, 0.0, 0.0)  # no offset: as `telemetry.attitude_quaternion` sends it
 MIN_VEHICLES = 2  # a host of fewer encodes frame by frame
+
+
+class FrameLink(Protocol):
+    """What the batch needs of a vehicle's link (`MavlinkServer`): its codec (ids, sequence numbers, signing) and a
+    way to send a frame packed here."""
+
+    codec: MavCodec
+
+    def send_frame(self, frame: bytes) -> None: ...
 
 
 class TelemetryBatch:
@@ -39,13 +48,13 @@ class TelemetryBatch:
         self._frames = {LOCAL_POSITION_NED: FixedFrames(mavlink2.MAVLink_local_position_ned_message),
                         ATTITUDE_QUATERNION: FixedFrames(mavlink2.MAVLink_attitude_quaternion_message)}
         self.kinds = frozenset(self._frames)
-        self._due: dict[int, list[tuple[MavlinkServer, VehicleSnapshot]]] = {m: [] for m in self._frames}
+        self._due: dict[int, list[tuple[FrameLink, VehicleSnapshot]]] = {m: [] for m in self._frames}
 
-    def takes(self, msg_id: int, server: "MavlinkServer") -> bool:
+    def takes(self, msg_id: int, server: FrameLink) -> bool:
         """Whether this wake's `msg_id` of this link is encoded with the others' (an unsigned link)."""
         return msg_id in self._due and server.codec.signing is None
 
-    def take(self, msg_id: int, server: "MavlinkServer", snap: "VehicleSnapshot") -> None:
+    def take(self, msg_id: int, server: FrameLink, snap: "VehicleSnapshot") -> None:
         """`msg_id` is due on `server`'s link at this wake, from `snap` (the wake's noise: `snapshot.WakeNoise`)."""
         self._due[msg_id].append((server, snap))
 
