@@ -44,8 +44,8 @@ class HostIntake:
             now, view = a.clock.now(), a.view
             for msg in msgs:
                 view.handle(msg, now)
-            for frame in frames:
-                self._kept[frame[7] | frame[8] << 8 | frame[9] << 16].append((a, frame, now))
+            for msg_id, plain in frames.items():
+                self._kept[msg_id].extend((a, frame, now) for frame in plain)
         self._positions()
         self._attitudes()
 

@@ -18,7 +18,7 @@ from gcs.mavlink.fixed_frames import FixedFrames
 from gcs.mavlink.px4 import ATTITUDE_THRUST_TYPE_MASK, mavlink2
 
 if TYPE_CHECKING:
-    from gcs.mavlink.link import MavlinkLink
+    from .ports import VehicleLink
 
 
 class SetpointOutbox:
@@ -26,15 +26,14 @@ class SetpointOutbox:
 
     def __init__(self) -> None:
         self._frames = FixedFrames(mavlink2.MAVLink_set_attitude_target_message)
-        self._queued: list[tuple[MavlinkLink, int, np.ndarray, float]] = []
+        self._queued: list[tuple[VehicleLink, int, np.ndarray, float]] = []
 
     @staticmethod
-    def takes(link: object) -> bool:
-        """A link whose frames may be packed here: a MAVLink link (`send_frame`) that signs nothing, on datagrams."""
-        codec = getattr(link, "codec", None)
-        return hasattr(link, "send_frame") and codec is not None and codec.signing is None and not codec.stream
+    def takes(link: "VehicleLink") -> bool:
+        """A link whose frames may be packed here: one that signs nothing, on datagrams."""
+        return link.codec.signing is None and not link.codec.stream
 
-    def add(self, link: "MavlinkLink", time_boot_ms: int, q_enu_flu: np.ndarray, thrust: float) -> None:
+    def add(self, link: "VehicleLink", time_boot_ms: int, q_enu_flu: np.ndarray, thrust: float) -> None:
         self._queued.append((link, time_boot_ms, q_enu_flu, thrust))
 
     def send(self) -> int:

@@ -8,6 +8,7 @@ from typing import Mapping, Protocol
 from gcs.bus.latest import Fresh
 from gcs.bus.messages import AgentStatus, Estimate, LeaderState, SwarmCommand
 from gcs.bus.start_messages import PreflightReport, SwarmStage
+from gcs.mavlink.codec import MavCodec
 from gcs.mavlink.link import LinkCounters
 from gcs.mavlink.px4 import mavlink2
 from gcs.scenario.topology import TopologyDoc
@@ -17,12 +18,14 @@ class VehicleLink(Protocol):
     target_system: int
     target_component: int
     counters: LinkCounters
+    codec: MavCodec  # its end's ids, sequence numbers and signing
 
     @property
     def mav(self) -> "mavlink2.MAVLink": ...
     def send(self, msg: "mavlink2.MAVLink_message") -> None: ...
+    def send_frame(self, frame: bytes) -> None: ...  # a frame of `codec`, packed elsewhere (a host's outbox)
     def poll(self) -> list["mavlink2.MAVLink_message"]: ...
-    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], list[bytes]]: ...
+    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], dict[int, list[bytes]]]: ...
     def wait(self, timeout_s: float) -> bool: ...
 
 

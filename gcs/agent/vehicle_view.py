@@ -126,7 +126,6 @@ def _heartbeat(v: VehicleView, m, now: float) -> None:
 def _local_position(v: VehicleView, m, now: float) -> None:
     vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
     if v.frame != "origin" or not all(map(math.isfinite, vals)):
-        v.take_local_position(now, m.time_boot_ms, v.p, v.v, False)
         return
     p, vel = local_ned_to_world(np.array(vals[:3]), np.array(vals[3:]), v.origin_enu_m)
     v.take_local_position(now, m.time_boot_ms, p, vel, True)
@@ -154,8 +153,8 @@ def _new_state(v: VehicleView, now: float, time_boot_ms: int) -> None:
 
 def _attitude_quaternion(v: VehicleView, m, now: float) -> None:
     q = (m.q1, m.q2, m.q3, m.q4)
-    finite = all(map(math.isfinite, q))  # on floats: 50 a second per vehicle
-    v.take_attitude(now, quat_to_euler(quat_ned_frd_to_enu_flu(np.array(q))) if finite else v.eta, finite)
+    if all(map(math.isfinite, q)):  # on floats: 50 a second per vehicle
+        v.take_attitude(now, quat_to_euler(quat_ned_frd_to_enu_flu(np.array(q))), True)
 
 
 def _extended_sys_state(v: VehicleView, m, now: float) -> None:

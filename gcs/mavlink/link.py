@@ -150,20 +150,20 @@ class MavlinkLink:
         """Every message waiting from our vehicle."""
         return self.drain({})[0]
 
-    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], list[bytes]]:
-        """Everything waiting: the messages from our vehicle, and apart, the datagrams that are one plain frame
-        (`fixed_frames.plain_frame_id`) of a `plain` id ({id: CRC extra}), checked and counted as messages are, for
-        the caller to unpack (a link that verifies signatures, or a byte stream, puts none apart)."""
+    def drain(self, plain: Mapping[int, int]) -> tuple[list["mavlink2.MAVLink_message"], dict[int, list[bytes]]]:
+        """Everything waiting: the messages from our vehicle, and apart, by message id, the datagrams that are one
+        plain frame (`fixed_frames.plain_frame_id`) of a `plain` id ({id: CRC extra}), checked and counted as
+        messages are, for the caller to unpack (a link that verifies signatures, or a byte stream, puts none apart)."""
         now = self.clock()
         msgs: list[mavlink2.MAVLink_message] = []
-        frames: list[bytes] = []
+        frames: dict[int, list[bytes]] = {}
         apart = plain if self.codec.signing is None and not self.codec.stream else {}
         for data, source in self.transport.recv():
             msg_id = plain_frame_id(data, apart) if apart else None
             if msg_id is None:
                 msgs.extend(self.accept(data, source, now))
-            elif self.accept_frame(data, source, now):
-                frames.append(data)
+            elif self.accept_frame(data, msg_id, source, now):
+                frames.setdefault(msg_id, []).append(data)
         return msgs, frames
 
     def accept(self, data: bytes, source: object, now: float) -> list["mavlink2.MAVLink_message"]:
@@ -184,12 +184,12 @@ class MavlinkLink:
             self.transport.reply_to(source)
         return out
 
-    def accept_frame(self, frame: bytes, source: object, now: float) -> bool:
+    def accept_frame(self, frame: bytes, msg_id: int, source: object, now: float) -> bool:
         """A datagram that is one whole, unsigned MAVLink 2 frame whose CRC the caller has checked and whose payload
         it unpacks itself (`fixed_frames.plain_frame_id`): counted, recorded and held to the vehicle's system and
         address as `accept` holds a message; True if it is our vehicle's."""
         system, component = frame[5], frame[6]
-        if not self._from_vehicle(system, component, frame[7] | frame[8] << 8 | frame[9] << 16, source, now):
+        if not self._from_vehicle(system, component, msg_id, source, now):
             return False
         self.counters.received += 1
         self.counters.sequence.see(system, component, frame[4])

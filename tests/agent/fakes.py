@@ -66,7 +66,7 @@ class FakeLink:
         self.clock, self.vehicle = clock, vehicle
         self.target_system, self.target_component = sysid, mavlink2.MAV_COMP_ID_AUTOPILOT1
         self.counters = LinkCounters()
-        self._ours = MavCodec(245, 190)
+        self._ours = self.codec = MavCodec(245, 190)  # the agent's end (plain: a host's outbox packs its frames)
         self._theirs = MavCodec(sysid, 1)
         self.sent: list = []
         self._period = 1.0 / telemetry_hz
@@ -80,7 +80,10 @@ class FakeLink:
         return self._ours.mav
 
     def send(self, msg) -> None:
-        [msg] = self._theirs.decode(self._ours.encode(msg)).messages  # as the vehicle would read it
+        self.send_frame(self._ours.encode(msg))
+
+    def send_frame(self, frame: bytes) -> None:
+        [msg] = self._theirs.decode(frame).messages  # as the vehicle would read it
         self.sent.append(msg)
         self.counters.sent += 1
         v = self.vehicle
@@ -158,18 +161,19 @@ class FakeLink:
     def poll(self) -> list:
         return self.drain({})[0]
 
-    def drain(self, plain) -> tuple[list, list[bytes]]:
+    def drain(self, plain) -> tuple[list, dict[int, list[bytes]]]:
         """As `MavlinkLink.drain`: through the real codec, as the wire would carry them, plain frames apart."""
         self._produce(self.clock.now())
         out, self._inbox = self._inbox, []
-        msgs, frames = [], []
+        msgs, frames = [], {}
         for raw in out:
             data = self._theirs.encode(raw)
-            if plain_frame_id(data, plain) is not None:
-                frames.append(data)
+            msg_id = plain_frame_id(data, plain)
+            if msg_id is not None:
+                frames.setdefault(msg_id, []).append(data)
             else:
                 msgs.extend(self._ours.decode(data).messages)
-        self.counters.received += len(msgs) + len(frames)
+        self.counters.received += len(msgs) + sum(map(len, frames.values()))
         return msgs, frames
 
 

@@ -12,6 +12,7 @@ from gcs.agent.deferred import DeferredWork
 from gcs.agent.host import AgentHost, AgentTag
 from gcs.agent.reporting import Recorder
 from gcs.agent.reporting import STATUS_EVERY_TICKS
+from gcs.mavlink.px4 import mavlink2
 
 from .fakes import StallingClock, hosted
 
@@ -95,13 +96,13 @@ class SpyRecorder(Recorder):
 def _spied(agents, links, events, fail_at: int | None = None):
     for a, link in zip(agents, links):
         a.report.rec = SpyRecorder(a.id, events, fail_at if a.id == agents[0].id else None)
-        send = link.send
+        send_frame = link.send_frame  # every frame the link sends (a message encoded, or a host's outbox's)
 
-        def spy(msg, send=send, i=a.id):
-            if msg.get_type() == "SET_ATTITUDE_TARGET":
+        def spy(frame, send_frame=send_frame, i=a.id):
+            if frame[7] | frame[8] << 8 | frame[9] << 16 == mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
                 events.append(("setpoint", i))
-            send(msg)
-        link.send = spy
+            send_frame(frame)
+        link.send_frame = spy
 
 
 def _runs(events: list) -> list[tuple[str, int]]:

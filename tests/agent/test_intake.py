@@ -107,7 +107,8 @@ def test_plain_frames_are_put_apart_only_where_the_link_reads_no_signatures() ->
     plain.link.transport.deliver(heartbeat)
     plain.link.transport.deliver(frame)
     msgs, frames = plain.link.drain(extras)
-    assert [m.get_type() for m in msgs] == ["HEARTBEAT"] and frames == [frame]
+    assert [m.get_type() for m in msgs] == ["HEARTBEAT"]
+    assert frames == {mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: [frame]}
     signed.link.transport.deliver(frame)  # unsigned, where signing is required: refused, never put apart
     msgs, frames = signed.link.drain(extras)
-    assert msgs == [] and frames == [] and signed.link.counters.bad_signature == 1
+    assert msgs == [] and frames == {} and signed.link.counters.bad_signature == 1
