@@ -15,9 +15,7 @@ from . import instances, read_graph, read_run, read_swarm
 from .read_links import parse_links
 from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpec
 from .reader import Node, Source
-
-_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where installed: 10x faster on big swarms
-
+from .yaml_document import read_document
 
 def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
     """Apply `dotted.key=value` overrides (value parsed as YAML) to a raw scenario mapping."""
@@ -112,39 +110,9 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{source}: cannot read scenario file: {exc.strerror}") from exc
     try:
-        root = yaml.compose(text, Loader=_SAFE_LOADER)
-        positions = key_positions(root, source)
-        raw = _SAFE_LOADER("").construct_document(root) if root is not None else None  # parsed once
+        raw, positions = read_document(text, source)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{source}: not valid YAML: {exc}") from exc
     if overrides:
         raw = apply_overrides(raw, overrides, source)
     return parse_scenario(raw, Source(source, positions))
-
-
-def key_positions(root: yaml.Node | None, source: str) -> dict[str, tuple[int, int]]:
-    """Where each key path of the document starts (1-based line and column), as the reader names paths
-    (`control.observer.k1`, `agents[2].offset_m`); a key given twice in one mapping is refused (YAML would keep
-    the last one silently)."""
-    out: dict[str, tuple[int, int]] = {}
-    todo: list[tuple[yaml.Node, str]] = [(root, "")] if root is not None else []
-    while todo:
-        node, path = todo.pop()
-        if isinstance(node, yaml.MappingNode):
-            seen: dict[str, int] = {}
-            for key, value in node.value:
-                name = str(key.value)
-                line = key.start_mark.line + 1
-                child = f"{path}.{name}" if path else name
-                if name in seen:
-                    raise ScenarioError(f"{source}:{line}:{key.start_mark.column + 1}: {child}: given twice (first on "
-                                        f"line {seen[name]}): remove one")
-                seen[name] = line
-                out[child] = (line, key.start_mark.column + 1)
-                todo.append((value, child))
-        elif isinstance(node, yaml.SequenceNode):
-            for k, item in enumerate(node.value):
-                child = f"{path}[{k}]"
-                out[child] = (item.start_mark.line + 1, item.start_mark.column + 1)
-                todo.append((item, child))
-    return out

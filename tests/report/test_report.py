@@ -1,4 +1,6 @@
+import contextlib
 import importlib.util
+import io
 import json
 import shutil
 import struct
@@ -33,7 +35,12 @@ def run_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def written(run_dir):
-    return run_report(run_dir)
+    """`gcs report` on the run, once for the module (drawing the figures is most of this file's time): the files it
+    wrote and what it printed."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["report", str(run_dir)]) == 0
+    return sorted((run_dir / REPORT_DIR).iterdir()), out.getvalue()
 
 
 def png_size(path: Path) -> tuple[int, int]:
@@ -46,7 +53,8 @@ def png_size(path: Path) -> tuple[int, int]:
 
 @needs_matplotlib
 def test_every_figure_is_a_sensible_png(run_dir, written):
-    assert [p.name for p in written] == [f.filename for f in FIGURES] + [REPORT_MD]
+    files, _ = written
+    assert [p.name for p in files] == sorted([f.filename for f in FIGURES] + [REPORT_MD])
     for spec in FIGURES:
         path = run_dir / REPORT_DIR / spec.filename
         width, height = png_size(path)
@@ -91,9 +99,8 @@ def test_overrides_recorded_by_gcs_up_are_applied(run_dir, tmp_path):
 
 
 @needs_matplotlib
-def test_cli_report_writes_the_figures(run_dir, capsys):
-    assert main(["report", str(run_dir)]) == 0
-    out = capsys.readouterr().out
+def test_cli_report_says_what_it_wrote(written):
+    _, out = written
     assert REPORT_MD in out and all(f.filename in out for f in FIGURES)
 
 
