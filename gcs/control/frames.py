@@ -97,7 +97,7 @@ def rotation_matrix(eta: np.ndarray) -> np.ndarray:
         [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
         [-st, ct * sf, ct * cf],
     ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    return np.moveaxis(np.asarray(rows), (0, 1), (-2, -1))  # (3, 3, ...) -> (..., 3, 3)
 
 
 def quat_normalised(q: np.ndarray | list[float], tol: float) -> np.ndarray | None:
