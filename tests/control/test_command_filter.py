@@ -10,6 +10,7 @@ from gcs.control.attitude import (
     DEFAULT_ACCEL_AUTHORITY,
     DEFAULT_MAX_RATE_RAD_S,
     CommandFilterParams,
+    command_filter_step,
     command_filter_step_c,
 )
 from gcs.control.inner_loop import InnerLoopParams, initial_state, inner_step
@@ -105,3 +106,50 @@ def test_large_attitude_steps_settle_without_overshoot(axis: int, deg: float) ->
     assert np.max(torque) < 1.0
     others = [i for i in range(3) if i != axis]
     assert np.abs(s.body.eta[others]).max() < 1e-3
+
+
+# Known values of one step, each axis with limits of its own (wn = 10: gain wn/2 = 5, the braking curve's edge
+# a / 25), so that an axis that read another's rate or acceleration, or a wrong edge, gives other numbers.
+AXES = CommandFilterParams(natural_freq_rad_s=10.0, max_rate_rad_s=(50.0, 60.0, 70.0),
+                           max_accel_rad_s2=(20.0, 40.0, 10.0))
+
+
+@pytest.mark.parametrize("step", [command_filter_step_c, command_filter_step])
+def test_on_the_braking_curve_each_axis_uses_its_own_acceleration(step):
+    """|e| beyond the edge a/gain^2: the rate command is sqrt(2 a (|e| - edge/2)) = 8, 12, 6 rad/s (a = 20, 40,
+    10; edges 0.8, 1.6, 0.4 rad); from 0.5 rad/s below it, x'' = 4 gain 0.5 = 10, within every limit."""
+    x, xd, xdd = step(_vec(step, 0.0, 0.0, 0.0), _vec(step, 7.5, 11.5, 5.5), _vec(step, 2.0, 2.6, 2.0), AXES, DT_ATT)
+    np.testing.assert_allclose(np.ravel(xdd), [10.0, 10.0, 10.0], rtol=1e-12)
+    np.testing.assert_allclose(np.ravel(xd), [7.52, 11.52, 5.52], rtol=1e-12)
+    np.testing.assert_allclose(np.ravel(x), [DT_ATT * 7.52, DT_ATT * 11.52, DT_ATT * 5.52], rtol=1e-12)
+
+
+@pytest.mark.parametrize("step", [command_filter_step_c, command_filter_step])
+def test_each_axis_keeps_its_own_rate_and_acceleration_limits(step):
+    rates = CommandFilterParams(natural_freq_rad_s=10.0, max_rate_rad_s=(3.0, 4.0, 5.0),
+                                max_accel_rad_s2=(20.0, 40.0, 10.0))
+    # the rate command capped at each axis's max rate, approached from 0.1 rad/s below: x'' = 4 gain 0.1 = 2
+    _, _, xdd = step(_vec(step, 0.0, 0.0, 0.0), _vec(step, 2.9, 3.9, 4.9), _vec(step, 2.0, 2.0, 2.0), rates, DT_ATT)
+    np.testing.assert_allclose(np.ravel(xdd), [2.0, 2.0, 2.0], rtol=1e-9)
+    # from rest, far from the target: each axis accelerates at its own limit
+    _, xd, xdd = step(_vec(step, 0.0, 0.0, 0.0), _vec(step, 0.0, 0.0, 0.0), _vec(step, 2.0, -2.0, 2.0), rates, DT_ATT)
+    np.testing.assert_allclose(np.ravel(xdd), [20.0, -40.0, 10.0], rtol=1e-12)
+    np.testing.assert_allclose(np.ravel(xd), [DT_ATT * 20.0, -DT_ATT * 40.0, DT_ATT * 10.0], rtol=1e-12)
+
+
+def _vec(step, a: float, b: float, c: float):
+    """The filter's input as the step function takes it: a tuple of floats, or an array for the array adapter."""
+    return (a, b, c) if step is command_filter_step_c else np.array([a, b, c])
+
+
+def test_the_parameter_checks_accept_the_edges_of_their_ranges_and_say_what_is_unset():
+    """Any positive frequency, rate and acceleration (below 1 too) and an authority of exactly 1 are valid; a
+    filter whose acceleration limits are not derived yet says how to derive them."""
+    CommandFilterParams(natural_freq_rad_s=0.5, max_rate_rad_s=(0.5, 0.5, 0.5), max_accel_rad_s2=(0.5, 0.5, 0.5),
+                        accel_authority=1.0)
+    for bad in (dict(natural_freq_rad_s=0.0), dict(max_rate_rad_s=(1.0, 0.0, 1.0)), dict(accel_authority=1.01)):
+        with pytest.raises(ValueError):
+            CommandFilterParams(**bad)
+    with pytest.raises(ValueError, match=r"^command filter max_accel_rad_s2 is unset: derive it with "
+                                         r"CommandFilterParams\.for_model$"):
+        command_filter_step_c((0.0,) * 3, (0.0,) * 3, (0.0,) * 3, CommandFilterParams(), DT_ATT)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from gcs.control.observer import ObserverGains, disagreement, observer_step
+from gcs.control.observer import ObserverGains, disagreement, gain_bound, observer_step
 
 RING_NBR = np.array([[1], [2], [3], [0]])
 F = np.array([[4, 0, 0], [0, 4, 0], [-4, 0, 0], [0, -4, 0]], dtype=float)
@@ -58,3 +58,21 @@ def test_absent_neighbour_with_zero_weight_is_ignored_even_if_nan():
 def test_gains_must_be_positive():
     with pytest.raises(ValueError, match="k1"):
         ObserverGains(0, 1)
+
+
+def test_an_unpinned_agent_ignores_the_leader_state_and_an_absent_neighbour_is_ignored_even_as_nan():
+    """b_i = 0 and w_ij = 0 leave their terms out of eq. 8's bracket, whatever the leader's or that neighbour's
+    values (a receiver that never heard the leader holds NaN there)."""
+    nan3 = np.full(3, np.nan)
+    got = disagreement(np.array([1.0, 2.0, 3.0]), np.array([[0.0, 0.0, 0.0], [np.nan] * 3]), np.array([2.0, 0.0]),
+                       np.array(0.0), nan3)
+    np.testing.assert_array_equal(got, [2.0, 4.0, 6.0])
+
+
+def test_the_gain_bound_of_a_single_weakly_pinned_agent():
+    """H = [b] = [0.5]: lam = 0.5, so k < 2 Re(lam) / (|lam|^2 dt) = 4 / dt."""
+    assert gain_bound(np.array([[0.5]]), 0.01) == pytest.approx(400.0, rel=1e-12)
+    # a ring pinned at one agent: every eigenvalue enters, the bound is the smallest
+    h = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    lam = np.linalg.eigvalsh(h)
+    assert gain_bound(h, 0.01) == pytest.approx(min(2 * lam / (lam**2 * 0.01)), rel=1e-12)
