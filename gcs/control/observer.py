@@ -75,7 +75,7 @@ def observer_rates(
     *, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
     nbr_p_hat: np.ndarray, nbr_v_hat: np.ndarray, nbr_a_hat: np.ndarray, nbr_offset: np.ndarray,
     w_nbrs: np.ndarray, b: np.ndarray, p0: np.ndarray, v0: np.ndarray, u0: np.ndarray,
-    gains: ObserverGains, order: int = 2,
+    gains: ObserverGains, order: int,
 ) -> ObserverRates:
     """(phat', vhat', ahat') of eq. 8 (order 2, ahat and u0 unused) or of the order-3 observer."""
     xi = np.asarray(p_hat, dtype=float) - offset
@@ -89,7 +89,7 @@ def observer_rates(
 
 
 def observer_advance(
-    p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, rates: ObserverRates, dt: float, order: int = 2
+    p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, rates: ObserverRates, dt: float, order: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One step from the rates: forward Euler, plus dt^2/2 ahat on phat (exact on the chain) for order 3."""
     if order == 2:
@@ -101,7 +101,7 @@ def observer_step(
     *, p_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, offset: np.ndarray,
     nbr_p_hat: np.ndarray, nbr_v_hat: np.ndarray, nbr_a_hat: np.ndarray, nbr_offset: np.ndarray,
     w_nbrs: np.ndarray, b: np.ndarray, p0: np.ndarray, v0: np.ndarray, u0: np.ndarray,
-    gains: ObserverGains, dt: float, order: int = 2,
+    gains: ObserverGains, dt: float, order: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One step of the observer. Returns (phat, vhat, ahat) at t + dt (ahat = 0 for order 2)."""
     rates = observer_rates(

@@ -16,7 +16,7 @@ def run_ring(p_hat, v_hat, p0_fn, gains, t_end, dt=0.01):
         p_hat, v_hat, _ = observer_step(
             p_hat=p_hat, v_hat=v_hat, a_hat=ZERO, offset=F, nbr_p_hat=p_hat[RING_NBR], nbr_v_hat=v_hat[RING_NBR],
             nbr_a_hat=ZERO[RING_NBR], nbr_offset=F[RING_NBR], w_nbrs=w, b=B, p0=p0, v0=v0, u0=np.zeros(3),
-            gains=gains, dt=dt)
+            gains=gains, dt=dt, order=2)
     return p_hat, v_hat
 
 
