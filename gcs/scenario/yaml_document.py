@@ -66,6 +66,9 @@ class _Walk:
         self.positions: Positions = {}
         self.constructor = yaml.SafeLoader("")  # the scalars and merges past the plain forms
         self._open: set[int] = set()  # the collections being built (an alias back into one is a cycle)
+        # mappings whose keys were checked: PyYAML's merge (`<<: *base`) flattens a node in place, so an alias to it
+        # seen later holds a merged key and its override both, which is not a key given twice
+        self._checked: set[int] = set()
 
     def value(self, node: yaml.Node, path: str) -> Any:
         if isinstance(node, yaml.ScalarNode):
@@ -93,20 +96,22 @@ class _Walk:
     def mapping(self, node: yaml.MappingNode, path: str) -> dict:
         merged = any(key.tag == _MERGE for key, _ in node.value)
         out: dict = {}
-        first_line: dict[str, int] = {}
+        first_line: dict[str, int] | None = None if id(node) in self._checked else {}
+        self._checked.add(id(node))
         for key, item in node.value:
             if not isinstance(key, yaml.ScalarNode):
                 self.fail(key, path or "the document", "a key must be a plain value, not a list or mapping")
             name = str(key.value)
             line = key.start_mark.line + 1
             child = f"{path}.{name}" if path else name
-            if name in first_line:
-                self.fail(key, child, f"given twice (first on line {first_line[name]}): remove one")
-            first_line[name] = line
+            if first_line is not None:
+                if name in first_line:
+                    self.fail(key, child, f"given twice (first on line {first_line[name]}): remove one")
+                first_line[name] = line
             self.positions[child] = (line, key.start_mark.column + 1)
             item_value = self.value(item, child)
             if not merged:
-                out[self.scalar(key)] = item_value
+                out[self.scalar(key)] = item_value  # a flattened merge: its own pairs come last and win
         if merged:  # `<<: *base`: PyYAML's own merge order and override rules
             return self.constructor.construct_object(node, deep=True)
         return out

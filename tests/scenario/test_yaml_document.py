@@ -39,8 +39,10 @@ set: !!set {a, b}
 3: an int key
 1.5: a float key
 base: &base {x: 1, y: 2}
-merged: {<<: *base, y: 3}
+merged: &merged {<<: *base, y: 3}
 aliased: [*base, *base]
+merged_again: [*merged, *merged]
+deeper: {<<: *merged, z: 4}
 """
 
 
