@@ -8,7 +8,7 @@ holds (strings, decimal integers and floats) are read directly, and every other 
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
 
@@ -18,6 +18,7 @@ _BASE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where in
 
 _STR, _INT, _FLOAT = "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"
 _SEQ, _MAP, _MERGE = "tag:yaml.org,2002:seq", "tag:yaml.org,2002:map", "tag:yaml.org,2002:merge"
+_VALUE = "tag:yaml.org,2002:value"  # the `=` key, which PyYAML reads as the string "="
 
 Positions = dict[str, tuple[int, int]]
 
@@ -50,14 +51,18 @@ def compose(text: str) -> yaml.Node | None:
 
 
 def read_document(text: str, source: str) -> tuple[Any, Positions]:
-    """The value of the YAML `text` (as `yaml.safe_load`) and, for each key path as the reader names paths
-    (`control.observer.k1`, `agents[2].offset_m`), its 1-based line and column. A key given twice in one mapping is
-    refused (YAML would keep the last one silently); a yaml.YAMLError where the text is not YAML."""
+    """The value of the YAML `text` (as `yaml.safe_load`: an alias is the same object as its anchor) and, for each key
+    path as the reader names paths (`control.observer.k1`, `agents[2].offset_m`), its 1-based line and column. A key
+    given twice in one mapping is refused (YAML would keep the last one silently), as is a value PyYAML cannot read
+    for its tag (`0x_`, `2001-02-30`, `!!int foo`), at its line; a yaml.YAMLError where the text is not YAML."""
     root = compose(text)
     if root is None:
         return None, {}
     walk = _Walk(source)
-    return walk.value(root, ""), walk.positions
+    try:
+        return walk.value(root, ""), walk.positions
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply to read (a scenario is a few levels deep)") from None
 
 
 class _Walk:
@@ -66,24 +71,30 @@ class _Walk:
         self.positions: Positions = {}
         self.constructor = yaml.SafeLoader("")  # the scalars and merges past the plain forms
         self._open: set[int] = set()  # the collections being built (an alias back into one is a cycle)
-        # mappings whose keys were checked: PyYAML's merge (`<<: *base`) flattens a node in place, so an alias to it
-        # seen later holds a merged key and its override both, which is not a key given twice
-        self._checked: set[int] = set()
+        self._built: dict[int, Any] = {}  # each collection node's value, built once: an alias shares it
 
     def value(self, node: yaml.Node, path: str) -> Any:
         if isinstance(node, yaml.ScalarNode):
-            return self.scalar(node)
-        if id(node) in self._open:
+            return self.scalar(node, path)
+        key = id(node)
+        if key in self._built:  # an alias: the anchor's value, and the positions under this path too
+            self.place(node, path)
+            return self._built[key]
+        if key in self._open:
             self.fail(node, path, "an alias refers back into itself: a scenario holds no recursive values")
-        self._open.add(id(node))
+        self._open.add(key)
         try:
             if isinstance(node, yaml.SequenceNode) and node.tag == _SEQ:
-                return self.sequence(node, path)
-            if isinstance(node, yaml.MappingNode) and node.tag == _MAP:
-                return self.mapping(node, path)
-            return self.constructor.construct_object(node, deep=True)  # an explicit tag (!!set, !!omap, ...)
+                out = self.sequence(node, path)
+            elif isinstance(node, yaml.MappingNode) and node.tag == _MAP:
+                out = self.mapping(node, path)
+            else:  # an explicit tag (!!set, !!omap, ...)
+                self.place(node, path)
+                out = self.construct(node, path)
         finally:
-            self._open.discard(id(node))
+            self._open.discard(key)
+        self._built[key] = out
+        return out
 
     def sequence(self, node: yaml.SequenceNode, path: str) -> list:
         out = []
@@ -96,41 +107,69 @@ class _Walk:
     def mapping(self, node: yaml.MappingNode, path: str) -> dict:
         merged = any(key.tag == _MERGE for key, _ in node.value)
         out: dict = {}
-        first_line: dict[str, int] | None = None if id(node) in self._checked else {}
-        self._checked.add(id(node))
+        first_line: dict[str, int] = {}
         for key, item in node.value:
             if not isinstance(key, yaml.ScalarNode):
                 self.fail(key, path or "the document", "a key must be a plain value, not a list or mapping")
             name = str(key.value)
             line = key.start_mark.line + 1
             child = f"{path}.{name}" if path else name
-            if first_line is not None:
-                if name in first_line:
-                    self.fail(key, child, f"given twice (first on line {first_line[name]}): remove one")
-                first_line[name] = line
+            if name in first_line:
+                self.fail(key, child, f"given twice (first on line {first_line[name]}): remove one")
+            first_line[name] = line
             self.positions[child] = (line, key.start_mark.column + 1)
             item_value = self.value(item, child)
             if not merged:
-                out[self.scalar(key)] = item_value  # a flattened merge: its own pairs come last and win
+                out[key.value if key.tag == _VALUE else self.scalar(key, child)] = item_value
         if merged:  # `<<: *base`: PyYAML's own merge order and override rules
-            return self.constructor.construct_object(node, deep=True)
+            return self.construct(node, path)
         return out
 
-    def scalar(self, node: yaml.ScalarNode) -> Any:
+    def scalar(self, node: yaml.ScalarNode, path: str) -> Any:
         tag, text = node.tag, node.value
         if tag == _STR:
             return text
         if tag == _INT:
             digits = text[1:] if text[:1] == "-" else text
-            if digits.isascii() and digits.isdigit() and (digits == "0" or digits[0] != "0"):
-                return int(text)  # decimal (0b, 0x, 0o17, 1_000 and 1:30 are PyYAML's)
+            if digits.isascii() and digits.isdigit() and (digits == "0" or digits[0] != "0") and len(digits) < 4000:
+                return int(text)  # decimal (0b, 0x, 0o17, 1_000, 1:30 and Python's digit limit are PyYAML's)
         elif tag == _FLOAT and "_" not in text and ":" not in text:
             try:
                 return float(text)  # decimal (.inf, .nan, 1_0.5 and 1:30.5 are PyYAML's)
             except ValueError:
                 pass
-        return self.constructor.construct_object(node, deep=True)
+        return self.construct(node, path)
 
-    def fail(self, node: yaml.Node, path: str, problem: str) -> None:
+    def construct(self, node: yaml.Node, path: str) -> Any:
+        """PyYAML's safe constructor for this node (its own tags, merges and checks); what it built of the nodes
+        below is theirs too, so that an alias to one of them shares it."""
+        try:
+            out = self.constructor.construct_object(node, deep=True)
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError) as exc:
+            shown = node.value if isinstance(node, yaml.ScalarNode) else node.tag
+            self.fail(node, path, f"not a valid {node.tag.rsplit(':', 1)[-1]}: {shown!r} ({exc})")
+        if not isinstance(node, yaml.ScalarNode):
+            for built, value in self.constructor.constructed_objects.items():
+                if not isinstance(built, yaml.ScalarNode):
+                    self._built.setdefault(id(built), value)
+        return out
+
+    def place(self, node: yaml.Node, path: str) -> None:
+        """The positions under `path` of a collection already built (an alias) or built by PyYAML (a tagged one)."""
+        todo = [(node, path)]
+        while todo:
+            node, path = todo.pop()
+            if isinstance(node, yaml.MappingNode):
+                for key, item in node.value:
+                    child = f"{path}.{key.value}" if path else str(key.value)
+                    self.positions[child] = (key.start_mark.line + 1, key.start_mark.column + 1)
+                    todo.append((item, child))
+            elif isinstance(node, yaml.SequenceNode):
+                for k, item in enumerate(node.value):
+                    child = f"{path}[{k}]"
+                    self.positions[child] = (item.start_mark.line + 1, item.start_mark.column + 1)
+                    todo.append((item, child))
+
+    def fail(self, node: yaml.Node, path: str, problem: str) -> NoReturn:
         mark = node.start_mark
-        raise ScenarioError(f"{self.source}:{mark.line + 1}:{mark.column + 1}: {path}: {problem}")
+        raise ScenarioError(f"{self.source}:{mark.line + 1}:{mark.column + 1}: {path or 'the document'}: {problem}")

@@ -89,3 +89,23 @@ def test_text_that_is_not_yaml_is_yamls_error():
     with pytest.raises(yaml.YAMLError):
         read_document("a: [1, 2\n", "f.yaml")
     assert read_document("", "f.yaml") == (None, {})
+
+
+def test_an_alias_is_its_anchors_object_as_safe_load_makes_it():
+    """So an override of the anchored value (`gcs up --set base.k=2`) reaches every alias of it, as before."""
+    value, positions = read_document("base: &b {k: [1]}\nother: *b\nlist: [*b]\n", "f.yaml")
+    assert value["other"] is value["base"] and value["list"][0] is value["base"]
+    assert positions["other.k"] == (1, 11) and positions["list[0].k[0]"] == (1, 15)  # the anchor's lines
+
+
+@pytest.mark.parametrize("text, message", [
+    ("a: 0x_\n", "f.yaml:1:4: a: not a valid int: '0x_'"),
+    ("a:\n  b: 2001-02-30\n", "f.yaml:2:6: a.b: not a valid timestamp: '2001-02-30'"),
+    ("a: [1, !!int foo]\n", "f.yaml:1:8: a[1]: not a valid int: 'foo'"),
+    ("a: " + "1" * 5000 + "\n", "f.yaml:1:4: a: not a valid int: '1111"),
+    ("[" * 700 + "]" * 700, "f.yaml: nested too deeply to read"),  # past Python's recursion, within libyaml
+])
+def test_a_value_pyyaml_cannot_read_is_refused_at_its_line(text, message):
+    with pytest.raises(ScenarioError) as refused:
+        read_document(text, "f.yaml")
+    assert str(refused.value).startswith(message)
