@@ -94,6 +94,11 @@ class RateLimitedWarnings(logging.Filter):
         with self._lock:
             return dict(self._seen)
 
+    def clear(self) -> None:
+        """Forget the counts: every kind passes its first few again."""
+        with self._lock:
+            self._seen.clear()
+
 
 WARNINGS = RateLimitedWarnings()  # the process's one filter, installed by setup_logging
 ALWAYS = {"always": True}  # logging's `extra` for a record the rate limit never holds back

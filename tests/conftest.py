@@ -4,10 +4,13 @@ test that starts one fails, see `_no_process_in_the_fast_tier`), no socket beyon
 fixed sleep."""
 from __future__ import annotations
 
+import logging
 import subprocess
 from pathlib import Path
 
 import pytest
+
+from gcs.runtime import WARNINGS
 
 INTEGRATION_DIR = Path(__file__).parent / "integration"
 
@@ -32,3 +35,15 @@ def _no_process_in_the_fast_tier(request: pytest.FixtureRequest, monkeypatch: py
         raise ProcessInFastTier(f"{request.node.nodeid} starts a process but is not marked integration: {args[:1]}")
 
     monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+
+
+@pytest.fixture(autouse=True)
+def _warnings_counted_per_test():
+    """Every test starts with the process's warning rate limit at zero and off the root logger's handlers (a test
+    that runs a command in-process installs it, `setup_logging`): no test sees the warnings of the tests before it
+    counted, whatever the order the tests run in."""
+    yield
+    WARNINGS.clear()
+    for handler in logging.getLogger().handlers:
+        handler.removeFilter(WARNINGS)
+
