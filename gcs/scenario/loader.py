@@ -17,6 +17,7 @@ from .model import LeaderSpec, SafetyLimits, Scenario, ScenarioError, VehicleSpe
 from .reader import Node, Source
 from .yaml_document import read_document
 
+
 def apply_overrides(raw: dict, overrides: Iterable[str], source: str) -> dict:
     """Apply `dotted.key=value` overrides (value parsed as YAML) to a raw scenario mapping."""
     for item in overrides:

@@ -21,6 +21,7 @@ _SEQ, _MAP, _MERGE = "tag:yaml.org,2002:seq", "tag:yaml.org,2002:map", "tag:yaml
 _VALUE = "tag:yaml.org,2002:value"  # the `=` key, which PyYAML reads as the string "="
 
 Positions = dict[str, tuple[int, int]]
+_NOT_BUILT = object()
 
 
 class _ScenarioLoader(_BASE_LOADER):  # type: ignore[misc, valid-type]
@@ -77,9 +78,12 @@ class _Walk:
         if isinstance(node, yaml.ScalarNode):
             return self.scalar(node, path)
         key = id(node)
-        if key in self._built:  # an alias: the anchor's value, and the positions under this path too
+        built = self._built.get(key, _NOT_BUILT)
+        if built is _NOT_BUILT:  # or built by PyYAML, inside a merge or a tagged collection
+            built = self.constructor.constructed_objects.get(node, _NOT_BUILT)
+        if built is not _NOT_BUILT:  # an alias: the anchor's value, and the positions under this path too
             self.place(node, path)
-            return self._built[key]
+            return built
         if key in self._open:
             self.fail(node, path, "an alias refers back into itself: a scenario holds no recursive values")
         self._open.add(key)
@@ -141,18 +145,13 @@ class _Walk:
         return self.construct(node, path)
 
     def construct(self, node: yaml.Node, path: str) -> Any:
-        """PyYAML's safe constructor for this node (its own tags, merges and checks); what it built of the nodes
-        below is theirs too, so that an alias to one of them shares it."""
+        """PyYAML's safe constructor for this node (its own tags, merges and checks); what it builds of the nodes
+        below stays in its `constructed_objects`, where `value` finds it for an alias to one of them."""
         try:
-            out = self.constructor.construct_object(node, deep=True)
+            return self.constructor.construct_object(node, deep=True)
         except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError) as exc:
             shown = node.value if isinstance(node, yaml.ScalarNode) else node.tag
             self.fail(node, path, f"not a valid {node.tag.rsplit(':', 1)[-1]}: {shown!r} ({exc})")
-        if not isinstance(node, yaml.ScalarNode):
-            for built, value in self.constructor.constructed_objects.items():
-                if not isinstance(built, yaml.ScalarNode):
-                    self._built.setdefault(id(built), value)
-        return out
 
     def place(self, node: yaml.Node, path: str) -> None:
         """The positions under `path` of a collection already built (an alias) or built by PyYAML (a tagged one)."""
