@@ -2,8 +2,10 @@
 spanning tree from the leader are errors that name the file, the key path and what was expected."""
 from __future__ import annotations
 
+import contextlib
+import gc
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 import yaml
@@ -103,8 +105,26 @@ def check_flyable(scenario: Scenario) -> None:
         raise ScenarioError(f"{scenario.source}: mavlink: " + "; ".join(problems))
 
 
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block (and back as it was after it). A large scenario is
+    hundreds of thousands of YAML nodes and values, all alive until the load ends: every collection the load
+    triggers scans all of them again, most of a 10,000-agent file's load time; a load makes no cycles to collect."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
-    path = Path(path)
+    with _collector_paused():
+        return _load(Path(path), overrides)
+
+
+def _load(path: Path, overrides: Iterable[str]) -> Scenario:
     source = str(path)
     try:
         text = path.read_text()

@@ -1,3 +1,4 @@
+import gc
 from pathlib import Path
 
 import numpy as np
@@ -5,6 +6,8 @@ import pytest
 import yaml
 
 from gcs.scenario import ScenarioError, load_scenario
+from gcs.scenario.generate import TopologyRule
+from gcs.scenario.template import scenario_text
 
 SQUARE4 = Path("configs/square4.yaml")
 
@@ -90,3 +93,40 @@ def test_mavlink_limits_apply_only_to_flown_swarms(tmp_path):
     assert s.n == 300
     with pytest.raises(ScenarioError, match=r"system ids go up to 254.*ranges .* overlap"):
         check_flyable(s)
+
+
+def _collections_during(action) -> int:
+    """How many cyclic garbage collections started while `action()` ran."""
+    count = [0]
+
+    def counted(phase: str, info: dict) -> None:
+        count[0] += phase == "start"
+
+    gc.callbacks.append(counted)
+    try:
+        action()
+    finally:
+        gc.callbacks.remove(counted)
+    return count[0]
+
+
+def test_a_large_load_runs_no_garbage_collection_and_leaves_the_collector_as_it_was(tmp_path):
+    """A 1000-agent file is ~20,000 YAML nodes all alive until the load ends: each collection during the load
+    would scan them all again (most of a 10,000-agent file's load time, bench/bench_load.py). With the collector
+    running, this load starts ~67 collections; paused, only the one its allocations are owed once it is back on."""
+    path = tmp_path / "big.yaml"
+    path.write_text(scenario_text("big", 1000, "grid", 4.0, TopologyRule("k-nearest", 3), "scenario new"))
+    assert gc.isenabled()
+    assert _collections_during(lambda: load_scenario(path)) <= 1
+    assert gc.isenabled()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("rate_hz: 100", "rate_hz: -1", 1))
+    with pytest.raises(ScenarioError):
+        load_scenario(bad)
+    assert gc.isenabled()  # back on after a refused file too
+    gc.disable()
+    try:
+        load_scenario(path)
+        assert not gc.isenabled()  # a caller's choice is kept
+    finally:
+        gc.enable()
