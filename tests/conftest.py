@@ -4,6 +4,7 @@ test that starts one fails, see `_no_process_in_the_fast_tier`), no socket beyon
 fixed sleep."""
 from __future__ import annotations
 
+import gc
 import logging
 import subprocess
 from pathlib import Path
@@ -25,25 +26,44 @@ class ProcessInFastTier(AssertionError):
     pass
 
 
-@pytest.fixture(autouse=True)
-def _no_process_in_the_fast_tier(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A fast test that starts a process fails: mark it `integration` or make it in-process."""
-    if request.node.get_closest_marker("integration") is not None:
-        return
-
-    def refuse(*args: object, **kwargs: object) -> None:
-        raise ProcessInFastTier(f"{request.node.nodeid} starts a process but is not marked integration: {args[:1]}")
-
-    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+_RUNNING_FAST_TEST: list[str | None] = [None]  # the node id of the fast test this process runs now, if any
+_REAL_POPEN_INIT = subprocess.Popen.__init__
 
 
-@pytest.fixture(autouse=True)
-def _warnings_counted_per_test():
-    """Every test starts with the process's warning rate limit at zero and off the root logger's handlers (a test
-    that runs a command in-process installs it, `setup_logging`): no test sees the warnings of the tests before it
-    counted, whatever the order the tests run in."""
-    yield
-    WARNINGS.clear()
-    for handler in logging.getLogger().handlers:
-        handler.removeFilter(WARNINGS)
+def _popen_refused_in_a_fast_test(self: subprocess.Popen, *args: object, **kwargs: object) -> None:
+    """A fast test that starts a process fails: mark it `integration` or make it in-process. (Installed once for
+    the session, not per test: a fixture on each of ~2700 tests cost more than the check.)"""
+    if _RUNNING_FAST_TEST[0] is not None:
+        raise ProcessInFastTier(f"{_RUNNING_FAST_TEST[0]} starts a process but is not marked integration: {args[:1]}")
+    _REAL_POPEN_INIT(self, *args, **kwargs)
 
+
+def pytest_configure(config: pytest.Config) -> None:
+    subprocess.Popen.__init__ = _popen_refused_in_a_fast_test  # type: ignore[method-assign]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    subprocess.Popen.__init__ = _REAL_POPEN_INIT  # type: ignore[method-assign]
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """What collection built (modules, test items) lives to the end: out of the garbage collector's scans, as a
+    flight's startup objects are (`gcs.runtime.settle_heap`)."""
+    gc.collect()
+    gc.freeze()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """Around each test (setup, call and teardown): the process guard above knows which test runs; afterwards the
+    process's warning rate limit is back at zero and off the root logger's handlers (a test that runs a command
+    in-process installs it, `setup_logging`): no test sees the warnings of the tests before it counted, whatever
+    the order the tests run in."""
+    _RUNNING_FAST_TEST[0] = None if item.get_closest_marker("integration") is not None else item.nodeid
+    try:
+        yield
+    finally:
+        _RUNNING_FAST_TEST[0] = None
+        WARNINGS.clear()
+        for handler in logging.getLogger().handlers:
+            handler.removeFilter(WARNINGS)
