@@ -119,6 +119,19 @@ def due_indices(t: np.ndarray, interval_s: float) -> np.ndarray:
     return np.array(out, dtype=int)
 
 
+@dataclass(frozen=True, kw_only=True)
+class LoggedPose:
+    """What a flight log holds of its vehicle's pose, as a reader of the file gets it back (each field in its logged
+    type): vehicle_local_position's timestamps (us since boot) and NED position, vehicle_attitude's timestamps and
+    NED/FRD quaternion (w, x, y, z), and the Unix time (us) of timestamp 0 (the `BOOT_WALL_INFO` of the file)."""
+
+    boot_wall_us: int
+    position_us: np.ndarray  # (K,) uint64
+    position_ned_m: np.ndarray  # (K, 3) float32
+    attitude_us: np.ndarray  # (L,) uint64
+    q_ned_frd: np.ndarray  # (L, 4) float32
+
+
 @dataclass(frozen=True)
 class SampleGrid:
     """Which of a series' samples each topic takes, computed once for every vehicle of a run (`series`)."""
@@ -280,30 +293,33 @@ class FlightLogWriter:
 
     def series(self, grid: SampleGrid, *, p_enu: np.ndarray, v_enu: np.ndarray, eta: np.ndarray,
                omega_flu: np.ndarray, eta_d: np.ndarray, thrust: np.ndarray, mode: Px4Mode, battery_v: float,
-               cells: int) -> None:
+               cells: int) -> LoggedPose | None:
         """A whole flight at once ((T, 3) and (T,) arrays on `grid.t`), armed in `mode` throughout: the samples
-        `body`, `setpoint`, `status` and `battery` would take one by one, as blocks (the same bytes per topic)."""
+        `body`, `setpoint`, `status` and `battery` would take one by one, as blocks (the same bytes per topic).
+        Returns the pose it logged, as a reader of the file gets it back (None: no file, or its write failed)."""
         if self._file is None:
-            return
+            return None
         us = np.maximum(0, np.round((grid.t - self._boot_s) * 1e6)).astype(np.int64)
 
-        def block(lt: LoggedTopic, columns: dict) -> None:
+        def block(lt: LoggedTopic, columns: dict) -> np.ndarray:
             k = grid.picks[lt.topic.name]
             cols = {name: (value[k] if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == len(us)
                            else value) for name, value in columns.items()}
-            self._buffer += ulog.data_block(MSG_ID[lt.topic.name], lt.topic, cols, len(k))
+            rows = ulog.data_rows(MSG_ID[lt.topic.name], lt.topic, cols, len(k))
+            self._buffer += rows.tobytes()
             self.samples += len(k)
+            return rows
 
         p, v = enu_to_ned(p_enu), enu_to_ned(v_enu)
         lat, lon, alt = self.ident.origin
         valid = {f: True for f in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "xy_global", "z_global",
                                    "dist_bottom_valid")}
-        block(VEHICLE_LOCAL_POSITION, {"timestamp": us, "timestamp_sample": us, "ref_lat": lat, "ref_lon": lon,
-                                       "x": p[:, 0], "y": p[:, 1], "z": p[:, 2], "vx": v[:, 0], "vy": v[:, 1],
-                                       "vz": v[:, 2], "z_deriv": v[:, 2], "heading": euler_enu_to_ned(eta)[:, 2],
-                                       "ref_alt": alt, "dist_bottom": -p[:, 2], **valid})
-        block(VEHICLE_ATTITUDE, {"timestamp": us, "timestamp_sample": us,
-                                 "q": quat_enu_flu_to_ned_frd(euler_to_quat(eta))})
+        position = block(VEHICLE_LOCAL_POSITION, {
+            "timestamp": us, "timestamp_sample": us, "ref_lat": lat, "ref_lon": lon, "x": p[:, 0], "y": p[:, 1],
+            "z": p[:, 2], "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2], "z_deriv": v[:, 2],
+            "heading": euler_enu_to_ned(eta)[:, 2], "ref_alt": alt, "dist_bottom": -p[:, 2], **valid})
+        attitude = block(VEHICLE_ATTITUDE, {"timestamp": us, "timestamp_sample": us,
+                                            "q": quat_enu_flu_to_ned_frd(euler_to_quat(eta))})
         block(VEHICLE_ANGULAR_VELOCITY, {"timestamp": us, "timestamp_sample": us, "xyz": flu_to_frd(omega_flu)})
         thrust_body = np.zeros((len(us), 3))
         thrust_body[:, 2] = -thrust
@@ -317,6 +333,11 @@ class FlightLogWriter:
         block(BATTERY_STATUS, {"timestamp": us, "voltage_v": battery_v, "current_a": -1.0, "discharged_mah": -1.0,
                                "remaining": 1.0, "cell_count": cells, "connected": True})
         self.flush()
+        if self._file is None:  # the write failed (a full disk): the file does not hold these samples
+            return None
+        return LoggedPose(boot_wall_us=int(round(ident.boot_wall_s * 1e6)), position_us=position["timestamp"],
+                          position_ned_m=np.column_stack([position["x"], position["y"], position["z"]]),
+                          attitude_us=attitude["timestamp"], q_ned_frd=attitude["q"])
 
     # -- the file -------------------------------------------------------------------------------
     def flush_due(self, now: float) -> None:

@@ -136,14 +136,15 @@ def data(msg_id: int, topic: Topic, values: tuple) -> bytes:
     return _message("D", struct.pack("<H", msg_id) + topic.pack(values))
 
 
-def data_block(msg_id: int, topic: Topic, columns: dict[str, np.ndarray], n: int) -> bytes:
-    """`n` data messages of `topic` at once, their fields from `columns` (name -> (n,) or (n, k) array; a field
-    left out is zero): the same bytes as `n` calls of `data`."""
+def data_rows(msg_id: int, topic: Topic, columns: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """`n` data messages of `topic` at once, as a structured array whose bytes are the messages (`.tobytes()`: the
+    same bytes as `n` calls of `data`), their fields from `columns` (name -> (n,) or (n, k) array; a field left out
+    is zero), each in its logged type (what a reader of the file gets back)."""
     rows = np.zeros(n, dtype=topic.message_dtype())
     rows["_msg_size"], rows["_msg_type"], rows["_msg_id"] = 2 + topic.size, ord("D"), msg_id
     for name, values in columns.items():
         rows[name] = values
-    return rows.tobytes()
+    return rows
 
 
 def logged_string(level: int, t_us: int, text: str) -> bytes:

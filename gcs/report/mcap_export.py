@@ -2,19 +2,21 @@
 and Lichtblick open with no setup (`foxglove_channels`), written through foxglove-sdk's MCAP writer.
 
 What it holds, at MCAP_RATE_HZ (less for a large swarm, `mcap_rate_hz`): each agent's pose, its observer estimate, its slot and its state (from its
-records); the vehicles' true poses where their flight logs are there (`vehicle_<id>.ulg`, read with pyulog);
+records); the vehicles' true poses where their flight logs are there (`vehicle_<id>.ulg`, read with pyulog, or as
+`gcs sim` logged them);
 the leader; the scene with the graph; every topology version at the time it took effect; the link statistics."""
 from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Mapping
 
 import foxglove
 import numpy as np
 
 from gcs.control.frames import euler_to_quat
 from gcs.control.graph import Graph
-from gcs.mavlink.flight_log import flight_log_path
+from gcs.mavlink.flight_log import LoggedPose, flight_log_path
 from gcs.scenario.model import Scenario
 from gcs.scenario.topology import scheduled_documents
 
@@ -64,14 +66,22 @@ def _sample(a: AgentSeries, t: float, true: TruePoses | None) -> AgentSample | N
                        engaged=bool(a.engaged[k]))
 
 
-def write_run_mcap(run_dir: Path, run: RunData | None = None) -> Path:
-    """Write `run_dir/run.mcap` (replacing one already there); returns its path."""
+def write_run_mcap(run_dir: Path, run: RunData | None = None, *,
+                   logged_poses: Mapping[int, LoggedPose] | None = None) -> Path:
+    """Write `run_dir/run.mcap` (replacing one already there); returns its path. The vehicles' true poses are
+    their flight logs': `logged_poses` where the caller has them (`gcs sim` wrote the logs from memory: the same
+    values as reading each file back, without reading 10,000 files), else read from each file there is."""
     run_dir = Path(run_dir)
     run = run or load_run(run_dir)
     scenario = load_scenario_of_run(run_dir)
     t0 = run.t0_wall
-    true = {a.id: TruePoses.read(flight_log_path(run_dir, a.id), np.asarray(scenario.agent(a.id).spawn_m, float), t0)
-            for a in run.agents if flight_log_path(run_dir, a.id).exists()}
+    true = {}
+    for a in run.agents:
+        spawn, path = np.asarray(scenario.agent(a.id).spawn_m, float), flight_log_path(run_dir, a.id)
+        if logged_poses is not None and a.id in logged_poses:
+            true[a.id] = TruePoses.of_log(logged_poses[a.id], spawn, t0)
+        elif path.exists():
+            true[a.id] = TruePoses.read(path, spawn, t0)
     timeline = topology_timeline(scenario, run.summary, t0)
     t_end = max((float(a.t_s[-1]) for a in run.agents), default=0.0)
     t_start = min((float(a.t_s[0]) for a in run.agents), default=0.0)
@@ -102,11 +112,11 @@ def write_run_mcap(run_dir: Path, run: RunData | None = None) -> Path:
     return path
 
 
-def export_run_mcap(run_dir: Path) -> Path | None:
+def export_run_mcap(run_dir: Path, *, logged_poses: Mapping[int, LoggedPose] | None = None) -> Path | None:
     """`write_run_mcap` at the end of a run: a failure costs the MCAP file, never the run, and is said in one
     line."""
     try:
-        return write_run_mcap(run_dir)
+        return write_run_mcap(run_dir, logged_poses=logged_poses)
     except ReportError as exc:
         log.warning("%s: no %s written: %s", run_dir, MCAP_FILE, exc)
     except Exception:  # noqa: BLE001 (an export after the flight never fails the run: said with its traceback)

@@ -11,7 +11,7 @@ import numpy as np
 
 from gcs.control.formation import formation_error
 from gcs.control.frames import ned_to_enu, quat_ned_frd_to_enu_flu
-from gcs.mavlink.flight_log import BOOT_WALL_INFO, flight_log_path
+from gcs.mavlink.flight_log import BOOT_WALL_INFO, LoggedPose, flight_log_path
 from gcs.scenario.model import Scenario
 
 from .run_data import RunData, leader_path
@@ -30,16 +30,25 @@ class TruePoses:
         try:
             import pyulog
             ulg = pyulog.ULog(str(path), ["vehicle_local_position", "vehicle_attitude"])
-            boot_wall = float(ulg.msg_info_dict[BOOT_WALL_INFO]) / 1e6
+            boot_wall_us = int(ulg.msg_info_dict[BOOT_WALL_INFO])
             lp = ulg.get_dataset("vehicle_local_position").data
             att = ulg.get_dataset("vehicle_attitude").data
         except Exception as exc:  # noqa: BLE001 (pyulog's own ULogException too: a cut or empty log costs its poses)
             log.warning("%s: no true poses from it (%s: %s)", path, type(exc).__name__, exc)
             return None
-        to_run = boot_wall - t0_wall
-        p = ned_to_enu(np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)) + spawn
-        q = quat_ned_frd_to_enu_flu(np.column_stack([att[f"q[{k}]"] for k in range(4)]).astype(float))
-        return cls(lp["timestamp"] / 1e6 + to_run, p, att["timestamp"] / 1e6 + to_run, q)
+        return cls.of_log(LoggedPose(
+            boot_wall_us=boot_wall_us, position_us=lp["timestamp"],
+            position_ned_m=np.column_stack([lp["x"], lp["y"], lp["z"]]), attitude_us=att["timestamp"],
+            q_ned_frd=np.column_stack([att[f"q[{k}]"] for k in range(4)])), spawn, t0_wall)
+
+    @classmethod
+    def of_log(cls, logged: LoggedPose, spawn: np.ndarray, t0_wall: float) -> "TruePoses":
+        """The poses a flight log holds (read back from its file, or as its writer logged them: `gcs sim` has them
+        in memory), on the run's time axis and in ENU about the world origin."""
+        to_run = logged.boot_wall_us / 1e6 - t0_wall
+        p = ned_to_enu(np.asarray(logged.position_ned_m).astype(float)) + spawn
+        q = quat_ned_frd_to_enu_flu(np.asarray(logged.q_ned_frd).astype(float))
+        return cls(logged.position_us / 1e6 + to_run, p, logged.attitude_us / 1e6 + to_run, q)
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The position interpolated between the logged samples, the attitude of the latest one; None outside

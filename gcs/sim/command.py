@@ -15,7 +15,7 @@ from gcs.scenario import load_scenario
 from gcs.scenario.flags import json_flag, link_flags, link_overrides, scenario_flag, seconds, set_flag
 from gcs.scenario.preflight import preflight
 
-from .run import run_sim
+from .run import fly_and_write
 from .sweep import format_sweep_table, plan_sweep, run_sweep
 
 
@@ -32,8 +32,9 @@ def sim(args: argparse.Namespace, stop: StopFlag) -> int:
     overrides = (*args.overrides, *link_overrides(args))
     scenario = preflight(args.config, overrides, flies=False)
     run_dir = args.run_dir or default_run_dir(scenario)
-    summary = run_sim(scenario, args.duration or scenario.duration_s, run_dir, args.config, overrides)
-    export_run_mcap(run_dir)
+    flown = fly_and_write(scenario, args.duration or scenario.duration_s, run_dir, args.config, overrides)
+    summary = flown.summary
+    export_run_mcap(run_dir, logged_poses=flown.logged_poses)
     table = sys.stderr if args.json else sys.stdout
     print(format_table(summary), file=table)
     print(f"run directory: {run_dir}", file=table)

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gcs.mavlink.flight_log import LoggedPose
 from gcs.scenario.records import AgentTable
 from gcs.scenario.run_records import write_run_records
 from gcs.report.summary import summarise
@@ -47,15 +49,29 @@ def write_run_dir(scenario: Scenario, result: SimResult, run_dir: Path) -> None:
     write_run_records(run_dir, tables, facts)
 
 
+@dataclass(frozen=True, kw_only=True)
+class SimRun:
+    summary: dict  # summary.json's content
+    logged_poses: dict[int, LoggedPose]  # by agent id: the true pose its vehicle's flight log holds
+
+
 def run_sim(scenario: Scenario, duration_s: float, run_dir: Path, config: str | None = None,
             overrides: tuple[str, ...] = ()) -> dict:
+    """Fly the scenario and write its run directory; summary.json's content."""
+    return fly_and_write(scenario, duration_s, run_dir, config, overrides).summary
+
+
+def fly_and_write(scenario: Scenario, duration_s: float, run_dir: Path, config: str | None = None,
+                  overrides: tuple[str, ...] = ()) -> SimRun:
+    """`run_sim`, and the poses the flight logs hold (for run.mcap, without reading every log back)."""
     result = simulate(scenario, duration_s)
     write_run_dir(scenario, result, run_dir)
-    log_problems = write_flight_logs(scenario, result, run_dir)
+    logs = write_flight_logs(scenario, result, run_dir)
     if config is not None:  # the file as given plus the overrides, as `gcs up` records them
         (run_dir / "scenario.yaml").write_text(Path(config).read_text())
         (run_dir / "meta.json").write_text(json.dumps({"t0_wall": SIM_EPOCH, "config": config, "overrides": list(overrides)}))
-    return summarise(scenario, run_dir, SIM_EPOCH, extra={
+    summary = summarise(scenario, run_dir, SIM_EPOCH, extra={
         "engine": "sim", "duration_s": duration_s, "links": scenario.links.as_dict(scenario.ids),
         "link_stats": result.link_stats, "run_dir": str(run_dir),
-        **({"flight_log_problems": log_problems} if log_problems else {})})
+        **({"flight_log_problems": logs.problems} if logs.problems else {})})
+    return SimRun(summary=summary, logged_poses=logs.poses)

@@ -129,9 +129,10 @@ def test_a_data_block_is_the_same_bytes_as_its_messages_one_by_one():
     t = ulog.Topic("demo", (("uint64_t", "timestamp"), ("float[3]", "xyz"), ("uint8_t", "n"), ("bool", "ok")))
     one_by_one = b"".join(ulog.data(5, t, (k, [k + 0.5, -1.0, 2.0], k % 3, k % 2 == 0)) for k in range(4))
     k = np.arange(4)
-    block = ulog.data_block(5, t, {"timestamp": k, "xyz": np.column_stack([k + 0.5, -np.ones(4), 2 * np.ones(4)]),
-                                   "n": k % 3, "ok": k % 2 == 0}, 4)
-    assert block == one_by_one
+    rows = ulog.data_rows(5, t, {"timestamp": k, "xyz": np.column_stack([k + 0.5, -np.ones(4), 2 * np.ones(4)]),
+                                 "n": k % 3, "ok": k % 2 == 0}, 4)
+    assert rows.tobytes() == one_by_one
+    assert rows["xyz"].dtype == np.float32 and rows["timestamp"].dtype == np.uint64  # the logged types
 
 
 def test_a_whole_series_logs_what_the_samples_one_by_one_log(tmp_path):
