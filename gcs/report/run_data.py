@@ -108,8 +108,29 @@ def load_scenario_of_run(run_dir: Path) -> Scenario:
         raise ReportError(str(exc)) from exc
 
 
+class LeaderPaths:
+    """The leader's path at many agents' times: each distinct instant sampled once, and a time axis seen before
+    (every agent of a gcs sim run ticks at the same times) answered with the path already built, read-only since
+    the agents then share it."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self._samples: dict[float, np.ndarray] = {}
+        self._paths: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}  # by hash of the times: (times, path)
+
+    def at(self, t_s: np.ndarray) -> np.ndarray:
+        seen = self._paths.setdefault(hash(t_s.tobytes()), [])
+        for times, path in seen:
+            if np.array_equal(times, t_s):
+                return path
+        path = leader_path(self.scenario, t_s, self._samples)
+        path.setflags(write=False)
+        seen.append((t_s, path))
+        return path
+
+
 def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: float,
-                 leader_samples: dict[float, np.ndarray] | None = None) -> AgentSeries:
+                 leader: LeaderPaths | None = None) -> AgentSeries:
     t_s = data.t_state - t0_wall
     return AgentSeries(
         id=agent_id,
@@ -120,7 +141,7 @@ def agent_series(scenario: Scenario, agent_id: int, data: AgentTable, t0_wall: f
         p_hat=data.p_hat,
         eta=data.eta,
         eta_d=data.eta_d,
-        p0=leader_path(scenario, t_s, leader_samples),
+        p0=(leader or LeaderPaths(scenario)).at(t_s),
         period_ms=data.period_ms,
         state_age_ms=data.state_age_ms,
     )
@@ -153,8 +174,8 @@ def load_run(run_dir: Path) -> RunData:
         starts = [float(d.t_wall[0]) for d in tables.values() if len(d)]
         t0_wall = min(starts) if starts else 0.0
         log.warning("%s: the run has no synchronised start; times are from its first row", run_dir)
-    samples: dict[float, np.ndarray] = {}
-    agents = tuple(agent_series(scenario, i, d, t0_wall, samples) for i, d in tables.items() if len(d))
+    leader = LeaderPaths(scenario)
+    agents = tuple(agent_series(scenario, i, d, t0_wall, leader) for i, d in tables.items() if len(d))
     t_end = max((float(a.t_s[-1]) for a in agents), default=0.0)
     leader_t = np.linspace(0.0, max(t_end, 0.0), LEADER_PATH_SAMPLES)
     return RunData(

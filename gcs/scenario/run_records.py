@@ -81,11 +81,17 @@ class ColumnarRecords:
                 self.ids = tuple(int(a) for a in self._c["ids"])
         except KeyError as exc:
             raise ValueError(f"{path}: cannot be read (no {exc})") from exc
+        self._column: dict[int, int] = {}  # each agent's column: a dict, not `ids.index` (O(N) per agent at 10,000)
+        for k, a in enumerate(self.ids):
+            self._column.setdefault(a, k)  # the first, as `ids.index` found it
+
+    def holds(self, agent_id: int) -> bool:
+        return agent_id in self._column
 
     def table(self, agent_id: int) -> AgentTable:
         c = self._c
         if not self.long:  # (T, N) arrays, one column per agent
-            k = self.ids.index(agent_id)
+            k = self._column[agent_id]
             return AgentTable(**{name: (c[name + CATEGORIES][c[name][:, k]] if kind == "s" else
                                         c[name][:, k].astype(float) if c[name].dtype == np.float32 else c[name][:, k])
                                  for name, kind in SCHEMA})
@@ -150,7 +156,7 @@ class RunRecords:
 
     def has_table(self, agent_id: int) -> bool:
         return agent_csv_path(self.run_dir, agent_id).exists() or (
-            self._columnar is not None and agent_id in self._columnar.ids)
+            self._columnar is not None and self._columnar.holds(agent_id))
 
     def table(self, agent_id: int) -> AgentTable:
         csv_path = agent_csv_path(self.run_dir, agent_id)
