@@ -188,7 +188,7 @@ def test_a_run_directory_that_fills_in_flight_costs_the_records_not_the_flight(t
         try:
             _after_start(out, FAULT_AT_S)
             # the disk fills in flight; unbuffered: a buffered file's close would flush its last, partial block
-            # into the full disk and raise ENOSPC out of the `with` (it did, in one CI run in ~10)
+            # into the full disk and raise ENOSPC out of the `with` (it did, in one CI run)
             with open(disk / "filler", "wb", buffering=0) as f:
                 try:
                     while True:
