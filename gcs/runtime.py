@@ -54,6 +54,20 @@ class SystemClock:
             time.sleep(delay)
 
 
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block, and back as it was after it. For a bulk build whose
+    objects all stay alive until it ends (a large scenario's hundreds of thousands of YAML nodes and values): each
+    collection it triggered would scan all of them again, and it makes no cycles to collect."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def settle_heap() -> None:
     """Call once before a real-time loop starts. Everything alive by then (modules, the MAVLink dialect,
     sessions, tables) is collected once and then frozen out of the garbage collector's reach (`gc.freeze`).

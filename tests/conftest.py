@@ -1,17 +1,16 @@
 """Test tiers: everything under tests/integration/, and every test marked `integration`, starts real processes
 or opens real sockets; everything else is the fast tier (`pytest -m "not integration"`): no subprocess (a fast
-test that starts one fails, see `_no_process_in_the_fast_tier`), no socket beyond loopback UDP in-process, no
+test that starts one fails, see `_popen_refused_in_a_fast_test`), no socket beyond loopback UDP in-process, no
 fixed sleep."""
 from __future__ import annotations
 
-import gc
 import logging
 import subprocess
 from pathlib import Path
 
 import pytest
 
-from gcs.runtime import WARNINGS
+from gcs.runtime import WARNINGS, settle_heap
 
 INTEGRATION_DIR = Path(__file__).parent / "integration"
 
@@ -48,9 +47,8 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 def pytest_collection_finish(session: pytest.Session) -> None:
     """What collection built (modules, test items) lives to the end: out of the garbage collector's scans, as a
-    flight's startup objects are (`gcs.runtime.settle_heap`)."""
-    gc.collect()
-    gc.freeze()
+    flight's startup objects are."""
+    settle_heap()
 
 
 @pytest.hookimpl(hookwrapper=True)

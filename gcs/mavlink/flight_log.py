@@ -80,6 +80,11 @@ class LogIdentity:
     hardware: str = "SWARMLINK_SIM"
 
     @property
+    def boot_wall_us(self) -> int:
+        """`boot_wall_s` as the log holds it (`BOOT_WALL_INFO`): whole microseconds."""
+        return int(round(self.boot_wall_s * 1e6))
+
+    @property
     def status_system_id(self) -> int:
         """vehicle_status.system_id (uint8, as PX4's): the MAVLink system id; 0 for a vehicle of `gcs sim` beyond
         255, which has none (its file name and MAV_SYS_ID keep its id)."""
@@ -175,7 +180,7 @@ class FlightLogWriter:
         b += ulog.info("sys_toolchain", "CPython")
         b += ulog.info("sys_uuid", f"swarmlink-vehicle-{ident.vehicle_id}")
         b += ulog.info("time_ref_utc", 0)
-        b += ulog.info(BOOT_WALL_INFO, int(round(ident.boot_wall_s * 1e6)), "uint64_t")
+        b += ulog.info(BOOT_WALL_INFO, ident.boot_wall_us, "uint64_t")
         for name, value, is_int in ident.parameters:
             b += ulog.parameter(name, value, is_int)
         for t in FLIGHT_LOG_TOPICS:
@@ -335,7 +340,7 @@ class FlightLogWriter:
         self.flush()
         if self._file is None:  # the write failed (a full disk): the file does not hold these samples
             return None
-        return LoggedPose(boot_wall_us=int(round(ident.boot_wall_s * 1e6)), position_us=position["timestamp"],
+        return LoggedPose(boot_wall_us=ident.boot_wall_us, position_us=position["timestamp"],
                           position_ned_m=np.column_stack([position["x"], position["y"], position["z"]]),
                           attitude_us=attitude["timestamp"], q_ned_frd=attitude["q"])
 

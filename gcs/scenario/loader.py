@@ -2,16 +2,15 @@
 spanning tree from the leader are errors that name the file, the key path and what was expected."""
 from __future__ import annotations
 
-import contextlib
-import gc
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable
 
 import numpy as np
 import yaml
 
 from gcs.control.quadrotor import QuadrotorParams
 from gcs.mavlink.px4 import MAX_VEHICLE_SYSTEM_ID, swarm_wire_problems
+from gcs.runtime import collector_paused
 
 from . import instances, read_graph, read_run, read_swarm
 from .read_links import parse_links
@@ -105,22 +104,8 @@ def check_flyable(scenario: Scenario) -> None:
         raise ScenarioError(f"{scenario.source}: mavlink: " + "; ".join(problems))
 
 
-@contextlib.contextmanager
-def _collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off for the block (and back as it was after it). A large scenario is
-    hundreds of thousands of YAML nodes and values, all alive until the load ends: every collection the load
-    triggers scans all of them again, most of a 10,000-agent file's load time; a load makes no cycles to collect."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
-
-
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
-    with _collector_paused():
+    with collector_paused():  # a large file's nodes, all alive until the load ends, are not scanned again
         return _load(Path(path), overrides)
 
 

@@ -15,6 +15,7 @@ from gcs.scenario.model import Scenario
 
 from .engine import SIM_EPOCH, SimResult
 
+
 @dataclass(frozen=True, kw_only=True)
 class WrittenFlightLogs:
     problems: list[str]  # the problems met (a full disk), one line each
@@ -37,10 +38,11 @@ def write_flight_logs(scenario: Scenario, result: SimResult, run_dir: Path) -> W
             boot_wall_s=SIM_EPOCH, software_revision=source_revision(), hardware="SWARMLINK_GCS_SIM"),
             boot_s=0.0)
         try:
-            pose = writer.series(grid, p_enu=result.body_p[:, i] - spawn, v_enu=result.body_v[:, i], eta=result.eta[:, i],
-                          omega_flu=result.body_omega[:, i], eta_d=result.eta_held[:, i],
-                          thrust=result.thrust_held[:, i], mode=Px4Mode.OFFBOARD,
-                          battery_v=SIMULATED_BATTERY_CELLS * SIMULATED_CELL_MV / 1000.0, cells=SIMULATED_BATTERY_CELLS)
+            pose = writer.series(grid, p_enu=result.body_p[:, i] - spawn, v_enu=result.body_v[:, i],
+                                 eta=result.eta[:, i], omega_flu=result.body_omega[:, i], eta_d=result.eta_held[:, i],
+                                 thrust=result.thrust_held[:, i], mode=Px4Mode.OFFBOARD,
+                                 battery_v=SIMULATED_BATTERY_CELLS * SIMULATED_CELL_MV / 1000.0,
+                                 cells=SIMULATED_BATTERY_CELLS)
         finally:
             writer.close()
         if writer.problem:
