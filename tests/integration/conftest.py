@@ -49,9 +49,16 @@ def free_port_block(n: int, kind: int = socket.SOCK_DGRAM) -> int:
     raise RuntimeError("no free port block")
 
 
-def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=None) -> Path:
-    """The scenario with ports of its own, so tests never collide with a user's swarm."""
+QUICK_LANDING_MPS = 1.5  # PX4 allows up to 4 m/s; the descent at its default 0.7 m/s is the paper flight's
+
+
+def scenario_copy(tmp_path: Path, source: str = "configs/square4.yaml", mutate=None,
+                  land_speed_mps: float | None = QUICK_LANDING_MPS) -> Path:
+    """The scenario with ports of its own, so tests never collide with a user's swarm, landing at `land_speed_mps`
+    where the scenario does not say (CI's time: a 3 m descent in 2 s instead of 4.3 s; None keeps the default)."""
     raw = yaml.safe_load((ROOT / source).read_text())
+    if land_speed_mps is not None:
+        raw.setdefault("vehicle", {}).setdefault("land_speed_mps", land_speed_mps)
     n = len(raw["agents"])
     raw.setdefault("mavlink", {})
     base = free_port_block(4 * n + 1)  # one block for all of them: blocks chosen apart could overlap each other

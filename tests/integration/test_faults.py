@@ -1,4 +1,4 @@
-"""Faults injected into a real `gcs up` square4 flight, 8 s after the synchronised start: a killed agent (restarted,
+"""Faults injected into a real `gcs up` square4 flight, 6 s after the synchronised start: a killed agent (restarted,
 or left dead with the graph repaired around it and its vehicle landed by the launcher), a killed leader, an agent
 frozen for 2 s, a run directory that fills up, and a killed launcher."""
 from __future__ import annotations
@@ -22,8 +22,8 @@ from .conftest import ROOT, processes_mentioning, scenario_copy, wait_for
 
 pytestmark = pytest.mark.integration
 
-FAULT_AT_S = 8.0
-FLIGHT_S = 15.0
+FAULT_AT_S = 6.0  # the formation has settled (within 2-3 s of the start)
+FLIGHT_S = 13.0  # 7 s after the fault: 5 s to be back within 0.1 m, and margin
 
 
 def _start(cfg: Path, run: Path, *args: str, out: Path | None = None) -> tuple[subprocess.Popen, Path]:

@@ -22,7 +22,7 @@ FLIGHT_S = 10.0
 def square4_run(tmp_path_factory):
     """One real flight of the paper's scenario, shared by the tests that read it."""
     tmp_path = tmp_path_factory.mktemp("square4")
-    cfg = scenario_copy(tmp_path)
+    cfg = scenario_copy(tmp_path, land_speed_mps=None)  # as the quick start flies it
     run_dir = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "gcs", "up", str(cfg), "--duration", str(FLIGHT_S), "--run-dir",
                           str(run_dir)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.integration
 
 CUT_AT_S = 4.0  # into the flight
 CUT_S = 2.0
-FLIGHT_S = 16.0
+FLIGHT_S = 14.0
 ROUTER_PORT = 7447
 
 
