@@ -4,6 +4,7 @@ statements, including imports inside functions, relative imports resolved."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -54,9 +55,15 @@ def _module_path(module: str) -> str | None:
     return None
 
 
+@functools.cache
+def _tree(path: Path) -> ast.Module:
+    """A module's syntax tree, parsed once for the checks that read it."""
+    return ast.parse(path.read_text())
+
+
 def _imports(path: Path) -> set[str]:
     """Every project module a file imports (absolute names; relative imports resolved)."""
-    tree = ast.parse(path.read_text())
+    tree = _tree(path)
     rel = path.relative_to(ROOT).with_suffix("").parts
     package = list(rel[:-1])  # a module's package, and an __init__'s own
     out: set[str] = set()
@@ -111,7 +118,7 @@ def test_each_module_says_what_it_owns(path: Path) -> None:
     text = path.read_text()
     if not text.strip():
         pytest.skip("an empty package marker")
-    assert ast.get_docstring(ast.parse(text)), "start it with a docstring: what this module owns"
+    assert ast.get_docstring(_tree(path)), "start it with a docstring: what this module owns"
 
 
 def positional_parameters(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> list[str]:
@@ -125,7 +132,7 @@ def test_long_signatures_take_keywords(path: Path) -> None:
     """A function of more than MAX_POSITIONAL values takes them by keyword (`*,`): `formation_tick(p=..., v=...,
     p_hat=...)`, never 15 arrays in a row (records of many fields are keyword-only dataclasses likewise)."""
     long = [f"{fn.name} (line {fn.lineno}): {len(positional_parameters(fn))} positional"
-            for fn in ast.walk(ast.parse(path.read_text())) if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef))
+            for fn in ast.walk(_tree(path)) if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef))
             and len(positional_parameters(fn)) > MAX_POSITIONAL]
     assert not long, f"{path.relative_to(ROOT)}: {long}: make the values keyword-only"
 

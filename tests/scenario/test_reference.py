@@ -19,6 +19,7 @@ from gcs.scenario.topology import EDIT_KEYS
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "scenario.md"
 SQUARE4 = ROOT / "configs" / "square4.yaml"
+SAMPLES_REFERENCE = scenario_reference(configs=None)  # the samples' alone: built once, read by several tests
 REGENERATE = "regenerate it: gcs scenario reference > docs/scenario.md (or python -m gcs.scenario.reference_cli)"
 
 
@@ -73,7 +74,7 @@ def test_every_section_of_the_reference_has_its_table(refs):
 
 def test_the_samples_alone_reach_every_key_the_bundled_scenarios_use(refs):
     """So the page does not change when a config is added or removed: extend gcs/scenario/samples.py instead."""
-    assert scenario_reference(configs=None) == refs
+    assert SAMPLES_REFERENCE == refs
 
 
 def test_a_key_a_reader_starts_to_read_appears_in_the_reference(monkeypatch):
@@ -163,7 +164,7 @@ def _outside(ref):
         yield ref.maximum if ref.exclusive_maximum else ref.maximum + step
 
 
-BOUNDED = [r for r in scenario_reference(configs=None)
+BOUNDED = [r for r in SAMPLES_REFERENCE
            if (r.minimum is not None or r.maximum is not None) and "[]" not in r.path and "<id>" not in r.path
            and r.condition is None and r.parent != "topology"]
 

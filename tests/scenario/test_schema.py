@@ -19,8 +19,13 @@ CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))  # configs/topologies/ holds
 
 
 @pytest.fixture(scope="module")
-def schema():
-    return scenario_schema(scenario_reference())
+def reference():
+    return scenario_reference()
+
+
+@pytest.fixture(scope="module")
+def schema(reference):
+    return scenario_schema(reference)
 
 
 def _as_json(value):
@@ -66,8 +71,8 @@ def unknown_paths(value, schema: dict, path: str = "") -> list[str]:
     return out
 
 
-def test_docs_schema_is_what_the_reader_reads_today(schema):
-    assert SCHEMA_FILE.read_text() == schema_text(scenario_reference()), \
+def test_docs_schema_is_what_the_reader_reads_today(reference, schema):
+    assert SCHEMA_FILE.read_text() == schema_text(reference), \
         "docs/scenario.schema.json is out of date: gcs scenario schema > docs/scenario.schema.json"
     assert schema["$schema"] == DRAFT == "https://json-schema.org/draft/2020-12/schema"
 
