@@ -15,6 +15,18 @@ from gcs.runtime import WARNINGS, settle_heap
 INTEGRATION_DIR = Path(__file__).parent / "integration"
 
 
+FAST_TIER = "not integration"  # the fast tier's mark expression
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """The fast tier does not import tests/integration/ only to deselect it: every test there is marked
+    integration (below). Any other mark expression, or none, collects it."""
+    if " ".join(config.getoption("markexpr", "").split()) == FAST_TIER and (
+            collection_path == INTEGRATION_DIR or INTEGRATION_DIR in collection_path.parents):
+        return True
+    return None
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         if INTEGRATION_DIR in Path(str(item.fspath)).parents:
