@@ -4,7 +4,8 @@ machine, failsafes, signing, parameters and telemetry schedule (`SimVehicle`); o
 
 One loop for 1..N vehicles, on one wake grid: every wake steps the physics that is due (`simvehicle.physics`:
 a vehicle alone on floats, vehicles with equal inner-loop parameters as one batch, compiled or in numpy, chosen
-once here), then serves every vehicle's links.
+once here), then serves every vehicle's links (a host's fixed-rate telemetry encoded together, its agents'
+attitude setpoints read and checked together: `telemetry_batch`, `setpoint_intake`).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from gcs.runtime import Clock, HostedTag, SystemClock, settle_heap
 from gcs.scenario.model import Scenario
 
 from .physics import FloatPhysics, PhysicsChoice, choose_physics, physics_for
+from .setpoint_intake import AttitudeTargetBatch
 from .telemetry_batch import MIN_VEHICLES, TelemetryBatch
 from .vehicle import LoopConfig, LoopStats, SimVehicle, Stop, TransportFactory, udp_transport, udp_transports
 
@@ -55,6 +57,8 @@ class VehicleHost:
         self._selector = _selector_for([server for v in self.vehicles for server in v.servers])
         # the fixed-rate streams of all the vehicles, encoded together at each wake (alone: frame by frame)
         self.telemetry = TelemetryBatch() if len(self.vehicles) >= MIN_VEHICLES else None
+        # and their agents' attitude setpoints, read and checked together (alone: message by message)
+        self.setpoints = AttitudeTargetBatch() if len(self.vehicles) >= MIN_VEHICLES else None
 
     def tick(self, now: float) -> None:
         for physics in self.physics:
@@ -66,8 +70,12 @@ class VehicleHost:
                 v.begin_wake(now)
                 v.send_fixed_rate(self.telemetry)
             self.telemetry.send()
+        if self.setpoints is not None:  # every vehicle's input, the setpoints checked together, then the rest
+            for v in self.vehicles:
+                VehicleTag.run(v.agent.id, v.read, now, readable, self.setpoints)
+            self.setpoints.apply()
         for v in self.vehicles:
-            VehicleTag.run(v.agent.id, v.serve, now, readable)
+            VehicleTag.run(v.agent.id, v.serve, now, readable, self.setpoints is None)
         self.stats.wakes += 1
 
     def close(self) -> None:

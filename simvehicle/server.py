@@ -12,7 +12,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from .mission import MissionStore, MissionTransfer
 from .param_protocol import ParamLink
 from .params import ParamStore
 from .mission_flight import Geo
-from .setpoints import SetpointRejected, parse_attitude_target, parse_body_rates, parse_global_int, parse_local_ned
+from .setpoint_intake import SetpointIntake, addressed_to
 from .state import FlightState
 from .streams import ENCODERS, LINK_MODES, StreamScheduler
 from .telemetry import POSITION_STREAMS, Identity, Snapshot
@@ -45,9 +45,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 REJECT_LOG_PERIOD_S = 5.0
-# SET_ATTITUDE_TARGET is a body-rate setpoint when the attitude is ignored and the roll and pitch rates are not
-BODY_RATES_INSTEAD = (mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                      | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE)
 STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
 
 
@@ -100,11 +97,12 @@ class MavlinkServer:
         self.ignored: Counter[str] = Counter()
         self._last_reject_reason = ""
         self._logged_total, self._logged_at = 0, -math.inf
+        self.setpoints = SetpointIntake(endpoints=endpoints, vehicle=vehicle, ignored=self.ignored, reject=self._reject)
         self._handlers: dict[str, Callable[[float, mavlink2.MAVLink_message], None]] = {
             "HEARTBEAT": self._on_heartbeat,
-            "SET_ATTITUDE_TARGET": self._on_set_attitude_target,
-            "SET_POSITION_TARGET_LOCAL_NED": self._on_set_position_target,
-            "SET_POSITION_TARGET_GLOBAL_INT": self._on_set_position_target,
+            "SET_ATTITUDE_TARGET": self.setpoints.on_attitude_target,
+            "SET_POSITION_TARGET_LOCAL_NED": self.setpoints.on_position_target,
+            "SET_POSITION_TARGET_GLOBAL_INT": self.setpoints.on_position_target,
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
             "SET_MODE": self._on_set_mode,
@@ -139,6 +137,11 @@ class MavlinkServer:
     def poll(self, now: float) -> int:
         """Drain the transport, dispatch every valid message; returns the number of reads."""
         reads = self.transport.recv()
+        self.process(now, reads)
+        return len(reads)
+
+    def process(self, now: float, reads: "Sequence[tuple[bytes, object]]") -> None:
+        """Dispatch every valid message of these datagrams (read from this link's transport), in order."""
         for data, addr in reads:
             decoded = self.codec.decode(data)
             for reason, count in decoded.dropped.items():
@@ -152,7 +155,6 @@ class MavlinkServer:
                 self.uplink.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
                 self._dispatch(now, msg)
         self._maybe_log_rejects(now)
-        return len(reads)
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
         self.transport.send(self.codec.encode(msg))
@@ -184,50 +186,12 @@ class MavlinkServer:
             self._logged_total, self._logged_at = total, now
 
     def _for_us(self, target_system: int, target_component: int, allow_broadcast: bool) -> bool:
-        sys_ok = target_system == self.ep.system_id or (allow_broadcast and target_system == 0)
-        return sys_ok and target_component in (self.ep.component_id, 0)
+        return addressed_to(self.ep, target_system, target_component, allow_broadcast)
 
     # --- message handlers -----------------------------------------------------------------------
     def _on_heartbeat(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         if msg.type == mavlink2.MAV_TYPE_GCS:  # §1.4: any sysid counts as a GCS
             self.fsm.on_gcs_heartbeat(now)
-
-    def _takes_setpoint(self, msg: mavlink2.MAVLink_message) -> bool:
-        kind = msg.get_type()
-        if not self._for_us(msg.target_system, msg.target_component, allow_broadcast=True):
-            self.ignored[f"{kind}(other)"] += 1
-            return False
-        if not self.fsm.behaviour.accept_setpoints:  # MAV_FWDEXTSP = 0
-            self.ignored[f"{kind}(MAV_FWDEXTSP=0)"] += 1
-            return False
-        return True
-
-    def _on_set_attitude_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if not self._takes_setpoint(msg):
-            return
-        try:
-            if msg.type_mask & BODY_RATES_INSTEAD == mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-                sp = parse_body_rates(msg.type_mask, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
-                                      msg.thrust, now)
-            else:
-                sp = parse_attitude_target(msg.type_mask, msg.q, msg.thrust, now)
-        except SetpointRejected as exc:
-            self._reject("bad_setpoint", f"SET_ATTITUDE_TARGET: {exc}")
-        else:
-            self.fsm.on_setpoint(sp)
-
-    def _on_set_position_target(self, now: float, msg: mavlink2.MAVLink_message) -> None:
-        if not self._takes_setpoint(msg):
-            return
-        try:
-            if msg.get_msgId() == mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
-                sp = parse_local_ned(msg, self.vehicle.attitude(), self.vehicle.local_origin_m, now)
-            else:
-                sp = parse_global_int(msg, self.vehicle.geo, now)
-        except SetpointRejected as exc:
-            self._reject("bad_setpoint", str(exc))
-        else:
-            self.fsm.on_setpoint(sp)
 
     def _on_command_long(self, now: float, msg: mavlink2.MAVLink_message) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)

@@ -37,6 +37,7 @@ from .state import Behaviour, FlightState
 from .telemetry import Identity, Snapshot
 
 if TYPE_CHECKING:
+    from .setpoint_intake import AttitudeTargetBatch
     from .telemetry_batch import TelemetryBatch
 
 log = logging.getLogger(__name__)
@@ -200,15 +201,28 @@ class SimVehicle:
         for server in self.servers:
             server.send_fixed_rate(self._now, 0.5 * self.loop.wake_period_s, batch)
 
-    def serve(self, now: float, readable: "set[object] | None" = None) -> None:
-        """Everything but the physics: MAVLink in (from the servers in `readable`, or all), the state machine,
-        the command the inner loop tracks, telemetry out on its deadlines."""
+    def read(self, now: float, readable: "set[object] | None" = None,
+             batch: "AttitudeTargetBatch | None" = None) -> None:
+        """MAVLink in, from the servers in `readable` (or all): every message dispatched in the order it arrived, or,
+        if this wake brought nothing but plain SET_ATTITUDE_TARGET frames, left to `batch` with the host's others."""
         if self._wake_at != now:
             self.begin_wake(now)
         self._snapshot_cache = None  # one snapshot per wake for every link, taken after the commands below
-        for server in self.servers:
-            if readable is None or server in readable:
+        servers = [server for server in self.servers if readable is None or server in readable]
+        if batch is None:
+            for server in servers:
                 server.poll(now)
+            return
+        reads = [(server, server.transport.recv()) for server in servers]
+        if not batch.takes(now, reads):
+            for server, datagrams in reads:
+                server.process(now, datagrams)
+
+    def serve(self, now: float, readable: "set[object] | None" = None, read: bool = True) -> None:
+        """Everything but the physics: MAVLink in (`read`; False: read already, this wake), the state machine,
+        the command the inner loop tracks, telemetry out on its deadlines."""
+        if read:
+            self.read(now, readable)
         body = self.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]), body.v)
         self._update_command(now)
