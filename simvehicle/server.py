@@ -154,7 +154,7 @@ class MavlinkServer:
             for msg in decoded.messages:
                 self.uplink.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
                 self._dispatch(now, msg)
-        self._maybe_log_rejects(now)
+        self.log_rejects(now)
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
         self.transport.send(self.codec.encode(msg))
@@ -178,7 +178,8 @@ class MavlinkServer:
         self.rejected[category] += 1
         self._last_reject_reason = reason
 
-    def _maybe_log_rejects(self, now: float) -> None:
+    def log_rejects(self, now: float) -> None:
+        """A warning with the counts of what was rejected, when there is something new, at most every few seconds."""
         total = self.rejected_total
         if total != self._logged_total and now - self._logged_at >= REJECT_LOG_PERIOD_S:
             counts = ", ".join(f"{k}={v}" for k, v in sorted(self.rejected.items()))

@@ -7,11 +7,11 @@ The batch takes a vehicle's input of a wake only when every datagram on every on
 unsigned SET_ATTITUDE_TARGET frame with a valid CRC (an agent's steady stream): anything else, on any of its links,
 is read message by message in the order it arrived, so a command and a setpoint of one wake keep their order. The
 frames' sources are counted as the per-message path counts them (the uplink's sequence, the reply address); their
-payloads are unpacked in one structured array (`gcs.mavlink.fixed_frames`), checked and converted on (N, 4)
-arrays (the quaternion's norm, the thrust's range, NED/FRD -> ENU/FLU Euler angles), and each vehicle's link
-takes its rows in the order they arrived: the same setpoints, to the bit, as `parse_attitude_target` gives; a row
-that fails a check, or asks for body rates, goes through the per-message functions (the same rejection, the same
-reason). Sans-IO apart from the links' own counters and sends.
+payloads are unpacked in one structured array (`gcs.mavlink.fixed_frames`) and checked on (N, 4) arrays (the
+quaternion's norm, the thrust's range, the type mask), and each vehicle's link takes its rows in the order they
+arrived: the same setpoints, to the bit, as `parse_attitude_target` gives; a row that fails a check, or asks for
+body rates, goes through the per-message functions (`parse_attitude_target`, `parse_body_rates`: the same
+rejection, the same reason). Sans-IO apart from the links' own counters and sends.
 """
 from __future__ import annotations
 
@@ -46,6 +46,7 @@ BODY_RATES_INSTEAD = (M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | M.ATTITUDE_TA
 REFUSED_BITS = (M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
                 | THRUST_BODY_SET)
 SET_ATTITUDE_TARGET = M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
+SEQ, SYSTEM, COMPONENT = 4, 5, 6  # where a MAVLink 2 header holds the sender's sequence number and ids
 _PLAIN = {SET_ATTITUDE_TARGET: M.MAVLink_set_attitude_target_message.crc_extra}
 
 
@@ -139,8 +140,6 @@ class BatchedLink(Protocol):
     uplink: SequenceLoss
     setpoints: SetpointIntake
 
-    def process(self, now: float, reads: Sequence[tuple[bytes, object]]) -> None: ...
-
 
 Reads = Sequence[tuple[BatchedLink, Sequence[tuple[bytes, object]]]]  # a vehicle's links and their datagrams
 
@@ -165,14 +164,17 @@ class AttitudeTargetBatch:
                 return False
         for server, datagrams in reads:
             for data, source in datagrams:
-                server.uplink.see(data[5], data[6], data[4])  # system, component, sequence
+                server.uplink.see(data[SYSTEM], data[COMPONENT], data[SEQ])
                 server.transport.reply_to(source)  # PX4 answers whoever sent the last valid frame
                 self._kept.append((server, data, now))
         return True
 
     def apply(self) -> None:
-        """Every kept frame, checked and converted together, taken by its link in the order it arrived."""
-        kept = self._kept
+        """Every kept frame, checked together, taken by its link in the order it arrived. The norm and the checks are
+        computed on arrays (IEEE operations in `quat_normalised`'s order: the same bits); an accepted row's Euler
+        angles by `parse_attitude_target`'s own conversion of its unit quaternion (numpy's vectorised arcsin and
+        arctan2 may differ from `math`'s in the last bit on some CPUs)."""
+        kept, self._kept = self._kept, []
         if not kept:
             return
         rows = self._frames.rows([data for _, data, _ in kept])
@@ -180,17 +182,16 @@ class AttitudeTargetBatch:
         masks = rows["type_mask"].astype(int)
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # a refused row is computed, then dropped
             norm = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2] + q[:, 3] * q[:, 3])
-            ok = (np.isfinite(norm) & (np.abs(norm - 1.0) <= QUAT_NORM_TOL) & np.isfinite(thrust) & (thrust >= 0.0)
-                  & (thrust <= 1.0) & (masks & REFUSED_BITS == 0))
+            ok = ((np.abs(norm - 1.0) <= QUAT_NORM_TOL) & (thrust >= 0.0) & (thrust <= 1.0)  # False for NaN
+                  & (masks & REFUSED_BITS == 0))
             q_unit = q / norm[:, None]
-            eta = quat_to_euler(quat_ned_frd_to_enu_flu(q_unit))
         fields = zip(rows["target_system"].tolist(), rows["target_component"].tolist(), masks.tolist(),
                      rows["q"].tolist(), rows["body_roll_rate"].tolist(), rows["body_pitch_rate"].tolist(),
                      rows["body_yaw_rate"].tolist(), rows["thrust"].tolist(), ok.tolist())
         for k, ((server, _, now), (ts, tc, mask, qk, roll, pitch, yaw, th, good)) in enumerate(zip(kept, fields)):
-            checked = AttitudeSetpoint(q_ned_frd=q_unit[k].copy(), thrust=th, type_mask=mask, time_s=now,
-                                       eta_enu_rad=eta[k].copy()) if good else None
+            checked = None
+            if good:
+                qn = q_unit[k].copy()
+                checked = AttitudeSetpoint(q_ned_frd=qn, thrust=th, type_mask=mask, time_s=now,
+                                           eta_enu_rad=quat_to_euler(quat_ned_frd_to_enu_flu(qn)))
             server.setpoints.take_attitude_target(now, AttitudeTarget(ts, tc, mask, qk, (roll, pitch, yaw), th), checked)
-        for server in {id(s): s for s, _, _ in kept}.values():
-            server.process(kept[-1][2], ())  # its rejections logged on their period, as a read logs them
-        kept.clear()

@@ -71,17 +71,16 @@ class _Link:
             self.codec.set_signing(Signing(bytes(range(32)), 0, ReplayGuard()))
         self.transport = MemoryTransport(datagram=datagram)
         self.uplink = SequenceLoss()
-        self.processed: list = []
         self.setpoints = SetpointIntake(endpoints=SC.endpoints(system_id), vehicle=SimpleNamespace(fsm=fsm),
                                         ignored=self.ignored, reject=lambda c, r: self.rejected.append((c, r)))
 
-    def process(self, now: float, reads) -> None:
-        self.processed.append(list(reads))
-
-    def one_by_one(self, now: float, frames: list[bytes]) -> None:
-        """The message-by-message path: what `MavlinkServer.process` does with each frame."""
-        for data in frames:
-            for msg in self.codec.decode(data).messages:
+    def one_by_one(self, now: float, reads: list[tuple[bytes, object]]) -> None:
+        """The message-by-message path: what `MavlinkServer.process` does with each datagram."""
+        for data, source in reads:
+            msgs = self.codec.decode(data).messages
+            if msgs:
+                self.transport.reply_to(source)
+            for msg in msgs:
                 self.uplink.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
                 self.setpoints.on_attitude_target(now, msg)
 
@@ -100,21 +99,33 @@ def _same(a, b) -> None:
 @pytest.mark.parametrize("seed", [1, 2])
 def test_the_batch_takes_what_the_messages_give_to_the_bit(seed):
     frames = _frames(_targets(np.random.default_rng(seed)), system_id=1)
+    del frames[5:8]  # a gap in the sender's sequence numbers: three frames lost on the way
+    reads = [(f, ("127.0.0.1", 9000 + k)) for k, f in enumerate(frames)]
     alone, batched = _Link(), _Link()
-    alone.one_by_one(2.5, frames)
+    alone.one_by_one(2.5, reads)
     batch = AttitudeTargetBatch()
-    assert batch.takes(2.5, [(batched, [(f, ("127.0.0.1", 9)) for f in frames])])
+    assert batch.takes(2.5, [(batched, reads)])
     batch.apply()
     assert len(batched.taken) == len(alone.taken) > 40 and len(alone.rejected) >= 10
     for a, b in zip(alone.taken, batched.taken):
         _same(a, b)
     assert batched.rejected == alone.rejected  # the same reasons, in the same order
     assert batched.ignored == alone.ignored and sum(alone.ignored.values()) == 2  # system 7, component 5
-    assert (batched.uplink.received, batched.uplink.expected) == (alone.uplink.received, alone.uplink.expected)
-    assert batched.transport.peer == ("127.0.0.1", 9)  # it answers whoever sent the last valid frame
-    assert batched.processed == [[]]  # and its rejections are logged on their period, as a read logs them
+    assert vars(batched.uplink) == vars(alone.uplink) and alone.uplink.expected == alone.uplink.received + 3
+    assert batched.transport.peer == alone.transport.peer == reads[-1][1]  # whoever sent the last valid frame
     batch.apply()
     assert len(batched.taken) == len(alone.taken)  # applied once
+
+
+def test_two_links_of_one_vehicle_are_taken_in_the_order_they_were_read():
+    first, second = _frames([dict(thrust=0.25)], system_id=1), _frames([dict(thrust=0.75)], system_id=1)
+    onboard, gcs_link = _Link(), _Link()
+    gcs_link.setpoints, gcs_link.taken = onboard.setpoints, onboard.taken  # one vehicle: one state machine
+    batch = AttitudeTargetBatch()
+    assert batch.takes(1.0, [(onboard, [(first[0], None)]), (gcs_link, [(second[0], None)])])
+    batch.apply()
+    assert [sp.thrust for sp in onboard.taken] == [0.25, 0.75]
+    assert onboard.uplink.received == gcs_link.uplink.received == 1
 
 
 def test_the_checks_are_the_per_message_functions():
@@ -142,7 +153,7 @@ def test_a_wake_with_anything_else_is_read_message_by_message():
     assert not batch.takes(0.0, [(link, [(frames[0][:-1], None)])])  # a cut frame
     assert not batch.takes(0.0, [(link, [])])  # nothing to read
     batch.apply()
-    assert link.taken == [] and link.uplink.received == 0 and link.processed == []
+    assert link.taken == [] and link.uplink.received == 0
 
 
 def test_a_host_reads_its_vehicles_setpoints_together_and_applies_them_as_alone():
@@ -158,7 +169,7 @@ def test_a_host_reads_its_vehicles_setpoints_together_and_applies_them_as_alone(
         alone.tick(0.005)
         _same(host.vehicles[0].fsm.setpoint, alone.vehicles[0].fsm.setpoint)
         assert host.vehicles[1].fsm.setpoint.thrust == pytest.approx(0.5)
-        assert [v.server.uplink.received for v in host.vehicles] == [1, 1] == [1, alone.vehicles[0].server.uplink.received * 1]
+        assert [v.server.uplink.received for v in host.vehicles] == [1, 1] and alone.vehicles[0].server.uplink.received == 1
     finally:
         host.close()
         alone.close()
