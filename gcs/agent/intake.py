@@ -5,10 +5,10 @@ fixed-rate streams (LOCAL_POSITION_NED, ATTITUDE_QUATERNION: unsigned, whole, CR
 its link (`MavlinkLink.accept_frame`: the vehicle's system and address, sequence, tlog) and kept; every other
 datagram goes the whole way (`MavlinkLink.accept`, then `VehicleView.handle`). Then the kept frames of each kind are
 unpacked in one structured array (`gcs.mavlink.fixed_frames`) and converted to the swarm frame on (N, 3) arrays
-(NED -> ENU about each vehicle's origin; FRD/NED quaternion -> FLU/ENU Euler angles), and each agent's view takes
-its rows in the order they arrived (`VehicleView.take_local_position`, `take_attitude`): the same values, to the
-bit, as the per-message handlers give (tests/agent/test_intake.py). A link that verifies signatures, or a byte
-stream, is read the whole way.
+(NED -> ENU about each vehicle's origin; FRD/NED quaternion -> FLU/ENU, its Euler angles row by row), and each
+agent's view takes its rows in the order they arrived (`VehicleView.take_local_position`, `take_attitude`): the
+same values, to the bit, as the per-message handlers give (tests/agent/test_intake.py). A link that verifies
+signatures, or a byte stream, is read the whole way.
 """
 from __future__ import annotations
 
@@ -28,6 +28,7 @@ ATTITUDE_QUATERNION = mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 _TYPES = {LOCAL_POSITION_NED: mavlink2.MAVLink_local_position_ned_message,
           ATTITUDE_QUATERNION: mavlink2.MAVLink_attitude_quaternion_message}
 _CRC_EXTRAS = {msg_id: t.crc_extra for msg_id, t in _TYPES.items()}
+NOT_AN_ATTITUDE = np.full(3, np.nan)  # what a refused (non-finite) sample hands the view, which keeps its last
 
 
 class HostIntake:
@@ -73,7 +74,9 @@ class HostIntake:
         q = np.column_stack([rows["q1"], rows["q2"], rows["q3"], rows["q4"]]).astype(float)
         finite = np.isfinite(q).all(axis=1).tolist()
         with np.errstate(invalid="ignore", over="ignore"):  # a non-finite row is computed, then refused
-            eta = quat_to_euler(quat_ned_frd_to_enu_flu(q))
+            q_enu = quat_ned_frd_to_enu_flu(q)  # sums and products: the same bits on arrays as on floats
         for k, (a, _, now) in enumerate(kept):
-            a.view.take_attitude(now, eta[k], finite[k])
+            # the Euler angles row by row, on floats as the per-message handler takes them: numpy's vectorised
+            # arcsin and arctan2 may differ from `math`'s in the last bit on some CPUs (AVX-512)
+            a.view.take_attitude(now, quat_to_euler(q_enu[k]) if finite[k] else NOT_AN_ATTITUDE, finite[k])
         kept.clear()
