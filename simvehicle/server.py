@@ -154,7 +154,6 @@ class MavlinkServer:
             for msg in decoded.messages:
                 self.uplink.see(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
                 self._dispatch(now, msg)
-        self.log_rejects(now)
 
     def send(self, msg: "mavlink2.MAVLink_message") -> None:
         self.transport.send(self.codec.encode(msg))

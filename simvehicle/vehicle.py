@@ -223,9 +223,8 @@ class SimVehicle:
         the command the inner loop tracks, telemetry out on its deadlines."""
         if read:
             self.read(now, readable)
-        else:  # read with the host's others: what was rejected is said here, in this vehicle's name
-            for server in self.servers:
-                server.log_rejects(now)
+        for server in self.servers:  # what was rejected, said here in this vehicle's name (read alone or hosted)
+            server.log_rejects(now)
         body = self.body
         self.fsm.update(now, self.contact, body.p, float(body.eta[2]), body.v)
         self._update_command(now)
